@@ -1,0 +1,72 @@
+cmake_minimum_required(VERSION 3.18)
+project(den VERSION 0.1.0 LANGUAGES CXX)
+
+# den: SVBRDF estimation with the Deep Embedding Network (Kim & Lee 2022) on LibTorch.
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DEN_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(DEN_BUILD_CLI "Build the den command-line program" ON)
+
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+include(GNUInstallDirs)
+find_package(Torch REQUIRED)
+find_package(OpenMP)
+
+file(GLOB DEN_SOURCES CONFIGURE_DEPENDS
+  ${PROJECT_SOURCE_DIR}/den/*.cpp ${PROJECT_SOURCE_DIR}/den/*/*.cpp
+  ${PROJECT_SOURCE_DIR}/modules/*.cpp ${PROJECT_SOURCE_DIR}/train/*.cpp)
+
+add_library(den ${DEN_SOURCES})
+add_library(den::den ALIAS den)
+target_compile_features(den PUBLIC cxx_std_17)
+set_target_properties(den PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
+target_include_directories(den PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# The imported target, not ${TORCH_LIBRARIES}: no absolute library path leaks into the exported targets.
+target_link_libraries(den PUBLIC torch)
+if(OpenMP_CXX_FOUND)
+  target_link_libraries(den PRIVATE OpenMP::OpenMP_CXX)
+endif()
+target_compile_options(den PRIVATE -Wall -Wextra -Wno-unused-parameter)
+# One precompiled header for the library, reused by the tests and the program.
+target_precompile_headers(den PRIVATE <torch/torch.h> <vector> <string> <cmath>)
+
+if(DEN_BUILD_CLI)
+  find_package(CLI11 REQUIRED)
+  find_package(nlohmann_json REQUIRED)
+  file(GLOB DEN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/cli/*.cpp)
+  add_executable(den_cli ${DEN_CLI_SOURCES})
+  set_target_properties(den_cli PROPERTIES OUTPUT_NAME den RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+  target_link_libraries(den_cli PRIVATE den CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_precompile_headers(den_cli REUSE_FROM den)
+  install(TARGETS den_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+
+if(DEN_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB DEN_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*.cpp)
+  add_executable(den_tests ${DEN_TEST_SOURCES})
+  target_link_libraries(den_tests PRIVATE den GTest::gtest GTest::gtest_main)
+  target_precompile_headers(den_tests REUSE_FROM den)
+  target_compile_definitions(den_tests PRIVATE DEN_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  include(GoogleTest)
+  gtest_discover_tests(den_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+endif()
+
+# Install and export den::den so that another project's find_package(den) works.
+install(TARGETS den EXPORT denTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY den modules train DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(EXPORT denTargets NAMESPACE den:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/den)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/denConfig.cmake.in ${PROJECT_BINARY_DIR}/denConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/den)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/denConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/denConfig.cmake ${PROJECT_BINARY_DIR}/denConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/den)

@@ -1,0 +1,107 @@
+#include <den/brdf/shadowing.h>
+
+#include <den/util/checks.h>
+
+#include <map>
+#include <mutex>
+#include <utility>
+
+namespace den {
+namespace {
+constexpr double kHalfPi = M_PI / 2.0;
+
+// g(theta_k, theta_h) = integral over phi_h of max(k.h, 0), with k.h = a cos(phi) + b,
+// a = sin(theta_k) sin(theta_h), b = cos(theta_k) cos(theta_h): 2 pi b where the whole circle is lit (a <= b),
+// otherwise 2 (a sin(phi0) + b phi0) with cos(phi0) = -b / a.
+torch::Tensor phi_integral(const torch::Tensor& cos_k, const torch::Tensor& theta_h) {
+  auto sin_k = torch::sqrt((1.0 - cos_k * cos_k).clamp_min(0.0));
+  auto a = sin_k * torch::sin(theta_h);
+  auto b = cos_k * torch::cos(theta_h);
+  auto full = 2.0 * M_PI * b;
+  // Where a <= b the partial branch is unused; the clamp keeps its acos argument in range there.
+  auto ratio = (-b / a.clamp_min(1e-300)).clamp(-1.0, 1.0);
+  auto phi0 = torch::acos(ratio);
+  auto partial = 2.0 * (a * torch::sin(phi0) + b * phi0);
+  return torch::where(a <= b, full, partial);
+}
+
+struct CachedTables {
+  torch::Tensor q, A;
+};
+}  // namespace
+
+torch::Tensor shadowing_matrix(int64_t n_s, int64_t n_t) {
+  check_table_size(n_s, "n_s");
+  check_table_size(n_t, "n_t");
+  auto mu = torch::linspace(0.0, 1.0, n_t, torch::kFloat64);  // [n_t]
+  // Lambda(theta_k) = int_0^{pi/2} g(theta_k, theta_h) sin(theta_h) D(theta_h) dtheta_h, dtheta_h = pi u du.
+  auto A = integrate_against_table_basis(n_s, [&](const torch::Tensor& u) {
+    auto theta_h = (kHalfPi * u * u).unsqueeze(1);  // [N, 1]
+    auto g = phi_integral(mu.unsqueeze(0), theta_h);  // [N, n_t]
+    return g * torch::sin(theta_h) * (M_PI * u.unsqueeze(1));
+  });
+  // At the normal, max(n.h, 0) = n.h and Lambda = k_s: use q itself so that S(n) = 1 holds to the last bit.
+  A[n_t - 1].copy_(specular_weights(n_s));
+  return A;
+}
+
+BrdfTables make_brdf_tables(int64_t n_s, int64_t n_t, torch::ScalarType dtype) {
+  check_table_size(n_s, "n_s");
+  check_table_size(n_t, "n_t");
+  static std::mutex mutex;
+  static std::map<std::pair<int64_t, int64_t>, CachedTables> cache;
+  CachedTables c;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    auto it = cache.find({n_s, n_t});
+    if (it == cache.end()) {
+      torch::NoGradGuard no_grad;
+      it = cache.emplace(std::make_pair(n_s, n_t), CachedTables{specular_weights(n_s), shadowing_matrix(n_s, n_t)})
+               .first;
+    }
+    c = it->second;
+  }
+  BrdfTables t;
+  t.n_s = n_s;
+  t.n_t = n_t;
+  t.q = c.q.to(dtype);
+  t.A = c.A.to(dtype);
+  t.q_unit = c.q.sum().to(dtype);
+  t.A_unit = c.A.sum(1).to(dtype);
+  return t;
+}
+
+TableLookup shadow_lookup(const torch::Tensor& cos_theta, int64_t n_t) {
+  check_table_size(n_t, "n_t");
+  TORCH_CHECK(cos_theta.is_floating_point(), "shadow_lookup: cos_theta must be floating, got ",
+              cos_theta.scalar_type());
+  auto t = cos_theta.clamp(0.0, 1.0) * static_cast<double>(n_t - 1);
+  auto index = t.floor().clamp_max(static_cast<double>(n_t - 1));
+  auto weight = (t - index).clamp(0.0, 1.0).masked_fill(index >= static_cast<double>(n_t - 1), 0.0);
+  return {index.to(torch::kInt64), weight};
+}
+
+ShadowTables shadow_tables(const torch::Tensor& D, const BrdfTables& tables) {
+  check_shape(D, "D", {tables.n_s, -1, -1}, "[n_s, n_c, C]");
+  const auto dtype = D.scalar_type();
+  auto q = tables.q.to(dtype);
+  auto A = tables.A.to(dtype);
+  auto flat = D.reshape({tables.n_s, -1});  // [n_s, n_c * C]
+  auto ks = torch::matmul(q.unsqueeze(0), flat).reshape({D.size(1), D.size(2)});
+  auto lambda = torch::matmul(A, flat).reshape({tables.n_t, D.size(1), D.size(2)});
+  ks = ks + kShadowRegulariser * tables.q_unit.to(dtype);
+  lambda = lambda + kShadowRegulariser * tables.A_unit.to(dtype).reshape({tables.n_t, 1, 1});
+  return {ks, lambda};
+}
+
+torch::Tensor shadowing(const torch::Tensor& cos_theta, const torch::Tensor& D, const BrdfTables& tables) {
+  auto st = shadow_tables(D, tables);
+  auto lookup = shadow_lookup(cos_theta, tables.n_t);
+  auto lambda = interpolate_table(st.lambda, lookup);  // [X, n_c, C]
+  auto mu = cos_theta.clamp(0.0, 1.0).to(D.scalar_type());
+  for (int64_t d = 0; d < 2; ++d) mu = mu.unsqueeze(-1);
+  // The bound S <= 1 holds exactly for the interpolant; the clamp only removes rounding past 1.
+  return (mu * st.ks / lambda).clamp(0.0, 1.0);
+}
+
+}  // namespace den

@@ -1,0 +1,50 @@
+#pragma once
+// The one interface between capture loaders and the model (DESIGN.md 2): the observation tensors I, P, L, M.
+// A loader (DiLiGenT, the synthetic generator, a multi-view mesh capture) fills an Observations; the model
+// only ever sees a PreparedObservations built from it.
+#include <den/brdf/microfacet.h>
+
+#include <string>
+
+namespace den {
+
+struct Observations {
+  torch::Tensor I;  ///< [n_p, m, C] linear pixel values, C = 1 or 3, float32 or float64
+  torch::Tensor P;  ///< [n_p, m, 4] cosines (i.n, o.n, h.n, i.h), or [n_p, m, 1] (i.n) when co-located
+  torch::Tensor L;  ///< [n_p, m, C] irradiance (broadcastable to I's shape)
+  torch::Tensor M;  ///< [n_p, m] bool: observation valid
+
+  int64_t n_p() const { return I.size(0); }
+  int64_t m() const { return I.size(1); }
+  int64_t channels() const { return I.size(2); }
+};
+
+/// Check shapes, dtypes and finiteness; `source` names where the data came from in every message.
+void validate(const Observations& obs, const std::string& source = "observations");
+
+/// What the layers consume, derived once from Observations (all [n_p, m, ...], dtype of I).
+struct PreparedObservations {
+  ObservationTerms terms;
+  torch::Tensor target;     ///< [n_p, m, C]: I, zero where masked
+  torch::Tensor radiance;   ///< [n_p, m, C]: L (i.n) M, the factor from reflectance to pixel
+  torch::Tensor rho_obs;    ///< [n_p, m, C]: observed reflectance I / (L (i.n)), zero where dm_weight is 0
+  torch::Tensor dm_weight;  ///< [n_p, m]: M (h.n) where rho_obs is meaningful, else 0 (DM's w)
+  torch::Tensor mask;       ///< [n_p, m] bool: M
+
+  int64_t n_p() const { return target.size(0); }
+  int64_t m() const { return target.size(1); }
+  int64_t channels() const { return target.size(2); }
+  /// Number of valid observation values (valid observations times channels): the MSE's denominator.
+  int64_t n_values() const;
+  /// The rows of the points in `points` (int64 [k]).
+  PreparedObservations select(const torch::Tensor& points) const;
+};
+
+/// Below this i.n, DM leaves an observation out: I / (L (i.n)) there amplifies pixel noise more than 1000-fold.
+/// RP still renders it (the shadowed form is finite at any angle).
+constexpr double kMinDmCosine = 1e-3;
+
+PreparedObservations prepare(const Observations& obs, const BrdfOptions& options,
+                             const std::string& source = "observations");
+
+}  // namespace den

@@ -1,0 +1,19 @@
+#pragma once
+// The den program's subcommands: each file adds one to the CLI11 app.
+#include <CLI/CLI.hpp>
+
+namespace den::cli {
+
+/// Options every subcommand shares.
+struct GlobalOptions {
+  int threads = 0;  ///< 0: all cores
+};
+
+void add_fit_command(CLI::App& app, const GlobalOptions& global);
+void add_gradcheck_command(CLI::App& app, const GlobalOptions& global);
+void add_bench_command(CLI::App& app, const GlobalOptions& global);
+
+/// Apply --threads (at::set_num_threads; LibTorch here starts at 1 thread unless told).
+void apply_threads(const GlobalOptions& global);
+
+}  // namespace den::cli

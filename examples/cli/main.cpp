@@ -1,0 +1,36 @@
+// den: SVBRDF estimation with the Deep Embedding Network. `den --help` lists the subcommands.
+#include "commands.h"
+
+#include <torch/torch.h>
+
+#include <iostream>
+#include <thread>
+
+namespace den::cli {
+void apply_threads(const GlobalOptions& global) {
+  const int n = global.threads > 0 ? global.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  at::set_num_threads(n);
+}
+}  // namespace den::cli
+
+int main(int argc, char** argv) {
+  CLI::App app{"den: spatially-varying BRDFs from photographs with the Deep Embedding Network (Kim & Lee 2022)"};
+  app.require_subcommand(1);
+  den::cli::GlobalOptions global;
+  app.add_option("--threads", global.threads, "CPU threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  den::cli::add_fit_command(app, global);
+  den::cli::add_gradcheck_command(app, global);
+  den::cli::add_bench_command(app, global);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const c10::Error& e) {
+    std::cerr << "den: error: " << e.what_without_backtrace() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "den: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
