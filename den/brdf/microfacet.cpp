@@ -66,6 +66,17 @@ int64_t check_basis(const torch::Tensor& B, const torch::Tensor& f0, const BrdfO
 
 torch::Tensor eval_bases(const torch::Tensor& B, const torch::Tensor& f0, const ObservationTerms& terms,
                          const BrdfTables& tables, bool detach_shadowing) {
+  ShadowTables st;
+  if (terms.options.shadowing()) {
+    check_basis(B, f0, terms.options);
+    auto D = B.narrow(0, 0, terms.options.n_s());
+    st = shadow_tables(detach_shadowing ? D.detach() : D, tables);
+  }
+  return eval_bases_with_shadow(B, f0, terms, st);
+}
+
+torch::Tensor eval_bases_with_shadow(const torch::Tensor& B, const torch::Tensor& f0, const ObservationTerms& terms,
+                                     const ShadowTables& st) {
   const auto& opt = terms.options;
   check_basis(B, f0, opt);
   const int64_t n_s = opt.n_s();
@@ -74,7 +85,7 @@ torch::Tensor eval_bases(const torch::Tensor& B, const torch::Tensor& f0, const 
   auto D_h = interpolate_table(D, terms.h);  // [n_p, m, n_c, C]
   torch::Tensor specular;
   if (opt.shadowing()) {
-    auto st = shadow_tables(detach_shadowing ? D.detach() : D, tables);
+    TORCH_CHECK(st.ks.defined() && st.lambda.defined(), "eval_bases_with_shadow: shadowing is on but no shadow tables given");
     // S(k) / (k.n) = k_s / Lambda(k): the (i.n)(o.n) of Eq. 7 cancel analytically (DESIGN.md 3).
     auto r_i = st.ks / interpolate_table(st.lambda, terms.i);
     auto r_o = opt.colocated() ? r_i : st.ks / interpolate_table(st.lambda, terms.o);

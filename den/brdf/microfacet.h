@@ -39,6 +39,11 @@ int64_t check_basis(const torch::Tensor& B, const torch::Tensor& f0, const BrdfO
 torch::Tensor eval_bases(const torch::Tensor& B, const torch::Tensor& f0, const ObservationTerms& terms,
                          const BrdfTables& tables, bool detach_shadowing);
 
+/// The same with the shadow tables given (ignored when shadowing is off): S held at whatever B* `st` was
+/// computed from. Finite differences of the Eq. 11 forward use it to keep S fixed while B* moves.
+torch::Tensor eval_bases_with_shadow(const torch::Tensor& B, const torch::Tensor& f0, const ObservationTerms& terms,
+                                     const ShadowTables& st);
+
 /// The blended rendering I^ = (sum_c z_c rho_c) * radiance: z [n_p, n_c], rho_c [n_p, m, n_c, C],
 /// radiance [n_p, m, C] = L (i.n) M (zero where masked). Returns [n_p, m, C].
 torch::Tensor render(const torch::Tensor& z, const torch::Tensor& rho_c, const torch::Tensor& radiance);

@@ -1,0 +1,50 @@
+#include <modules/den.h>
+
+namespace den {
+
+DenImpl::DenImpl(const DenOptions& options_) : options(options_) { reset(); }
+
+void DenImpl::reset() {
+  const auto& o = options;
+  dm = register_module("dm", DistanceMeasure(DistanceMeasureOptions(o.n_c(), o.channels())
+                                                  .brdf(o.brdf())
+                                                  .f0(o.f0())));
+  encoder = register_module(
+      "encoder", Encoder(EncoderOptions(o.n_c()).input(o.encoder_input()).input_scale(o.encoder_input_scale())));
+  rp = register_module("rp", ReProjection(ReProjectionOptions(o.n_c(), o.channels())
+                                              .brdf(o.brdf())
+                                              .f0(o.f0())
+                                              .exact_shadowing(o.exact_shadowing())));
+  sync_dm();
+}
+
+torch::Tensor DenImpl::encode(const PreparedObservations& obs) { return encoder->forward(dm->forward(obs)); }
+
+DenOutput DenImpl::forward(const PreparedObservations& obs) {
+  DenOutput out;
+  // The trainable-DM variant reads RP's parameter, so DM's backward adds to its gradient.
+  out.d = options.trainable_dm() ? dm->forward(obs, rp->B) : dm->forward(obs);
+  out.z = encoder->forward(out.d);
+  out.rendered = rp->forward(out.z, obs);
+  return out;
+}
+
+void DenImpl::sync_dm() { dm->copy_from(rp->B.detach()); }
+
+void DenImpl::set_basis(const torch::Tensor& B) {
+  rp->set_basis(B);
+  sync_dm();
+}
+
+void DenImpl::project() {
+  rp->project();
+  sync_dm();
+}
+
+torch::Tensor reconstruction_loss(const torch::Tensor& rendered, const PreparedObservations& obs) {
+  // Masked entries are 0 in both target and rendering, so they add nothing to the sum.
+  const double n = static_cast<double>(std::max<int64_t>(1, obs.n_values()));  // an all-masked batch: loss 0
+  return (rendered - obs.target).pow(2).sum() / n;
+}
+
+}  // namespace den

@@ -1,0 +1,55 @@
+#pragma once
+// The Deep Embedding Network (paper Sec. 4, Fig. 2): DM -> 8-layer encoder -> softmax -> RP.
+#include <modules/distance_measure.h>
+#include <modules/encoder.h>
+#include <modules/reprojection.h>
+
+namespace den {
+
+struct DenOptions {
+  DenOptions(int64_t n_c, int64_t channels = 3) : n_c_(n_c), channels_(channels) {}
+  TORCH_ARG(int64_t, n_c);
+  TORCH_ARG(int64_t, channels);
+  TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
+  TORCH_ARG(double, f0) = 0.04;
+  TORCH_ARG(EncoderInput, encoder_input) = EncoderInput::LogCentered;
+  TORCH_ARG(double, encoder_input_scale) = 1e3;
+  /// The measured variant where DM's B* is trained through DM's backward as well (default: a refreshed copy).
+  TORCH_ARG(bool, trainable_dm) = false;
+  /// Exact gradients through S by autograd in RP instead of the Eq. 11 backward.
+  TORCH_ARG(bool, exact_shadowing) = false;
+};
+
+struct DenOutput {
+  torch::Tensor rendered;  ///< I^ [n_p, m, C]
+  torch::Tensor z;         ///< blend weights [n_p, n_c]
+  torch::Tensor d;         ///< DM distances [n_p, n_c]
+};
+
+class DenImpl : public torch::nn::Cloneable<DenImpl> {
+ public:
+  explicit DenImpl(const DenOptions& options);
+  void reset() override;
+
+  DenOutput forward(const PreparedObservations& obs);
+  /// Blend weights alone (no rendering), e.g. to export the weight map.
+  torch::Tensor encode(const PreparedObservations& obs);
+
+  /// Copy B* from RP into DM: the trainer calls it after every batch (weight sharing without double updates).
+  void sync_dm();
+  /// Set B* in both layers (initialisation).
+  void set_basis(const torch::Tensor& B);
+  /// D >= 0 and k_d >= 0 after an optimiser step; DM is re-synchronised.
+  void project();
+
+  DenOptions options;
+  DistanceMeasure dm{nullptr};
+  Encoder encoder{nullptr};
+  ReProjection rp{nullptr};
+};
+TORCH_MODULE(Den);
+
+/// The rendering loss (Eq. 10): mean of (I - I^)^2 over valid observations and channels.
+torch::Tensor reconstruction_loss(const torch::Tensor& rendered, const PreparedObservations& obs);
+
+}  // namespace den

@@ -1,0 +1,145 @@
+#include <modules/gradcheck.h>
+
+#include <den/util/finite_difference.h>
+#include <modules/distance_measure_function.h>
+#include <modules/reprojection_function.h>
+
+#include <algorithm>
+
+namespace den {
+namespace {
+struct Prepared {
+  PreparedObservations obs;
+  BrdfTables tables;
+  ShadowTables st0;  // S of the unperturbed B*, held fixed by the Eq. 11 forward
+  torch::Tensor B, z, f0;
+};
+
+Prepared prepare_case(const LayerCase& c) {
+  Observations o{c.obs.I.to(torch::kFloat64), c.obs.P.to(torch::kFloat64), c.obs.L.to(torch::kFloat64), c.obs.M};
+  Prepared p;
+  p.obs = prepare(o, c.brdf, c.name);
+  p.tables = make_brdf_tables(c.brdf.n_s(), c.brdf.n_t(), torch::kFloat64);
+  p.B = c.B.to(torch::kFloat64).contiguous().clone();
+  p.z = c.z.to(torch::kFloat64).contiguous().clone();
+  p.f0 = c.f0.to(torch::kFloat64);
+  if (c.brdf.shadowing()) p.st0 = shadow_tables(p.B.narrow(0, 0, c.brdf.n_s()), p.tables);
+  return p;
+}
+
+// Gradients of sum(R * f(z, B)) by autograd, for whichever of z and B `f` uses.
+std::pair<torch::Tensor, torch::Tensor> grads_of(const std::function<torch::Tensor(const torch::Tensor&,
+                                                                                   const torch::Tensor&)>& f,
+                                                 const Prepared& p, const torch::Tensor& R, bool with_z) {
+  auto z = p.z.clone().requires_grad_(with_z);
+  auto B = p.B.clone().requires_grad_(true);
+  (f(z, B) * R).sum().backward();
+  return {with_z ? z.grad() : torch::Tensor(), B.grad()};
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+}  // namespace
+
+LayerCaseResult check_reprojection(const LayerCase& c, const GradcheckOptions& options) {
+  auto p = prepare_case(c);
+  auto gen = at::detail::createCPUGenerator(options.seed());
+  auto R = torch::randn(p.obs.target.sizes(), gen, torch::dtype(torch::kFloat64));
+  const auto& terms = p.obs.terms;
+  auto manual = [&](const torch::Tensor& z, const torch::Tensor& B) {
+    return reprojection(z, B, p.f0, p.obs.radiance, terms, p.tables);
+  };
+  auto reference = [&](const torch::Tensor& z, const torch::Tensor& B) {
+    return render(z, eval_bases(B, p.f0, terms, p.tables, /*detach_shadowing=*/true), p.obs.radiance);
+  };
+  auto exact = [&](const torch::Tensor& z, const torch::Tensor& B) {
+    return render(z, eval_bases(B, p.f0, terms, p.tables, /*detach_shadowing=*/false), p.obs.radiance);
+  };
+  auto held = [&](const torch::Tensor& z, const torch::Tensor& B) {
+    return render(z, eval_bases_with_shadow(B, p.f0, terms, p.st0), p.obs.radiance);
+  };
+  auto g_manual = grads_of(manual, p, R, true);
+  auto g_ref = grads_of(reference, p, R, true);
+  auto g_exact = grads_of(exact, p, R, true);
+  auto value = [&](auto f) { return [&, f] { return (f(p.z, p.B) * R).sum().template item<double>(); }; };
+  auto fd_z = central_difference(value(held), p.z, options.eps_linear());
+  auto fd_B = central_difference(value(held), p.B, options.eps_linear());
+  auto fd_exact_B = richardson_difference(value(exact), p.B, options.eps_exact());
+  LayerCaseResult r;
+  r.case_name = c.name;
+  r.rel_err_autograd = std::max(max_relative_error(g_manual.first, g_ref.first),
+                                max_relative_error(g_manual.second, g_ref.second));
+  r.rel_err_fd = std::max(max_relative_error(g_manual.first, fd_z), max_relative_error(g_manual.second, fd_B));
+  r.rel_err_exact_fd = max_relative_error(g_exact.second, fd_exact_B);
+  r.exact_fd_resolvable = c.exact_fd_resolvable;
+  r.eq11_vs_exact = max_relative_error(g_manual.second, g_exact.second);
+  return r;
+}
+
+LayerCaseResult check_distance_measure(const LayerCase& c, const GradcheckOptions& options) {
+  auto p = prepare_case(c);
+  auto gen = at::detail::createCPUGenerator(options.seed() + 1);
+  auto R = torch::randn({p.obs.n_p(), p.B.size(1)}, gen, torch::dtype(torch::kFloat64));
+  const auto& o = p.obs;
+  auto manual = [&](const torch::Tensor&, const torch::Tensor& B) {
+    return distance_measure_layer(B, p.f0, o.rho_obs, o.dm_weight, o.terms, p.tables);
+  };
+  auto reference = [&](const torch::Tensor&, const torch::Tensor& B) {
+    return distance_measure(eval_bases(B, p.f0, o.terms, p.tables, true), o.rho_obs, o.dm_weight);
+  };
+  auto exact = [&](const torch::Tensor&, const torch::Tensor& B) {
+    return distance_measure(eval_bases(B, p.f0, o.terms, p.tables, false), o.rho_obs, o.dm_weight);
+  };
+  auto held = [&](const torch::Tensor&, const torch::Tensor& B) {
+    return distance_measure(eval_bases_with_shadow(B, p.f0, o.terms, p.st0), o.rho_obs, o.dm_weight);
+  };
+  auto g_manual = grads_of(manual, p, R, false).second;
+  auto g_ref = grads_of(reference, p, R, false).second;
+  auto g_exact = grads_of(exact, p, R, false).second;
+  auto value = [&](auto f) { return [&, f] { return (f(p.z, p.B) * R).sum().template item<double>(); }; };
+  LayerCaseResult r;
+  r.case_name = c.name;
+  r.rel_err_autograd = max_relative_error(g_manual, g_ref);
+  r.rel_err_fd = max_relative_error(g_manual, central_difference(value(held), p.B, options.eps_linear()));
+  r.rel_err_exact_fd = max_relative_error(g_exact, richardson_difference(value(exact), p.B, options.eps_exact()));
+  r.exact_fd_resolvable = c.exact_fd_resolvable;
+  r.eq11_vs_exact = max_relative_error(g_manual, g_exact);
+  return r;
+}
+
+GradcheckReport run_gradcheck(const GradcheckOptions& options) {
+  std::vector<LayerCase> cases = {
+      random_layer_case(8, 6, 3, 3, BrdfOptions(), torch::kFloat64, options.seed())};
+  if (options.extremes()) {
+    auto extra = extreme_layer_cases(torch::kFloat64, options.seed());
+    cases.insert(cases.end(), extra.begin(), extra.end());
+  }
+  GradcheckReport report;
+  report.reprojection.layer = "reprojection";
+  report.distance_measure.layer = "distance_measure";
+  for (const auto& c : cases) {
+    report.reprojection.cases.push_back(check_reprojection(c, options));
+    report.distance_measure.cases.push_back(check_distance_measure(c, options));
+  }
+  bool passed = true;
+  for (LayerReport* l : {&report.reprojection, &report.distance_measure}) {
+    std::vector<double> gaps;
+    for (const auto& r : l->cases) {
+      l->max_rel_err_autograd = std::max(l->max_rel_err_autograd, r.rel_err_autograd);
+      l->max_rel_err_fd = std::max(l->max_rel_err_fd, r.rel_err_fd);
+      if (r.exact_fd_resolvable) l->max_rel_err_exact_fd = std::max(l->max_rel_err_exact_fd, r.rel_err_exact_fd);
+      l->max_eq11_vs_exact = std::max(l->max_eq11_vs_exact, r.eq11_vs_exact);
+      gaps.push_back(r.eq11_vs_exact);
+    }
+    l->median_eq11_vs_exact = median(gaps);
+    passed = passed && l->max_rel_err_autograd <= options.tol_autograd() && l->max_rel_err_fd <= options.tol_fd() &&
+             l->max_rel_err_exact_fd <= options.tol_fd();
+  }
+  report.passed = passed;
+  return report;
+}
+
+}  // namespace den

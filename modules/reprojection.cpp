@@ -1,0 +1,42 @@
+#include <modules/reprojection.h>
+
+#include <den/util/checks.h>
+#include <modules/reprojection_function.h>
+
+namespace den {
+
+ReProjectionImpl::ReProjectionImpl(const ReProjectionOptions& options_) : options(options_) { reset(); }
+
+void ReProjectionImpl::reset() {
+  const auto& o = options;
+  TORCH_CHECK(o.n_c() >= 1, "ReProjection: n_c must be >= 1, got ", o.n_c());
+  TORCH_CHECK(o.channels() == 1 || o.channels() == 3, "ReProjection: channels must be 1 or 3, got ", o.channels());
+  check_table_size(o.brdf().n_s(), "n_s");
+  // A neutral start (flat grey diffuse, no specular); an initialisation replaces it through set_basis().
+  auto init = torch::zeros({o.brdf().n_s() + 1, o.n_c(), o.channels()});
+  init[o.brdf().n_s()].fill_(0.5);
+  B = register_parameter("B", init);
+  f0 = register_buffer("f0", torch::full({o.n_c()}, o.f0()));
+}
+
+torch::Tensor ReProjectionImpl::forward(const torch::Tensor& z, const PreparedObservations& obs) {
+  const auto tables = make_brdf_tables(options.brdf().n_s(), options.brdf().n_t(), B.scalar_type());
+  if (options.exact_shadowing()) {
+    return render(z, eval_bases(B, f0, obs.terms, tables, /*detach_shadowing=*/false), obs.radiance);
+  }
+  return reprojection(z, B, f0, obs.radiance, obs.terms, tables);
+}
+
+void ReProjectionImpl::set_basis(const torch::Tensor& value) {
+  check_shape(value, "B", {B.size(0), B.size(1), B.size(2)}, "[n_s + 1, n_c, C] of this layer");
+  check_finite(value, "B");
+  torch::NoGradGuard no_grad;
+  B.copy_(value);
+}
+
+void ReProjectionImpl::project() {
+  torch::NoGradGuard no_grad;
+  B.clamp_min_(0.0);
+}
+
+}  // namespace den
