@@ -56,6 +56,16 @@ if(DEN_BUILD_TESTS)
   target_compile_definitions(den_tests PRIVATE DEN_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   include(GoogleTest)
   gtest_discover_tests(den_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+  # den as a package: install, then build examples/consumer with find_package(den).
+  add_test(NAME ConsumerFindPackage
+           COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR} -P
+                   ${PROJECT_SOURCE_DIR}/cmake/test_consumer.cmake)
+  set_tests_properties(ConsumerFindPackage PROPERTIES TIMEOUT 900)
+  # The program's checks, run as a user would.
+  if(DEN_BUILD_CLI)
+    add_test(NAME CliGradcheckJson COMMAND den_cli gradcheck --json)
+    set_tests_properties(CliGradcheckJson PROPERTIES PASS_REGULAR_EXPRESSION "\"passed\":true")
+  endif()
 endif()
 
 # Install and export den::den so that another project's find_package(den) works.

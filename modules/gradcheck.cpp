@@ -37,6 +37,12 @@ std::pair<torch::Tensor, torch::Tensor> grads_of(const std::function<torch::Tens
   return {with_z ? z.grad() : torch::Tensor(), B.grad()};
 }
 
+double norm_gap(const torch::Tensor& a, const torch::Tensor& b) {
+  const double nb = b.norm().item<double>();
+  const double d = (a - b).norm().item<double>();
+  return nb > 0 ? d / nb : d;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -76,6 +82,7 @@ LayerCaseResult check_reprojection(const LayerCase& c, const GradcheckOptions& o
   r.rel_err_exact_fd = max_relative_error(g_exact.second, fd_exact_B);
   r.exact_fd_resolvable = c.exact_fd_resolvable;
   r.eq11_vs_exact = max_relative_error(g_manual.second, g_exact.second);
+  r.eq11_vs_exact_norm = norm_gap(g_manual.second, g_exact.second);
   return r;
 }
 
@@ -107,6 +114,7 @@ LayerCaseResult check_distance_measure(const LayerCase& c, const GradcheckOption
   r.rel_err_exact_fd = max_relative_error(g_exact, richardson_difference(value(exact), p.B, options.eps_exact()));
   r.exact_fd_resolvable = c.exact_fd_resolvable;
   r.eq11_vs_exact = max_relative_error(g_manual, g_exact);
+  r.eq11_vs_exact_norm = norm_gap(g_manual, g_exact);
   return r;
 }
 
@@ -132,9 +140,10 @@ GradcheckReport run_gradcheck(const GradcheckOptions& options) {
       l->max_rel_err_fd = std::max(l->max_rel_err_fd, r.rel_err_fd);
       if (r.exact_fd_resolvable) l->max_rel_err_exact_fd = std::max(l->max_rel_err_exact_fd, r.rel_err_exact_fd);
       l->max_eq11_vs_exact = std::max(l->max_eq11_vs_exact, r.eq11_vs_exact);
-      gaps.push_back(r.eq11_vs_exact);
+      l->max_eq11_vs_exact_norm = std::max(l->max_eq11_vs_exact_norm, r.eq11_vs_exact_norm);
+      gaps.push_back(r.eq11_vs_exact_norm);
     }
-    l->median_eq11_vs_exact = median(gaps);
+    l->median_eq11_vs_exact_norm = median(gaps);
     passed = passed && l->max_rel_err_autograd <= options.tol_autograd() && l->max_rel_err_fd <= options.tol_fd() &&
              l->max_rel_err_exact_fd <= options.tol_fd();
   }

@@ -29,7 +29,11 @@ struct LayerCaseResult {
   double rel_err_fd = 0;        ///< explicit backward vs finite differences of the Eq. 11 forward
   double rel_err_exact_fd = 0;  ///< exact autograd gradient vs finite differences of the exact forward
   bool exact_fd_resolvable = true;  ///< see LayerCase; when false rel_err_exact_fd is reported but not judged
-  double eq11_vs_exact = 0;     ///< how far Eq. 11's B* gradient is from the exact one (a modelling gap, not an error)
+  /// How far Eq. 11's B* gradient is from the exact one (a modelling gap, not an error): entry-wise as
+  /// max_relative_error (table samples that only S depends on make it reach 1), and norm-wise,
+  /// |g_eq11 - g_exact| / |g_exact|.
+  double eq11_vs_exact = 0;
+  double eq11_vs_exact_norm = 0;
 };
 
 struct LayerReport {
@@ -38,7 +42,8 @@ struct LayerReport {
   double max_rel_err_fd = 0;
   double max_rel_err_exact_fd = 0;
   double max_eq11_vs_exact = 0;
-  double median_eq11_vs_exact = 0;
+  double max_eq11_vs_exact_norm = 0;
+  double median_eq11_vs_exact_norm = 0;
   std::vector<LayerCaseResult> cases;
 };
 

@@ -1,0 +1,316 @@
+// The synthetic capture generator (den/data/synthetic.h): shapes, conventions, determinism, and that the known
+// answer (B_true, z_true) is exact for the reference model.
+#include <gtest/gtest.h>
+
+#include <den/data/synthetic.h>
+
+#include <cmath>
+
+namespace {
+using den::SyntheticCapture;
+using den::SyntheticLayout;
+using den::SyntheticMaterial;
+using den::SyntheticOptions;
+using den::SyntheticRig;
+
+// Small captures keep each test well under a second.
+SyntheticOptions small(SyntheticRig rig) {
+  return SyntheticOptions().rig(rig).resolution(24).n_points(400).m(16);
+}
+
+double max_abs(const torch::Tensor& t) { return t.abs().max().item<double>(); }
+
+void expect_shape(const torch::Tensor& t, std::vector<int64_t> shape, const char* name) {
+  ASSERT_TRUE(t.defined()) << name;
+  EXPECT_EQ(t.sizes().vec(), shape) << name;
+}
+
+void expect_identical(const SyntheticCapture& a, const SyntheticCapture& b) {
+  EXPECT_TRUE(torch::equal(a.obs.I, b.obs.I));
+  EXPECT_TRUE(torch::equal(a.obs.P, b.obs.P));
+  EXPECT_TRUE(torch::equal(a.obs.L, b.obs.L));
+  EXPECT_TRUE(torch::equal(a.obs.M, b.obs.M));
+  EXPECT_TRUE(torch::equal(a.B_true, b.B_true));
+  EXPECT_TRUE(torch::equal(a.z_true, b.z_true));
+  EXPECT_TRUE(torch::equal(a.normals, b.normals));
+  EXPECT_TRUE(torch::equal(a.light_dirs, b.light_dirs));
+}
+
+// Re-render I from the known answer through den::prepare, as a fitting pipeline would.
+torch::Tensor rerender(const SyntheticCapture& cap) {
+  auto p = den::prepare(cap.obs, cap.brdf, "rerender");
+  auto tables = den::make_brdf_tables(cap.brdf.n_s(), cap.brdf.n_t(), cap.obs.I.scalar_type());
+  auto rho = den::eval_bases(cap.B_true, cap.f0, p.terms, tables, true);
+  return den::render(cap.z_true, rho, p.radiance);
+}
+}  // namespace
+
+TEST(Synthetic, DirectionalShapesAndConventions) {
+  auto cap = den::make_synthetic_capture(SyntheticOptions());  // the defaults: 48 x 48, m = 40, n_c = 3, RGB
+  const int64_t n_p = cap.obs.n_p(), m = 40, n_s = 90;
+  EXPECT_GT(n_p, 1700);  // about pi 24^2 = 1810 pixel centres inside the disc
+  expect_shape(cap.obs.I, {n_p, m, 3}, "I");
+  expect_shape(cap.obs.P, {n_p, m, 4}, "P");
+  expect_shape(cap.obs.L, {n_p, m, 3}, "L");
+  expect_shape(cap.obs.M, {n_p, m}, "M");
+  expect_shape(cap.B_true, {n_s + 1, 3, 3}, "B_true");
+  expect_shape(cap.z_true, {n_p, 3}, "z_true");
+  expect_shape(cap.f0, {3}, "f0");
+  expect_shape(cap.normals, {n_p, 3}, "normals");
+  expect_shape(cap.pixel_index, {n_p}, "pixel_index");
+  expect_shape(cap.light_dirs, {m, 3}, "light_dirs");
+  for (const auto* t : {&cap.obs.I, &cap.obs.P, &cap.obs.L, &cap.B_true, &cap.z_true, &cap.f0, &cap.normals,
+                        &cap.light_dirs})
+    EXPECT_EQ(t->scalar_type(), torch::kFloat32);
+  EXPECT_EQ(cap.obs.M.scalar_type(), torch::kBool);
+  EXPECT_EQ(cap.pixel_index.scalar_type(), torch::kInt64);
+  EXPECT_EQ(cap.height, 48);
+  EXPECT_EQ(cap.width, 48);
+  EXPECT_FALSE(cap.brdf.colocated());
+  EXPECT_TRUE(cap.brdf.fresnel());
+  EXPECT_NO_THROW(den::validate(cap.obs, "directional"));
+
+  // Pixel index <-> normal: x right, y up (row 0 at the top), z towards the camera.
+  auto row = cap.pixel_index.div(cap.width, "floor").to(torch::kFloat64);
+  auto col = cap.pixel_index.remainder(cap.width).to(torch::kFloat64);
+  auto n = cap.normals.to(torch::kFloat64);
+  EXPECT_LT(max_abs(n.select(1, 0) - ((col + 0.5) * (2.0 / 48) - 1.0)), 1e-6);
+  EXPECT_LT(max_abs(n.select(1, 1) - (1.0 - (row + 0.5) * (2.0 / 48))), 1e-6);
+  EXPECT_TRUE((n.select(1, 2) > 0).all().item<bool>());
+  EXPECT_LT(max_abs(n.norm(2, 1) - 1.0), 1e-6);
+  EXPECT_TRUE((cap.pixel_index.slice(0, 1) > cap.pixel_index.slice(0, 0, -1)).all().item<bool>());
+
+  // Orthographic view o = (0, 0, 1): o.n = n_z; lights within 55 degrees of it; i.h = |i + o| / 2.
+  auto l = cap.light_dirs.to(torch::kFloat64);
+  EXPECT_LT(max_abs(cap.obs.P.select(2, 1).to(torch::kFloat64) - n.select(1, 2).unsqueeze(1)), 1e-6);
+  EXPECT_TRUE((l.select(1, 2) >= std::cos(55.0 * M_PI / 180.0) - 1e-9).all().item<bool>());
+  EXPECT_LT(max_abs(cap.obs.P.select(2, 0).to(torch::kFloat64) - n.mm(l.t())), 1e-6);
+  EXPECT_LT(max_abs(cap.obs.P.select(2, 3).to(torch::kFloat64) - torch::sqrt((1.0 + l.select(1, 2)) / 2.0)), 1e-6);
+  EXPECT_LT(max_abs(cap.obs.L - 1.0), 1e-12);  // unit-intensity lights
+
+  // The default materials show highlights above the diffuse level while staying below 1.
+  auto valid = cap.obs.I.masked_select(cap.obs.M.unsqueeze(-1).expand_as(cap.obs.I));
+  EXPECT_LT(valid.max().item<double>(), 1.0);
+  EXPECT_GT(valid.max().item<double>(), 0.6);  // the brightest diffuse value is 0.8 / pi = 0.25
+}
+
+TEST(Synthetic, ColocatedShapesAndConventions) {
+  auto opt = SyntheticOptions().rig(SyntheticRig::Colocated).n_points(600).m(24);
+  auto cap = den::make_synthetic_capture(opt);
+  const int64_t n_p = 600, m = 24;
+  expect_shape(cap.obs.I, {n_p, m, 3}, "I");
+  expect_shape(cap.obs.P, {n_p, m, 1}, "P");
+  expect_shape(cap.obs.L, {n_p, m, 3}, "L");
+  expect_shape(cap.obs.M, {n_p, m}, "M");
+  expect_shape(cap.B_true, {91, 3, 3}, "B_true");
+  expect_shape(cap.z_true, {n_p, 3}, "z_true");
+  expect_shape(cap.normals, {n_p, 3}, "normals");
+  expect_shape(cap.light_dirs, {m, 3}, "light_dirs");
+  EXPECT_TRUE(cap.brdf.colocated());
+  EXPECT_FALSE(cap.brdf.fresnel());
+  EXPECT_EQ(cap.height, 0);
+  EXPECT_EQ(cap.width, 0);
+  EXPECT_TRUE((cap.pixel_index == -1).all().item<bool>());
+  EXPECT_NO_THROW(den::validate(cap.obs, "colocated"));
+  EXPECT_NO_THROW(den::prepare(cap.obs, cap.brdf, "colocated"));
+
+  // i.n from the geometry: camera at 3 * dir, unit sphere; L = (3 - 1)^2 / r^2 <= 1.
+  auto n = cap.normals.to(torch::kFloat64);
+  auto v = (3.0 * cap.light_dirs.to(torch::kFloat64)).unsqueeze(0) - n.unsqueeze(1);
+  auto r = v.norm(2, -1);
+  EXPECT_LT(max_abs(cap.obs.P.select(2, 0).to(torch::kFloat64) - (v * n.unsqueeze(1)).sum(-1) / r), 1e-6);
+  EXPECT_LT(max_abs(cap.obs.L.select(2, 0).to(torch::kFloat64) - 4.0 / (r * r)), 1e-6);
+  EXPECT_LE(cap.obs.L.max().item<double>(), 1.0 + 1e-6);
+  // A convex sphere: about (1 - 1/3) / 2 of the observations face the camera.
+  const double frac = cap.obs.M.to(torch::kFloat64).mean().item<double>();
+  EXPECT_NEAR(frac, 1.0 / 3.0, 0.03);
+
+  // i = o: F = F0 everywhere, folded into the table (the model has no Fresnel here).
+  auto q = den::specular_weights(90);
+  for (int64_t c = 0; c < 3; ++c) {
+    const double ks = q.dot(cap.B_true.narrow(0, 0, 90).select(1, c).select(1, 0).to(torch::kFloat64)).item<double>();
+    EXPECT_NEAR(ks / (0.04 * cap.materials[c].k_s), 1.0, 1.5e-3) << "basis " << c;
+  }
+}
+
+TEST(Synthetic, Float64AndGrey) {
+  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated}) {
+    auto cap = den::make_synthetic_capture(small(rig).dtype(torch::kFloat64).channels(1).noise_sigma(0.01));
+    for (const auto* t : {&cap.obs.I, &cap.obs.P, &cap.obs.L, &cap.B_true, &cap.z_true, &cap.f0, &cap.normals,
+                          &cap.light_dirs})
+      EXPECT_EQ(t->scalar_type(), torch::kFloat64);
+    EXPECT_EQ(cap.obs.channels(), 1);
+    EXPECT_EQ(cap.B_true.size(2), 1);
+    EXPECT_NO_THROW(den::validate(cap.obs, "float64 grey"));
+    for (int64_t c = 0; c < 3; ++c) {
+      const auto& kd = cap.materials[c].k_d;
+      EXPECT_NEAR(cap.B_true[90][c][0].item<double>(), (kd[0] + kd[1] + kd[2]) / 3.0, 1e-12);
+    }
+  }
+}
+
+TEST(Synthetic, Deterministic) {
+  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated}) {
+    auto opt = small(rig).noise_sigma(0.01).seed(7);
+    auto a = den::make_synthetic_capture(opt);
+    auto b = den::make_synthetic_capture(opt);
+    expect_identical(a, b);
+    auto c = den::make_synthetic_capture(small(rig).noise_sigma(0.01).seed(8));
+    EXPECT_FALSE(torch::equal(a.obs.I, c.obs.I));
+    EXPECT_TRUE(torch::equal(a.B_true, c.B_true));  // the seed moves the noise only
+    // Without noise the seed is irrelevant.
+    expect_identical(den::make_synthetic_capture(small(rig).seed(1)), den::make_synthetic_capture(small(rig).seed(2)));
+  }
+}
+
+TEST(Synthetic, WeightsOnSimplex) {
+  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated})
+    for (auto layout : {SyntheticLayout::Regions, SyntheticLayout::Blend})
+      for (int64_t n_c : {1, 3, 5}) {
+        auto z = den::make_synthetic_capture(small(rig).layout(layout).n_c(n_c)).z_true.to(torch::kFloat64);
+        EXPECT_EQ(z.size(1), n_c);
+        EXPECT_TRUE((z >= 0).all().item<bool>());
+        EXPECT_LT(max_abs(z.sum(1) - 1.0), 1e-6);
+        // Every basis is used somewhere.
+        EXPECT_TRUE((std::get<0>(z.max(0)) > 0.5).all().item<bool>()) << "n_c " << n_c;
+      }
+}
+
+TEST(Synthetic, RegionsOneHotBlendSmooth) {
+  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated}) {
+    auto z = den::make_synthetic_capture(small(rig).n_c(4)).z_true;
+    EXPECT_TRUE(((z == 0) | (z == 1)).all().item<bool>());
+    EXPECT_TRUE(((z == 1).sum(1) == 1).all().item<bool>());
+    auto zb = den::make_synthetic_capture(small(rig).n_c(4).layout(SyntheticLayout::Blend)).z_true;
+    EXPECT_TRUE((zb > 0).all().item<bool>());  // softmax: strictly positive
+    EXPECT_TRUE((zb < 1).all().item<bool>());
+  }
+  // Blend in the image: neighbouring pixels (1/12 of the radius apart) change weight by little.
+  auto cap = den::make_synthetic_capture(small(SyntheticRig::Directional).layout(SyntheticLayout::Blend));
+  auto z = cap.z_true.to(torch::kFloat64);
+  auto row = cap.pixel_index.div(cap.width, "floor");
+  // Next column of the same row (the disc's right edge in one row and left edge in the next are 1 apart too).
+  auto adjacent = ((cap.pixel_index.slice(0, 1) - cap.pixel_index.slice(0, 0, -1)) == 1) &
+                  (row.slice(0, 1) == row.slice(0, 0, -1));
+  auto step = (z.slice(0, 1) - z.slice(0, 0, -1)).abs().max(1);
+  EXPECT_LT(std::get<0>(step).masked_select(adjacent).max().item<double>(), 0.25);
+}
+
+TEST(Synthetic, MaskedObservationsAreZero) {
+  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated}) {
+    auto cap = den::make_synthetic_capture(small(rig).noise_sigma(0.02).bits(8).seed(3));
+    auto P = cap.obs.P;
+    auto expected = (P.select(2, 0) > 0) & (rig == SyntheticRig::Colocated ? P.select(2, 0) > 0 : P.select(2, 1) > 0);
+    EXPECT_TRUE(torch::equal(cap.obs.M, expected));
+    auto masked = ~cap.obs.M;
+    ASSERT_GT(masked.sum().item<int64_t>(), 0);  // both rigs have back-lit or back-facing observations
+    EXPECT_EQ(max_abs(cap.obs.I.masked_select(masked.unsqueeze(-1).expand_as(cap.obs.I))), 0.0);
+  }
+}
+
+TEST(Synthetic, RerenderReproducesImages) {
+  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated})
+    for (auto dtype : {torch::kFloat32, torch::kFloat64})
+      for (auto layout : {SyntheticLayout::Regions, SyntheticLayout::Blend}) {
+        auto cap = den::make_synthetic_capture(small(rig).dtype(dtype).layout(layout));
+        auto I = rerender(cap);
+        EXPECT_EQ(I.scalar_type(), dtype);
+        EXPECT_LE(max_abs(I - cap.obs.I), 1e-6 * max_abs(cap.obs.I));
+      }
+}
+
+TEST(Synthetic, QuantisationOnGrid) {
+  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated}) {
+    // The same seed draws the same noise: bits = 0 is the unquantised (and unclipped) version.
+    auto opt = small(rig).noise_sigma(0.01).seed(5);
+    auto raw = den::make_synthetic_capture(opt).obs.I.to(torch::kFloat64);
+    auto q8 = den::make_synthetic_capture(opt.bits(8)).obs.I.to(torch::kFloat64);
+    auto code = q8 * 255.0;
+    // float32 holds k / 255 to ~3e-8 relative: within 1e-4 of a code.
+    EXPECT_LT(max_abs(code - code.round()), 1e-4);
+    EXPECT_GE(q8.min().item<double>(), 0.0);
+    EXPECT_LE(q8.max().item<double>(), 1.0);
+    auto inside = (raw >= 0) & (raw <= 1);
+    EXPECT_LE(max_abs((q8 - raw).masked_select(inside)), 0.5 / 255.0 + 1e-6);
+    // Clipped values sit at the ends of the range (noise pushes dark pixels below 0).
+    ASSERT_GT((raw < 0).sum().item<int64_t>(), 0);
+    EXPECT_EQ(max_abs(q8.masked_select(raw < 0)), 0.0);
+    if ((raw > 1).any().item<bool>()) EXPECT_EQ(q8.masked_select(raw > 1).min().item<double>(), 1.0);
+    auto q16 = den::make_synthetic_capture(opt.bits(16).dtype(torch::kFloat64)).obs.I * 65535.0;
+    EXPECT_LT(max_abs(q16 - q16.round()), 1e-6);
+  }
+}
+
+// Measured |q . table / k_s - 1| at n_s = 90 (linear-in-u interpolant of the analytic lobe; it overestimates,
+// the error is positive and shrinks with alpha):
+//   Beckmann alpha 0.05 3.4e-3, 0.10 1.7e-3, 0.15 1.10e-3, 0.2 8.0e-4, 0.3 4.8e-4, 0.5 2.0e-4, 0.8 3e-6;
+//   GGX      alpha 0.05 3.0e-3, 0.10 1.5e-3, 0.15 9.4e-4, 0.2 6.7e-4, 0.3 3.9e-4, 0.5 1.4e-4, 0.8 1.8e-5.
+// Tolerance for alpha >= 0.15: 1.5e-3.
+TEST(Synthetic, TabulatedSpecularScale) {
+  constexpr double kTolerance = 1.5e-3;
+  auto q = den::specular_weights(90);
+  using Lobe = SyntheticMaterial::Lobe;
+  for (auto lobe : {Lobe::Beckmann, Lobe::GGX})
+    for (double alpha : {0.15, 0.2, 0.3, 0.5, 0.8}) {
+      SyntheticMaterial mat{lobe, alpha, 2.5, {{0.0, 0.0, 0.0}}};
+      const double ks = q.dot(den::tabulate_material(mat, 90)).item<double>();
+      EXPECT_NEAR(ks / mat.k_s, 1.0, kTolerance) << "alpha " << alpha;
+    }
+  // The capture's B_true carries the same tables, in every colour.
+  auto cap = den::make_synthetic_capture(small(SyntheticRig::Directional).dtype(torch::kFloat64).n_c(6));
+  for (int64_t c = 0; c < 6; ++c) {
+    const auto& mat = cap.materials[c];
+    auto ks = q.matmul(cap.B_true.narrow(0, 0, 90).select(1, c));  // [3]
+    if (mat.alpha >= 0.15) EXPECT_LT(max_abs(ks / mat.k_s - 1.0), kTolerance) << "basis " << c;
+    EXPECT_EQ(max_abs(ks - ks[0]), 0.0);
+  }
+}
+
+TEST(Synthetic, DefaultMaterials) {
+  auto mats = den::default_synthetic_materials(3);
+  ASSERT_EQ(mats.size(), 3u);
+  EXPECT_EQ(mats[0].lobe, SyntheticMaterial::Lobe::Beckmann);
+  EXPECT_DOUBLE_EQ(mats[0].alpha, 0.15);
+  EXPECT_EQ(mats[1].lobe, SyntheticMaterial::Lobe::GGX);
+  EXPECT_DOUBLE_EQ(mats[1].alpha, 0.3);
+  EXPECT_DOUBLE_EQ(mats[2].alpha, 0.5);
+  auto more = den::default_synthetic_materials(8);
+  ASSERT_EQ(more.size(), 8u);
+  for (size_t c = 0; c < 3; ++c) EXPECT_DOUBLE_EQ(more[c].alpha, mats[c].alpha);
+  for (const auto& m : more) {
+    EXPECT_GT(m.alpha, 0.0);
+    EXPECT_GT(m.k_s, 0.0);
+  }
+  // Given materials are used in order.
+  SyntheticMaterial a{SyntheticMaterial::Lobe::GGX, 0.2, 1.0, {{0.1, 0.2, 0.3}}};
+  auto cap = den::make_synthetic_capture(small(SyntheticRig::Directional).n_c(1).materials({a}));
+  EXPECT_NEAR(cap.B_true[90][0][2].item<double>(), 0.3, 1e-7);
+}
+
+TEST(Synthetic, RejectsInvalidOptions) {
+  auto bad = [](const SyntheticOptions& o) { EXPECT_THROW(den::make_synthetic_capture(o), c10::Error); };
+  const auto d = small(SyntheticRig::Directional);
+  const auto c = small(SyntheticRig::Colocated);
+  bad(SyntheticOptions(d).m(0));
+  bad(SyntheticOptions(d).resolution(3));
+  bad(SyntheticOptions(c).n_points(0));
+  bad(SyntheticOptions(d).n_c(0));
+  bad(SyntheticOptions(d).n_c(2).materials({SyntheticMaterial{}}));
+  bad(SyntheticOptions(d).bits(12));
+  bad(SyntheticOptions(d).channels(2));
+  bad(SyntheticOptions(d).dtype(torch::kInt32));
+  bad(SyntheticOptions(d).noise_sigma(-0.1));
+  bad(SyntheticOptions(d).f0(1.5));
+  bad(SyntheticOptions(d).max_light_angle(90.0));
+  bad(SyntheticOptions(c).camera_distance(1.0));
+  bad(SyntheticOptions(d).intensity(0.0));
+  bad(SyntheticOptions(d).n_c(1).materials({SyntheticMaterial{SyntheticMaterial::Lobe::GGX, 0.0, 1.0, {}}}));
+  bad(SyntheticOptions(d).n_c(1).materials({SyntheticMaterial{SyntheticMaterial::Lobe::GGX, 0.3, -1.0, {}}}));
+  bad(SyntheticOptions(d).brdf(den::BrdfOptions().n_s(1)));
+  // The message names the option.
+  try {
+    den::make_synthetic_capture(SyntheticOptions(d).bits(12));
+  } catch (const c10::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("SyntheticOptions::bits"), std::string::npos);
+  }
+}

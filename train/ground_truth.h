@@ -1,0 +1,22 @@
+#pragma once
+// Comparing a fitted SVBRDF with a known answer (synthetic captures): the bases are recovered in arbitrary
+// order, so they are matched to the true ones first.
+#include <torch/torch.h>
+
+#include <vector>
+
+namespace den {
+
+struct BasisMatch {
+  std::vector<int64_t> permutation;  ///< estimated basis permutation[c] corresponds to true basis c
+  double z_mae = 0;                  ///< mean |z_est - z_true| over points and bases, after matching
+  double kd_rel_err = 0;             ///< max over bases of |k_d est - true| / max(|k_d true|, 1e-3), L_inf over colours
+  double ks_rel_err = 0;             ///< max over bases of |k_s est - true| / max(k_s true, 1e-3) (k_s = q . D)
+};
+
+/// Match estimated weights z_est [n_p, n_c] to z_true [n_p, n_c] by the permutation with the least z error
+/// (exhaustive up to n_c = 7, greedy above), then compare B_est and B_true [n_s + 1, n_c, C].
+BasisMatch match_bases(const torch::Tensor& z_est, const torch::Tensor& z_true, const torch::Tensor& B_est,
+                       const torch::Tensor& B_true);
+
+}  // namespace den
