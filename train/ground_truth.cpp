@@ -46,12 +46,13 @@ BasisMatch match_bases(const torch::Tensor& z_est_in, const torch::Tensor& z_tru
   m.z_mae = (z_est.index_select(1, index) - z_true).abs().mean().item<double>();
   const int64_t n_s = B_true.size(0) - 1;
   auto B_perm = B_est.index_select(1, index);
-  auto kd_err = (B_perm[n_s] - B_true[n_s]).abs() / B_true[n_s].abs().clamp_min(1e-3);
+  // Relative to the largest true albedo: a channel of albedo 0.05 is not judged against itself.
+  auto kd_err = (B_perm[n_s] - B_true[n_s]).abs() / B_true[n_s].abs().max().clamp_min(1e-6);
   m.kd_rel_err = kd_err.max().item<double>();
   auto q = specular_weights(n_s).view({n_s, 1, 1});
   auto ks_est = (B_perm.narrow(0, 0, n_s) * q).sum(0);
   auto ks_true = (B_true.narrow(0, 0, n_s) * q).sum(0);
-  m.ks_rel_err = ((ks_est - ks_true).abs() / ks_true.clamp_min(1e-3)).max().item<double>();
+  m.ks_rel_err = ((ks_est - ks_true).abs() / ks_true.abs().max().clamp_min(1e-6)).max().item<double>();
   return m;
 }
 

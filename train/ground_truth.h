@@ -10,8 +10,8 @@ namespace den {
 struct BasisMatch {
   std::vector<int64_t> permutation;  ///< estimated basis permutation[c] corresponds to true basis c
   double z_mae = 0;                  ///< mean |z_est - z_true| over points and bases, after matching
-  double kd_rel_err = 0;             ///< max over bases of |k_d est - true| / max(|k_d true|, 1e-3), L_inf over colours
-  double ks_rel_err = 0;             ///< max over bases of |k_s est - true| / max(k_s true, 1e-3) (k_s = q . D)
+  double kd_rel_err = 0;  ///< max over bases and colours of |k_d est - true| / max true k_d
+  double ks_rel_err = 0;  ///< max over bases and colours of |k_s est - true| / max true k_s (k_s = q . D)
 };
 
 /// Match estimated weights z_est [n_p, n_c] to z_true [n_p, n_c] by the permutation with the least z error

@@ -2,10 +2,45 @@
 
 #include <chrono>
 #include <cmath>
+#include <fstream>
+#include <sstream>
 
 namespace den {
+namespace {
+std::string str(double v) {
+  std::ostringstream os;
+  os.precision(17);
+  os << v;
+  return os.str();
+}
 
-double psnr_from_mse(double mse) { return mse > 0 ? -10.0 * std::log10(mse) : std::numeric_limits<double>::infinity(); }
+Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data, const TrainerOptions& o) {
+  Fingerprint f = o.fingerprint();
+  f["data"] = hash_tensors({data.target, data.radiance, data.rho_obs, data.dm_weight, data.mask,
+                            data.terms.h.index, data.terms.h.weight});
+  const auto& m = model->options;
+  f["n_c"] = std::to_string(m.n_c());
+  f["channels"] = std::to_string(m.channels());
+  f["n_s"] = std::to_string(m.brdf().n_s());
+  f["n_t"] = std::to_string(m.brdf().n_t());
+  f["shadowing"] = std::to_string(m.brdf().shadowing());
+  f["fresnel"] = std::to_string(m.brdf().fresnel());
+  f["colocated"] = std::to_string(m.brdf().colocated());
+  f["f0"] = str(m.f0());
+  f["trainable_dm"] = std::to_string(m.trainable_dm());
+  f["exact_shadowing"] = std::to_string(m.exact_shadowing());
+  f["dtype"] = c10::toString(model->rp->B.scalar_type());
+  f["batch_size"] = std::to_string(o.batch_size());
+  f["lr"] = str(o.lr());
+  f["lr_basis"] = str(o.lr_basis());
+  f["seed"] = std::to_string(o.seed());
+  return f;
+}
+}  // namespace
+
+double psnr_from_mse(double mse) {
+  return mse > 0 ? -10.0 * std::log10(mse) : std::numeric_limits<double>::infinity();
+}
 
 double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size) {
   torch::NoGradGuard no_grad;
@@ -24,14 +59,55 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
               const std::function<void(const EpochLog&)>& on_epoch) {
   TORCH_CHECK(options.batch_size() >= 1, "fit: batch_size must be >= 1, got ", options.batch_size());
   TORCH_CHECK(options.epochs() >= 0, "fit: epochs must be >= 0, got ", options.epochs());
+  TORCH_CHECK(!options.resume() || !options.checkpoint().empty(), "fit: resume needs a checkpoint path");
   auto gen = at::detail::createCPUGenerator(options.seed());
-  torch::optim::Adam optimiser(model->parameters(), torch::optim::AdamOptions(options.lr()));
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  const int64_t n_s = model->options.brdf().n_s();
+  const double table_scale = std::max(1e-6, model->rp->B.detach().narrow(0, 0, n_s).mean().item<double>());
+  CheckpointMeta meta;
+  meta.basis_lr = options.lr_basis() * table_scale;
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  groups.emplace_back(model->encoder->parameters(), std::make_unique<torch::optim::AdamOptions>(options.lr()));
+  groups.emplace_back(std::vector<torch::Tensor>{model->rp->B},
+                      std::make_unique<torch::optim::AdamOptions>(meta.basis_lr));
+  torch::optim::Adam optimiser(groups, torch::optim::AdamOptions(options.lr()));
+  meta.fingerprint = full_fingerprint(model, data, options);
+
   FitResult result;
+  if (options.resume() && std::ifstream(options.checkpoint()).good()) {
+    meta = load_checkpoint(options.checkpoint(), model, optimiser, gen, meta.fingerprint);
+    // The rate of B* was fixed by the table at the start of the run, not by the table now.
+    static_cast<torch::optim::AdamOptions&>(optimiser.param_groups()[1].options()).lr(meta.basis_lr);
+    result.resumed_from = meta.epoch;
+    for (size_t k = 0; k < meta.loss_history.size(); ++k) {
+      EpochLog l;
+      l.epoch = static_cast<int64_t>(k) + 1;
+      l.loss = meta.loss_history[k];
+      l.psnr_db = psnr_from_mse(l.loss);
+      l.seconds = meta.seconds_history[k];
+      result.history.push_back(l);
+    }
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const double seconds_before = meta.seconds;
+  auto elapsed = [&] {
+    return seconds_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
+  double last_checkpoint_time = elapsed();
+  auto write_checkpoint = [&] {
+    if (options.checkpoint().empty()) return;
+    meta.seconds = elapsed();
+    save_checkpoint(options.checkpoint(), model, optimiser, gen, meta);
+    last_checkpoint_time = meta.seconds;
+  };
+
   const int64_t n_p = data.n_p();
   model->sync_dm();
-  for (int64_t epoch = 1; epoch <= options.epochs(); ++epoch) {
+  result.stop_reason = "epochs";
+  for (int64_t epoch = meta.epoch + 1; epoch <= options.epochs(); ++epoch) {
+    if (options.seconds() > 0 && elapsed() >= options.seconds()) {
+      result.stop_reason = "seconds";
+      break;
+    }
     auto order = torch::randperm(n_p, gen, torch::kInt64);
     for (int64_t s = 0; s < n_p; s += options.batch_size()) {
       auto batch = data.select(order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
@@ -45,16 +121,32 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
     }
     EpochLog log;
     log.epoch = epoch;
-    log.loss = evaluate_mse(model, data, std::max<int64_t>(options.batch_size(), 4096));
+    log.loss = evaluate_mse(model, data);
+    TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
+                "; the last checkpoint (if any) is left as it was");
     log.psnr_db = psnr_from_mse(log.loss);
     log.seconds = elapsed();
     result.history.push_back(log);
+    meta.epoch = epoch;
+    meta.loss_history.push_back(log.loss);
+    meta.seconds_history.push_back(log.seconds);
     if (on_epoch) on_epoch(log);
-    if (options.seconds() > 0 && log.seconds >= options.seconds()) break;
+    const bool by_count = options.checkpoint_epochs() > 0 && epoch % options.checkpoint_epochs() == 0;
+    const bool by_time = options.checkpoint_seconds() > 0 && log.seconds - last_checkpoint_time >= options.checkpoint_seconds();
+    if (by_count || by_time) write_checkpoint();
+    const int64_t pe = options.plateau_epochs();
+    if (pe > 0 && static_cast<int64_t>(result.history.size()) > pe) {
+      const double before = result.history[result.history.size() - 1 - pe].psnr_db;
+      if (log.psnr_db - before < options.plateau_min_db()) {
+        result.stop_reason = "plateau";
+        break;
+      }
+    }
   }
-  result.epochs = static_cast<int64_t>(result.history.size());
+  write_checkpoint();
+  result.epochs = meta.epoch;
   result.seconds = elapsed();
-  result.loss = result.history.empty() ? evaluate_mse(model, data, 4096) : result.history.back().loss;
+  result.loss = result.history.empty() ? evaluate_mse(model, data) : result.history.back().loss;
   result.psnr_db = psnr_from_mse(result.loss);
   return result;
 }

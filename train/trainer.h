@@ -1,7 +1,9 @@
 #pragma once
 // Training the DEN (paper Sec. 4, DESIGN.md 5): Adam over mini-batches of points, DM's copy of B* refreshed from
-// RP after every batch, D >= 0 and k_d >= 0 projected after every step.
+// RP after every batch, D >= 0 and k_d >= 0 projected after every step; stopping by epochs, a time budget or a
+// plateau; checkpoints with exact resume. Deterministic under a seed and a thread count.
 #include <modules/den.h>
+#include <train/checkpoint.h>
 
 #include <functional>
 #include <vector>
@@ -10,20 +12,38 @@ namespace den {
 
 struct TrainerOptions {
   TrainerOptions() = default;
+  /// Total epochs of the run (a resumed run continues up to this count).
   TORCH_ARG(int64_t, epochs) = 30;
-  /// Wall-clock budget in seconds (0: none); training stops after the epoch that crosses it.
+  /// Wall-clock budget of training in seconds, over all resumed parts (0: none); checked after each epoch.
   TORCH_ARG(double, seconds) = 0.0;
+  /// Stop when the training PSNR has not improved by plateau_min_db over this many epochs (0: never).
+  TORCH_ARG(int64_t, plateau_epochs) = 0;
+  TORCH_ARG(double, plateau_min_db) = 0.01;
   /// Points per mini-batch.
   TORCH_ARG(int64_t, batch_size) = 1024;
+  /// Adam learning rate of the encoder.
   TORCH_ARG(double, lr) = 1e-2;
+  /// Adam learning rate of B*, relative to the mean of its NDF entries at the start (Adam's steps have the
+  /// size of the learning rate whatever the gradient's scale, while tables of shiny bases reach values of 100
+  /// and more: a rate in the encoder's units would take thousands of steps to move them).
+  TORCH_ARG(double, lr_basis) = 1e-2;
   TORCH_ARG(uint64_t, seed) = 0;
+  /// Checkpoint file ("" : none), written every checkpoint_epochs epochs (0: not by count), every
+  /// checkpoint_seconds seconds (0: not by time), and at the end.
+  TORCH_ARG(std::string, checkpoint) = "";
+  TORCH_ARG(int64_t, checkpoint_epochs) = 1;
+  TORCH_ARG(double, checkpoint_seconds) = 0.0;
+  /// Continue from `checkpoint` if it exists (refused when its fingerprint differs).
+  TORCH_ARG(bool, resume) = false;
+  /// What a resumed run must match; the trainer adds its own options and a hash of the data.
+  TORCH_ARG(Fingerprint, fingerprint) = Fingerprint();
 };
 
 struct EpochLog {
   int64_t epoch = 0;
   double loss = 0;     ///< training MSE over all valid observations after the epoch
   double psnr_db = 0;  ///< -10 log10(loss)
-  double seconds = 0;  ///< wall time since the start of training
+  double seconds = 0;  ///< training wall time up to the end of the epoch
 };
 
 struct FitResult {
@@ -32,10 +52,12 @@ struct FitResult {
   double psnr_db = 0;
   double seconds = 0;
   int64_t epochs = 0;
+  int64_t resumed_from = 0;  ///< epoch the run was resumed at (0: a fresh run)
+  std::string stop_reason;   ///< "epochs", "seconds" or "plateau"
 };
 
 /// MSE (Eq. 10) of the model over all of `data`, evaluated in batches without gradients.
-double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size);
+double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size = 4096);
 
 /// PSNR in dB for values in [0, 1]: -10 log10(mse).
 double psnr_from_mse(double mse);

@@ -18,6 +18,7 @@ struct FitArgs {
   double seconds = 0;
   int64_t batch_size = 256;
   double lr = 1e-2;
+  double lr_basis = 1e-2;
   uint64_t seed = 0;
   std::string init = "kmeans";
   bool json = false;
@@ -37,7 +38,7 @@ void run_fit(const FitArgs& a, const GlobalOptions& global) {
   model->set_basis(init.B);
   const double psnr_init = psnr_from_mse(evaluate_mse(model, prepared, 4096));
   auto result = fit(model, prepared, TrainerOptions().epochs(a.epochs).seconds(a.seconds).batch_size(a.batch_size)
-                                         .lr(a.lr).seed(a.seed),
+                                         .lr(a.lr).lr_basis(a.lr_basis).seed(a.seed),
                     [&](const EpochLog& l) {
                       std::cerr << "epoch " << l.epoch << "  loss " << l.loss << "  psnr " << l.psnr_db << " dB  "
                                 << l.seconds << " s\n";
@@ -69,7 +70,9 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--epochs", args->epochs, "training epochs")->check(CLI::NonNegativeNumber);
   cmd->add_option("--seconds", args->seconds, "wall-clock budget (0: none)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--batch-size", args->batch_size, "points per mini-batch")->check(CLI::PositiveNumber);
-  cmd->add_option("--lr", args->lr, "Adam learning rate")->check(CLI::PositiveNumber);
+  cmd->add_option("--lr", args->lr, "Adam learning rate of the encoder")->check(CLI::PositiveNumber);
+  cmd->add_option("--lr-basis", args->lr_basis, "Adam learning rate of B*, relative to its mean NDF value")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--seed", args->seed, "seed of the data noise, the initialisation and the batches");
   cmd->add_option("--init", args->init, "kmeans (DEN) or random (RDEN)")->check(CLI::IsMember({"kmeans", "random"}));
   cmd->add_flag("--json", args->json, "print one JSON line");

@@ -1,0 +1,38 @@
+#pragma once
+// Checkpoints of a training run: model, optimiser state, RNG state, epoch, history and a fingerprint of the
+// data and options. Written atomically (a temporary file, then rename), so a crash or SIGKILL at any moment
+// leaves either the previous checkpoint or the new one, never a half-written file.
+#include <modules/den.h>
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace den {
+
+/// What must match for a run to be resumed: "data" (a hash of I, P, L, M) and the options that shape the
+/// optimisation (n_c, n_s, learning rates, batch size, seed, ...), as strings.
+using Fingerprint = std::map<std::string, std::string>;
+
+/// A hash of the observation tensors' bytes and shapes (FNV-1a, 64 bit, as hex).
+std::string hash_tensors(const std::vector<torch::Tensor>& tensors);
+
+struct CheckpointMeta {
+  int64_t epoch = 0;        ///< epochs completed
+  double seconds = 0;       ///< training wall time so far
+  double basis_lr = 0;      ///< the absolute learning rate of B* (set from the initial table's scale)
+  std::vector<double> loss_history;
+  std::vector<double> seconds_history;
+  Fingerprint fingerprint;
+};
+
+/// Write model, optimiser, generator state and meta to `path` atomically.
+void save_checkpoint(const std::string& path, Den& model, torch::optim::Optimizer& optimiser,
+                     const at::Generator& generator, const CheckpointMeta& meta);
+
+/// Read `path` into the model, optimiser and generator. Refuses (c10::Error naming every difference) when the
+/// stored fingerprint differs from `expected`; on refusal nothing is modified.
+CheckpointMeta load_checkpoint(const std::string& path, Den& model, torch::optim::Optimizer& optimiser,
+                               at::Generator& generator, const Fingerprint& expected);
+
+}  // namespace den
