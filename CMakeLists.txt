@@ -14,12 +14,20 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 include(GNUInstallDirs)
 find_package(Torch REQUIRED)
 find_package(OpenMP)
+find_package(nlohmann_json REQUIRED)
+# Image and capture I/O (den/io, den/data/diligent.cpp), all Debian packages: libpng-dev, libopenexr-dev,
+# libmatio-dev. Private: no den header includes them.
+find_package(PNG REQUIRED)
+find_package(OpenEXR 3 CONFIG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 
 file(GLOB DEN_SOURCES CONFIGURE_DEPENDS
   ${PROJECT_SOURCE_DIR}/den/*.cpp ${PROJECT_SOURCE_DIR}/den/*/*.cpp
   ${PROJECT_SOURCE_DIR}/modules/*.cpp ${PROJECT_SOURCE_DIR}/train/*.cpp)
 
-add_library(den ${DEN_SOURCES})
+# Shared, so that the private I/O dependencies below stay private for consumers of den::den.
+add_library(den SHARED ${DEN_SOURCES})
 add_library(den::den ALIAS den)
 target_compile_features(den PUBLIC cxx_std_17)
 set_target_properties(den PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
@@ -27,22 +35,24 @@ target_include_directories(den PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # The imported target, not ${TORCH_LIBRARIES}: no absolute library path leaks into the exported targets.
-target_link_libraries(den PUBLIC torch)
+target_link_libraries(den PUBLIC torch nlohmann_json::nlohmann_json)
+target_link_libraries(den PRIVATE PNG::PNG OpenEXR::OpenEXR PkgConfig::MATIO)
 if(OpenMP_CXX_FOUND)
   target_link_libraries(den PRIVATE OpenMP::OpenMP_CXX)
 endif()
 target_compile_options(den PRIVATE -Wall -Wextra -Wno-unused-parameter)
-# One precompiled header for the library, reused by the tests and the program.
+# Precompiled headers: LibTorch's are most of every translation unit's compile time.
 target_precompile_headers(den PRIVATE <torch/torch.h> <vector> <string> <cmath>)
 
 if(DEN_BUILD_CLI)
   find_package(CLI11 REQUIRED)
-  find_package(nlohmann_json REQUIRED)
   file(GLOB DEN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/cli/*.cpp)
   add_executable(den_cli ${DEN_CLI_SOURCES})
-  set_target_properties(den_cli PROPERTIES OUTPUT_NAME den RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_target_properties(den_cli PROPERTIES OUTPUT_NAME den RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}
+                                           INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
   target_link_libraries(den_cli PRIVATE den CLI11::CLI11 nlohmann_json::nlohmann_json)
-  target_precompile_headers(den_cli REUSE_FROM den)
+  # Own header precompiled: an executable is built -fPIE, the shared library -fPIC, so one PCH cannot serve both.
+  target_precompile_headers(den_cli PRIVATE <torch/torch.h> <CLI/CLI.hpp> <nlohmann/json.hpp>)
   install(TARGETS den_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 
@@ -52,7 +62,7 @@ if(DEN_BUILD_TESTS)
   file(GLOB DEN_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*.cpp)
   add_executable(den_tests ${DEN_TEST_SOURCES})
   target_link_libraries(den_tests PRIVATE den GTest::gtest GTest::gtest_main)
-  target_precompile_headers(den_tests REUSE_FROM den)
+  target_precompile_headers(den_tests PRIVATE <torch/torch.h> <gtest/gtest.h> <vector> <string>)
   target_compile_definitions(den_tests PRIVATE DEN_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   include(GoogleTest)
   gtest_discover_tests(den_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
@@ -71,7 +81,8 @@ endif()
 # Install and export den::den so that another project's find_package(den) works.
 install(TARGETS den EXPORT denTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY den modules train DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
 install(EXPORT denTargets NAMESPACE den:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/den)
 include(CMakePackageConfigHelpers)

@@ -136,4 +136,16 @@ CheckpointMeta load_checkpoint(const std::string& path, Den& model, torch::optim
   return meta;
 }
 
+void load_model_state(const std::string& path, Den& model) {
+  TORCH_CHECK(std::ifstream(path).good(), "checkpoint ", path, " does not exist or cannot be read");
+  torch::serialize::InputArchive archive, model_archive;
+  try {
+    archive.load_from(path);
+    archive.read("model", model_archive);
+    model->load(model_archive);
+  } catch (const c10::Error& e) {
+    TORCH_CHECK(false, "checkpoint ", path, " does not hold a model of these options: ", e.what_without_backtrace());
+  }
+}
+
 }  // namespace den

@@ -35,4 +35,7 @@ void save_checkpoint(const std::string& path, Den& model, torch::optim::Optimize
 CheckpointMeta load_checkpoint(const std::string& path, Den& model, torch::optim::Optimizer& optimiser,
                                at::Generator& generator, const Fingerprint& expected);
 
+/// Only the model's parameters and buffers from a checkpoint (for evaluation).
+void load_model_state(const std::string& path, Den& model);
+
 }  // namespace den

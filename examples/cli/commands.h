@@ -12,6 +12,7 @@ struct GlobalOptions {
 void add_fit_command(CLI::App& app, const GlobalOptions& global);
 void add_gradcheck_command(CLI::App& app, const GlobalOptions& global);
 void add_bench_command(CLI::App& app, const GlobalOptions& global);
+void add_eval_command(CLI::App& app, const GlobalOptions& global);
 
 /// Apply --threads (at::set_num_threads; LibTorch here starts at 1 thread unless told).
 void apply_threads(const GlobalOptions& global);

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", global.threads, "CPU threads (0: all cores)")->check(CLI::NonNegativeNumber);
   den::cli::add_fit_command(app, global);
   den::cli::add_gradcheck_command(app, global);
+  den::cli::add_eval_command(app, global);
   den::cli::add_bench_command(app, global);
   try {
     app.parse(argc, argv);

@@ -1,0 +1,96 @@
+#include <den/io/files.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+namespace den {
+namespace {
+
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\v'; }
+
+std::string trim(const std::string& s) {
+  size_t b = 0, e = s.size();
+  while (b < e && is_space(s[b])) ++b;
+  while (e > b && is_space(s[e - 1])) --e;
+  return s.substr(b, e - b);
+}
+
+}  // namespace
+
+bool is_regular_file(const std::string& path) {
+  std::error_code ec;
+  return std::filesystem::is_regular_file(path, ec);
+}
+
+std::vector<TextLine> read_text_lines(const std::string& path) {
+  std::ifstream in(path);
+  TORCH_CHECK(in.good(), path, ": cannot open the file (", is_regular_file(path) ? "not readable" : "missing",
+              ")");
+  std::vector<TextLine> lines;
+  std::string line;
+  int64_t number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    auto t = trim(line);
+    if (!t.empty()) lines.push_back({number, std::move(t)});
+  }
+  TORCH_CHECK(!in.bad(), path, ": read error after line ", number);
+  return lines;
+}
+
+torch::Tensor read_numeric_table(const std::string& path, int64_t columns, torch::ScalarType dtype) {
+  TORCH_CHECK(columns >= 1, "read_numeric_table: columns must be >= 1, got ", columns);
+  TORCH_CHECK(dtype == torch::kFloat32 || dtype == torch::kFloat64,
+              "read_numeric_table: dtype must be float32 or float64, got ", dtype);
+  const auto lines = read_text_lines(path);
+  TORCH_CHECK(!lines.empty(), path, ": the file is empty; expected rows of ", columns, " numbers");
+  std::vector<double> values;
+  values.reserve(lines.size() * columns);
+  for (const auto& line : lines) {
+    const std::string& s = line.text;
+    int64_t count = 0;
+    size_t pos = 0;
+    while (pos < s.size()) {
+      while (pos < s.size() && (is_space(s[pos]) || s[pos] == ',')) ++pos;
+      if (pos >= s.size()) break;
+      size_t end = pos;
+      while (end < s.size() && !is_space(s[end]) && s[end] != ',') ++end;
+      const std::string token = s.substr(pos, end - pos);
+      // strtod must consume the whole token: "1.5x" or "abc" is an error, not 1.5 or 0.
+      char* stop = nullptr;
+      errno = 0;
+      const double v = std::strtod(token.c_str(), &stop);
+      TORCH_CHECK(stop != token.c_str() && *stop == '\0' && errno != ERANGE && std::isfinite(v), path, " line ",
+                  line.number, ": '", token, "' is not a finite number; expected ", columns, " numbers per row");
+      values.push_back(v);
+      ++count;
+      pos = end;
+    }
+    TORCH_CHECK(count == columns, path, " line ", line.number, ": found ", count, " values; expected ", columns,
+                " numbers per row");
+  }
+  const auto rows = static_cast<int64_t>(lines.size());
+  return torch::from_blob(values.data(), {rows, columns}, torch::kFloat64).to(dtype).clone();
+}
+
+std::string temporary_path(const std::string& path) { return path + ".tmp"; }
+
+void commit_file(const std::string& temporary, const std::string& path) {
+  std::error_code ec;
+  std::filesystem::rename(temporary, path, ec);
+  if (ec) {
+    discard_file(temporary);
+    TORCH_CHECK(false, path, ": cannot move the finished temporary ", temporary, " into place: ", ec.message());
+  }
+}
+
+void discard_file(const std::string& temporary) noexcept {
+  std::error_code ec;
+  std::filesystem::remove(temporary, ec);
+}
+
+}  // namespace den
