@@ -64,6 +64,11 @@ if(DEN_BUILD_TESTS)
   target_link_libraries(den_tests PRIVATE den GTest::gtest GTest::gtest_main)
   target_precompile_headers(den_tests PRIVATE <torch/torch.h> <gtest/gtest.h> <vector> <string>)
   target_compile_definitions(den_tests PRIVATE DEN_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  if(DEN_BUILD_CLI)
+    # The resume test kills a real den process mid-run.
+    target_compile_definitions(den_tests PRIVATE DEN_CLI_PATH="$<TARGET_FILE:den_cli>")
+    add_dependencies(den_tests den_cli)
+  endif()
   include(GoogleTest)
   gtest_discover_tests(den_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
   # den as a package: install, then build examples/consumer with find_package(den).

@@ -23,6 +23,8 @@ torch::Tensor random_basis(int64_t n_s, int64_t n_c, int64_t C, at::Generator& g
 }
 }  // namespace
 
+void PrintTo(const LayerCase& c, std::ostream* os) { *os << c.name; }
+
 LayerCase random_layer_case(int64_t n_p, int64_t m, int64_t n_c, int64_t C, const BrdfOptions& brdf,
                             torch::ScalarType dtype, uint64_t seed) {
   auto gen = at::detail::createCPUGenerator(seed);

@@ -5,6 +5,7 @@
 // tests.
 #include <den/data/observations.h>
 
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,9 @@ struct LayerCase {
   /// drown the step in round-off. The Eq. 11 checks still run there (that forward is linear or quadratic).
   bool exact_fd_resolvable = true;
 };
+
+/// Printed as its name (GoogleTest finds this by argument-dependent lookup for parameterised tests).
+void PrintTo(const LayerCase& c, std::ostream* os);
 
 /// Random, geometrically valid observations (normals within 75 degrees of the view, an orthographic view
 /// o = (0, 0, 1), lights within 70 degrees), B* of tabulated Beckmann lobes plus noise, z on the simplex.

@@ -3,6 +3,8 @@
 // ../shared when it is present (shapes, ranges, normal orientation, Lambertian agreement, 8-bit vs 16-bit).
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <den/data/diligent.h>
 #include <den/io/mat.h>
 #include <den/io/png.h>
@@ -24,27 +26,8 @@ namespace fs = std::filesystem;
 // ---------------------------------------------------------------------------------------------------------
 // A tiny synthetic folder in the DiLiGenT layout.
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static std::atomic<int> counter{0};
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path = fs::temp_directory_path() / ("den_diligent_" + std::to_string(::getpid()) + "_" +
-                                        std::string(info ? info->name() : "x") + "_" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
-};
-
-void write_text(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
+using TempDir = den::test::TempDir;
+using den::test::write_text;
 
 constexpr int64_t kH = 6, kW = 5, kM = 4;
 

@@ -2,6 +2,8 @@
 // tables, and that bad files give a c10::Error naming the file.
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <den/io/exr.h>
 #include <den/io/files.h>
 #include <den/io/mat.h>
@@ -17,28 +19,8 @@
 namespace {
 namespace fs = std::filesystem;
 
-// A fresh directory under the system temp dir, removed with everything in it at scope exit.
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static std::atomic<int> counter{0};
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path = fs::temp_directory_path() / ("den_io_" + std::to_string(::getpid()) + "_" +
-                                        std::string(info ? info->name() : "x") + "_" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
-};
-
-void write_text(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
+using TempDir = den::test::TempDir;
+using den::test::write_text;
 
 // f() throws c10::Error whose message contains every one of `parts`.
 void expect_error_with(const std::function<void()>& f, const std::vector<std::string>& parts) {

@@ -56,4 +56,21 @@ BasisMatch match_bases(const torch::Tensor& z_est_in, const torch::Tensor& z_tru
   return m;
 }
 
+SvbrdfError compare_svbrdf(const torch::Tensor& z_est, const torch::Tensor& B_est, const torch::Tensor& z_true,
+                           const torch::Tensor& B_true, double max_theta_h) {
+  auto blend = [](const torch::Tensor& z, const torch::Tensor& B) {  // [n_p, n_s + 1, C]
+    return torch::einsum("pc,kcd->pkd", {z.to(torch::kFloat64), B.to(torch::kFloat64)});
+  };
+  auto est = blend(z_est, B_est), truth = blend(z_true, B_true);
+  const int64_t n_s = B_true.size(0) - 1;
+  SvbrdfError e;
+  auto kd_est = est.select(1, n_s), kd_true = truth.select(1, n_s);
+  e.kd_rel_err = ((kd_est - kd_true).abs().mean() / kd_true.abs().mean().clamp_min(1e-12)).item<double>();
+  const auto theta = ndf_sample_angles(n_s);
+  const int64_t k_max = std::max<int64_t>(1, (theta <= max_theta_h).sum().item<int64_t>());
+  auto d_est = est.narrow(1, 0, k_max), d_true = truth.narrow(1, 0, k_max);
+  e.ndf_rel_err = ((d_est - d_true).norm() / d_true.norm().clamp_min(1e-12)).item<double>();
+  return e;
+}
+
 }  // namespace den

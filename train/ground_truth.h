@@ -19,4 +19,16 @@ struct BasisMatch {
 BasisMatch match_bases(const torch::Tensor& z_est, const torch::Tensor& z_true, const torch::Tensor& B_est,
                        const torch::Tensor& B_true);
 
+/// The per-point SVBRDF against the truth, which unlike the bases themselves is identifiable: a blend of bases
+/// can be re-expressed by other non-negative bases and weights that render identically, while the per-point
+/// blended table sum_c z_xc B_c cannot.
+struct SvbrdfError {
+  double kd_rel_err = 0;   ///< mean over points and channels of |k_d(x) est - true|, over the mean true k_d
+  double ndf_rel_err = 0;  ///< |D(x) est - true| / |D(x) true| (L2 over points, channels and the samples with
+                           ///< theta_h <= max_theta_h, where every point has observations)
+};
+
+SvbrdfError compare_svbrdf(const torch::Tensor& z_est, const torch::Tensor& B_est, const torch::Tensor& z_true,
+                           const torch::Tensor& B_true, double max_theta_h);
+
 }  // namespace den

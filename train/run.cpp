@@ -68,7 +68,11 @@ nlohmann::json metrics(Den& model, const Split& s, const Capture& c) {
   }
   if (c.z_true.defined() && c.z_true.size(1) == model->options.n_c()) {
     auto m = match_bases(z, c.z_true, model->rp->B.detach(), c.B_true);
-    j["ground_truth"] = {{"z_mae", m.z_mae}, {"kd_rel_err", m.kd_rel_err}, {"ks_rel_err", m.ks_rel_err}};
+    // theta_h <= 20 degrees: the part of the NDF that every point of the built-in capture observes.
+    auto sv = compare_svbrdf(z, model->rp->B.detach(), c.z_true, c.B_true, 20.0 * M_PI / 180.0);
+    j["ground_truth"] = {{"basis_z_mae", m.z_mae},          {"basis_kd_rel_err", m.kd_rel_err},
+                         {"basis_ks_rel_err", m.ks_rel_err}, {"point_kd_rel_err", sv.kd_rel_err},
+                         {"point_ndf_rel_err", sv.ndf_rel_err}};
   }
   return j;
 }

@@ -34,6 +34,7 @@ Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data,
   f["lr"] = str(o.lr());
   f["lr_basis"] = str(o.lr_basis());
   f["seed"] = std::to_string(o.seed());
+  f["smoothness"] = str(o.smoothness());
   return f;
 }
 }  // namespace
@@ -109,19 +110,32 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
       break;
     }
     auto order = torch::randperm(n_p, gen, torch::kInt64);
+    double sse = 0;
+    int64_t values = 0;
     for (int64_t s = 0; s < n_p; s += options.batch_size()) {
       auto batch = data.select(order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
-      if (batch.n_values() == 0) continue;  // nothing to fit in an all-masked batch
+      const int64_t n = batch.n_values();
+      if (n == 0) continue;  // nothing to fit in an all-masked batch
       auto out = model->forward(batch);
       auto loss = reconstruction_loss(out.rendered, batch);
+      auto objective = loss;
+      if (options.smoothness() > 0) {
+        auto D = model->rp->B.narrow(0, 0, n_s);
+        auto d2 = D.narrow(0, 2, n_s - 2) - 2 * D.narrow(0, 1, n_s - 2) + D.narrow(0, 0, n_s - 2);
+        objective = loss + options.smoothness() * d2.pow(2).mean() / D.detach().pow(2).mean().clamp_min(1e-12);
+      }
       optimiser.zero_grad();
-      loss.backward();
+      objective.backward();
       optimiser.step();
       model->project();  // D >= 0, k_d >= 0, and DM's copy of B* refreshed
+      sse += loss.item<double>() * static_cast<double>(n);
+      values += n;
     }
     EpochLog log;
     log.epoch = epoch;
-    log.loss = evaluate_mse(model, data);
+    // The epoch's loss: the batches' losses as they were trained on (a full pass afterwards would cost another
+    // forward over all points; the final metrics are evaluated separately).
+    log.loss = sse / static_cast<double>(std::max<int64_t>(1, values));
     TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
                 "; the last checkpoint (if any) is left as it was");
     log.psnr_db = psnr_from_mse(log.loss);
@@ -146,7 +160,7 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
   write_checkpoint();
   result.epochs = meta.epoch;
   result.seconds = elapsed();
-  result.loss = result.history.empty() ? evaluate_mse(model, data) : result.history.back().loss;
+  result.loss = evaluate_mse(model, data);
   result.psnr_db = psnr_from_mse(result.loss);
   return result;
 }

@@ -28,6 +28,10 @@ struct TrainerOptions {
   /// and more: a rate in the encoder's units would take thousands of steps to move them).
   TORCH_ARG(double, lr_basis) = 1e-2;
   TORCH_ARG(uint64_t, seed) = 0;
+  /// Weight of a smoothness prior on the NDF tables: lambda * mean((second difference of D along u)^2) /
+  /// mean(D^2), scale-free. A real NDF is smooth in u, while samples that only a few training lights reach
+  /// can otherwise fit noise and generalise worse to new lights (0: off, the paper's loss).
+  TORCH_ARG(double, smoothness) = 0.0;
   /// Checkpoint file ("" : none), written every checkpoint_epochs epochs (0: not by count), every
   /// checkpoint_seconds seconds (0: not by time), and at the end.
   TORCH_ARG(std::string, checkpoint) = "";
@@ -41,14 +45,14 @@ struct TrainerOptions {
 
 struct EpochLog {
   int64_t epoch = 0;
-  double loss = 0;     ///< training MSE over all valid observations after the epoch
+  double loss = 0;     ///< training MSE of the epoch's batches, each at the moment it was trained on
   double psnr_db = 0;  ///< -10 log10(loss)
   double seconds = 0;  ///< training wall time up to the end of the epoch
 };
 
 struct FitResult {
   std::vector<EpochLog> history;
-  double loss = 0;
+  double loss = 0;     ///< MSE over all of the data after the last epoch
   double psnr_db = 0;
   double seconds = 0;
   int64_t epochs = 0;

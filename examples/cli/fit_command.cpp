@@ -9,8 +9,9 @@ namespace den::cli {
 namespace {
 struct FitArgs {
   std::string data, out, init = "kmeans";
-  int64_t n_c = 9, epochs = 60, batch_size = 256, test_stride = 8, drop_first = 0, plateau = 0;
-  double seconds = 0, lr = 1e-2, lr_basis = 1e-2;
+  // Defaults: a DiLiGenT object fits within 2 minutes on 2 cores (the budget stops it first).
+  int64_t n_c = 9, epochs = 200, batch_size = 1024, test_stride = 8, drop_first = 0, plateau = 0;
+  double seconds = 100, lr = 1e-2, lr_basis = 1e-2, smoothness = 0;
   uint64_t seed = 0;
   bool resume = false, json = false, no_progress = false;
   int64_t checkpoint_epochs = 1;
@@ -36,6 +37,8 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--lr", a->lr, "Adam learning rate of the encoder")->check(CLI::PositiveNumber);
   cmd->add_option("--lr-basis", a->lr_basis, "Adam learning rate of B*, relative to its mean NDF value")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--smoothness", a->smoothness, "weight of the NDF smoothness prior (0: off)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--checkpoint-epochs", a->checkpoint_epochs, "checkpoint every N epochs (0: not by count)");
   cmd->add_option("--checkpoint-seconds", a->checkpoint_seconds, "checkpoint every S seconds (0: not by time)");
   cmd->add_flag("--resume", a->resume, "continue from the checkpoint in --out");
@@ -51,6 +54,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
                        .batch_size(a->batch_size)
                        .lr(a->lr)
                        .lr_basis(a->lr_basis)
+                       .smoothness(a->smoothness)
                        .seed(a->seed)
                        .checkpoint_epochs(a->checkpoint_epochs)
                        .checkpoint_seconds(a->checkpoint_seconds);

@@ -1,0 +1,131 @@
+// Checkpoints: N epochs, stop, resume, N more gives the same tensors as 2N epochs uninterrupted, also after the
+// process was killed with SIGKILL mid-run; resuming with other options is refused with what differs.
+#include <gtest/gtest.h>
+
+#include <train/checkpoint.h>
+#include <train/run.h>
+
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+extern char** environ;
+
+namespace {
+namespace fs = std::filesystem;
+
+fs::path scratch(const std::string& name) {
+  auto p = fs::temp_directory_path() / ("den_resume_" + std::to_string(::getpid()) + "_" + name);
+  fs::remove_all(p);
+  return p;
+}
+
+den::RunOptions options(const fs::path& out, int64_t epochs) {
+  return den::RunOptions().out(out.string()).n_c(3).progress(false).trainer(
+      den::TrainerOptions().epochs(epochs).batch_size(256).seed(5));
+}
+
+/// The model tensors of a finished run's checkpoint.
+std::vector<torch::Tensor> model_tensors(const fs::path& out) {
+  auto model = den::Den(den::DenOptions(3, 3));
+  den::load_model_state((out / "checkpoint.pt").string(), model);
+  std::vector<torch::Tensor> t;
+  for (const auto& p : model->named_parameters()) t.push_back(p.value().clone());
+  for (const auto& b : model->named_buffers()) t.push_back(b.value().clone());
+  return t;
+}
+
+void expect_identical(const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_TRUE(torch::equal(a[k], b[k])) << "tensor " << k << " differs";
+}
+
+class Resume : public ::testing::Test {
+ protected:
+  void SetUp() override { at::set_num_threads(2); }  // the same thread count in every run compared
+};
+
+TEST_F(Resume, StopAndResumeEqualsUninterrupted) {
+  auto whole = scratch("whole"), parts = scratch("parts");
+  auto ref = den::run_fit(options(whole, 6));
+  den::run_fit(options(parts, 3));
+  auto resumed = den::run_fit(options(parts, 6).resume(true));
+  EXPECT_EQ(resumed["resumed_from"], 3);
+  EXPECT_EQ(resumed["epochs"], 6);
+  expect_identical(model_tensors(whole), model_tensors(parts));
+  EXPECT_EQ(ref["psnr_db"].get<double>(), resumed["psnr_db"].get<double>());
+  fs::remove_all(whole);
+  fs::remove_all(parts);
+}
+
+TEST_F(Resume, ResumeAfterSigkillEqualsUninterrupted) {
+#ifndef DEN_CLI_PATH
+  GTEST_SKIP() << "built without the den program (DEN_BUILD_CLI=OFF): nothing to kill";
+#else
+  auto whole = scratch("whole_kill"), killed = scratch("killed");
+  const int64_t epochs = 40;
+  den::run_fit(options(whole, epochs));
+  fs::create_directories(killed);
+  std::vector<std::string> args = {DEN_CLI_PATH, "--threads", "2", "fit", "--out", killed.string(), "--nc", "3",
+                                   "--epochs", std::to_string(epochs), "--batch-size", "256", "--seed", "5",
+                                   "--no-progress", "--test-images", "8"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid;
+  ASSERT_EQ(posix_spawn(&pid, DEN_CLI_PATH, nullptr, nullptr, argv.data(), environ), 0);
+  // Kill it as soon as a checkpoint exists: mid-run, with most epochs still to go.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (!fs::exists(killed / "checkpoint.pt") && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_TRUE(fs::exists(killed / "checkpoint.pt")) << "the child wrote no checkpoint";
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the child finished before it could be killed: the test proves nothing";
+  auto resumed = den::run_fit(options(killed, epochs).resume(true));
+  EXPECT_GT(resumed["resumed_from"].get<int64_t>(), 0);
+  EXPECT_LT(resumed["resumed_from"].get<int64_t>(), epochs);
+  expect_identical(model_tensors(whole), model_tensors(killed));
+  fs::remove_all(whole);
+  fs::remove_all(killed);
+#endif
+}
+
+TEST_F(Resume, RefusesOtherOptionsAndSaysWhatDiffers) {
+  auto out = scratch("refuse");
+  den::run_fit(options(out, 2));
+  try {
+    den::run_fit(options(out, 4).n_c(4).resume(true));
+    FAIL() << "resuming with another n_c was accepted";
+  } catch (const c10::Error& e) {
+    const std::string msg = e.what_without_backtrace();
+    EXPECT_NE(msg.find("n_c: checkpoint 3, now 4"), std::string::npos) << msg;
+  }
+  try {
+    auto o = options(out, 4).resume(true);
+    o.trainer(den::TrainerOptions(o.trainer()).lr(0.5));
+    den::run_fit(o);
+    FAIL() << "resuming with another learning rate was accepted";
+  } catch (const c10::Error& e) {
+    EXPECT_NE(std::string(e.what_without_backtrace()).find("lr:"), std::string::npos);
+  }
+  fs::remove_all(out);
+}
+
+TEST_F(Resume, CheckpointWriteIsAtomic) {
+  // A checkpoint is replaced by rename: no temporary file is left, and the previous one stays readable.
+  auto out = scratch("atomic");
+  den::run_fit(options(out, 2));
+  EXPECT_TRUE(fs::exists(out / "checkpoint.pt"));
+  EXPECT_FALSE(fs::exists(out / "checkpoint.pt.tmp"));
+  EXPECT_NO_THROW(model_tensors(out));
+  fs::remove_all(out);
+}
+
+}  // namespace
