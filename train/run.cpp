@@ -192,8 +192,11 @@ Den make_model(int64_t n_c, int64_t channels, const BrdfOptions& brdf, double f0
 }
 }  // namespace
 
-nlohmann::json run_fit(const RunOptions& o) {
-  auto capture = load_capture(o.data(), CaptureOptions().drop_first(o.drop_first()).brdf(o.brdf()).seed(o.trainer().seed()));
+nlohmann::json run_fit(const RunOptions& options) {
+  auto capture =
+      load_capture(options.data(), CaptureOptions().drop_first(options.drop_first()).brdf(options.brdf()).seed(options.trainer().seed()));
+  auto o = options;
+  if (o.n_c() <= 0) o.n_c(capture.z_true.defined() ? capture.z_true.size(1) : 9);
   auto split = split_capture(capture, o.test_stride());
   auto model = make_model(o.n_c(), capture.obs.channels(), capture.brdf, capture.f0, o.trainer().seed());
   auto train_obs = select_images(capture.obs, split.train);

@@ -15,7 +15,8 @@ struct RunOptions {
   RunOptions() = default;
   TORCH_ARG(std::string, data) = "";     ///< DiLiGenT folder; "" = built-in synthetic capture
   TORCH_ARG(std::string, out) = "";      ///< output folder ("" = write nothing)
-  TORCH_ARG(int64_t, n_c) = 9;
+  /// Number of bases; 0: the capture's known number (the synthetic sphere's 3), else 9.
+  TORCH_ARG(int64_t, n_c) = 0;
   TORCH_ARG(InitMethod, init) = InitMethod::KMeans;
   TORCH_ARG(int64_t, test_stride) = 8;   ///< every test_stride-th image held out (0: none)
   TORCH_ARG(int64_t, drop_first) = 0;

@@ -10,7 +10,7 @@ namespace {
 struct FitArgs {
   std::string data, out, init = "kmeans";
   // Defaults: a DiLiGenT object fits within 2 minutes on 2 cores (the budget stops it first).
-  int64_t n_c = 9, epochs = 200, batch_size = 1024, test_stride = 8, drop_first = 0, plateau = 0;
+  int64_t n_c = 0, epochs = 200, batch_size = 1024, test_stride = 8, drop_first = 0, plateau = 0;
   double seconds = 100, lr = 1e-2, lr_basis = 1e-2, smoothness = 0;
   uint64_t seed = 0;
   bool resume = false, json = false, no_progress = false;
@@ -24,7 +24,8 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("fit", "Fit the DEN to a capture (default: the built-in synthetic sphere)");
   cmd->add_option("--data", a->data, "DiLiGenT folder (default: the built-in synthetic capture)");
   cmd->add_option("--out", a->out, "output folder: metrics.json, checkpoint, basis tables, weight map, images");
-  cmd->add_option("--nc", a->n_c, "number of basis BRDFs")->check(CLI::PositiveNumber);
+  cmd->add_option("--nc", a->n_c, "number of basis BRDFs (default: 9; the built-in capture's 3)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--epochs", a->epochs, "training epochs (total, a resumed run included)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--seconds", a->seconds, "training time budget in seconds (0: none)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--plateau", a->plateau, "stop when PSNR gained < 0.01 dB over this many epochs (0: never)");
