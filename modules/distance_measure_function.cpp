@@ -9,9 +9,7 @@ torch::Tensor DistanceMeasureFunction::forward(torch::autograd::AutogradContext*
                                                const torch::Tensor& f0, const torch::Tensor& rho_obs,
                                                const torch::Tensor& dm_weight, const ObservationTerms& terms,
                                                const BrdfTables& tables) {
-  check_basis(B, f0, terms.options);
-  ShadowTables st;
-  if (terms.options.shadowing()) st = shadow_tables(B.narrow(0, 0, terms.options.n_s()), tables);
+  const auto st = detail::held_shadow_tables(B, f0, terms, tables);
   ctx->save_for_backward({B, f0, rho_obs, dm_weight});
   detail::save_terms(ctx->saved_data, terms, st);
   return distance_measure_forward(B, f0, terms, st, rho_obs, dm_weight);

@@ -1,5 +1,6 @@
 #include <modules/reprojection_function.h>
 
+#include <den/util/checks.h>
 #include <modules/kernels.h>
 #include <modules/saved_terms.h>
 
@@ -9,9 +10,8 @@ torch::Tensor ReProjectionFunction::forward(torch::autograd::AutogradContext* ct
                                             const torch::Tensor& B, const torch::Tensor& f0,
                                             const torch::Tensor& radiance, const ObservationTerms& terms,
                                             const BrdfTables& tables) {
-  check_basis(B, f0, terms.options);
-  ShadowTables st;
-  if (terms.options.shadowing()) st = shadow_tables(B.narrow(0, 0, terms.options.n_s()), tables);
+  const auto st = detail::held_shadow_tables(B, f0, terms, tables);
+  check_finite(z, "z");
   ctx->save_for_backward({z, B, f0, radiance});
   detail::save_terms(ctx->saved_data, terms, st);
   return reprojection_forward(z, B, f0, terms, st, radiance);

@@ -260,3 +260,26 @@ TEST(ErrorColocated, OneColumnPWithoutColocated) {
 }
 
 }  // namespace
+
+namespace {
+TEST(ErrorLayers, NanInBOrZIsRefusedByTheLayers) {
+  auto c = den::random_layer_case(4, 3, 2, 3, den::BrdfOptions().n_s(8).n_t(4), torch::kFloat64, 1);
+  auto obs = den::prepare(c.obs, c.brdf);
+  auto tables = den::make_brdf_tables(8, 4, torch::kFloat64);
+  auto B = c.B.clone();
+  B[0][0][0] = std::numeric_limits<double>::quiet_NaN();
+  auto expect_names = [](const std::function<void()>& f, const std::string& name) {
+    try {
+      f();
+      ADD_FAILURE() << "no error for NaN in " << name;
+    } catch (const c10::Error& e) {
+      EXPECT_NE(std::string(e.what_without_backtrace()).find(name + " "), std::string::npos) << e.what();
+    }
+  };
+  expect_names([&] { den::reprojection(c.z, B, c.f0, obs.radiance, obs.terms, tables); }, "B");
+  expect_names([&] { den::distance_measure_layer(B, c.f0, obs.rho_obs, obs.dm_weight, obs.terms, tables); }, "B");
+  auto z = c.z.clone();
+  z[0][0] = std::numeric_limits<double>::infinity();
+  expect_names([&] { den::reprojection(z, c.B, c.f0, obs.radiance, obs.terms, tables); }, "z");
+}
+}  // namespace
