@@ -19,6 +19,8 @@ TEST(FitSynthetic, RecoversTheKnownSvbrdf) {
   EXPECT_GE(j.at("psnr_test_db").get<double>(), 58.0);
   EXPECT_LE(gt.at("point_kd_rel_err").get<double>(), 0.06);
   EXPECT_LE(gt.at("point_ndf_rel_err").get<double>(), 0.30);
+  // A convex sphere casts no shadows: no observation should look like one once the fit is good.
+  EXPECT_EQ(j.at("error_breakdown").at("shadow_like_fraction").get<double>(), 0.0);
 }
 
 TEST(FitSynthetic, EvalRecomputesTheFitMetrics) {

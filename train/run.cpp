@@ -54,10 +54,27 @@ double mse_of(const torch::Tensor& rendered, const PreparedObservations& obs) {
   return (rendered - obs.target).pow(2).sum().item<double>() / static_cast<double>(std::max<int64_t>(1, obs.n_values()));
 }
 
+/// Where the training error sits: observations that are far darker than the model renders them (I < I^ / 4,
+/// with I^ above 0.02) behave like cast shadows, which the model does not represent.
+nlohmann::json error_breakdown(const torch::Tensor& rendered, const PreparedObservations& obs) {
+  auto err2 = (rendered - obs.target).pow(2);
+  auto lum_r = rendered.mean(-1), lum_i = obs.target.mean(-1);
+  auto dark = obs.mask & (lum_r > 0.02) & (lum_i < 0.25 * lum_r);
+  const double total = err2.sum().item<double>();
+  const double dark_sse = (err2 * dark.unsqueeze(-1)).sum().item<double>();
+  const double n_valid = obs.mask.sum().item<double>(), n_dark = dark.sum().item<double>();
+  const double rest_mse = (total - dark_sse) / std::max(1.0, (n_valid - n_dark) * obs.channels());
+  return {{"shadow_like_fraction", n_dark / std::max(1.0, n_valid)},
+          {"shadow_like_sse_share", total > 0 ? dark_sse / total : 0.0},
+          {"psnr_without_shadow_like_db", psnr_from_mse(rest_mse)}};
+}
+
 nlohmann::json metrics(Den& model, const Split& s, const Capture& c) {
   auto z = encode_all(model, s.prep_train);
-  const double mse = mse_of(render_all(model, z, s.prep_train), s.prep_train);
-  nlohmann::json j = {{"psnr_db", psnr_from_mse(mse)}, {"rmse", std::sqrt(mse)}};
+  auto rendered = render_all(model, z, s.prep_train);
+  const double mse = mse_of(rendered, s.prep_train);
+  nlohmann::json j = {{"psnr_db", psnr_from_mse(mse)}, {"rmse", std::sqrt(mse)},
+                      {"error_breakdown", error_breakdown(rendered, s.prep_train)}};
   if (!s.test.empty()) {
     const double mse_test = mse_of(render_all(model, z, s.prep_test), s.prep_test);
     j["psnr_test_db"] = psnr_from_mse(mse_test);
