@@ -1,6 +1,7 @@
 #include <train/capture.h>
 
 #include <den/data/diligent.h>
+#include <den/data/geometry.h>
 #include <den/data/synthetic.h>
 
 #include <algorithm>
@@ -9,10 +10,16 @@ namespace den {
 
 Capture load_capture(const std::string& data, const CaptureOptions& options) {
   Capture c;
-  if (data.empty()) {
-    auto s = make_synthetic_capture(SyntheticOptions().n_c(3).seed(options.seed()).brdf(options.brdf()));
-    c.name = "synthetic";
-    c.source = "built-in synthetic sphere (3 materials, 40 directional lights)";
+  if (data.empty() || data == "builtin" || data == "builtin:colocated") {
+    const bool colocated = data == "builtin:colocated";
+    auto s = make_synthetic_capture(SyntheticOptions()
+                                        .n_c(3)
+                                        .seed(options.seed())
+                                        .rig(colocated ? SyntheticRig::Colocated : SyntheticRig::Directional)
+                                        .brdf(BrdfOptions(options.brdf()).colocated(colocated)));
+    c.name = colocated ? "synthetic-colocated" : "synthetic";
+    c.source = colocated ? "built-in synthetic sphere (3 materials, 40 co-located flash views)"
+                         : "built-in synthetic sphere (3 materials, 40 directional lights)";
     c.obs = s.obs;
     c.brdf = s.brdf;
     c.f0 = s.f0[0].item<double>();
@@ -21,6 +28,10 @@ Capture load_capture(const std::string& data, const CaptureOptions& options) {
     c.pixel_index = s.pixel_index;
     c.B_true = s.B_true;
     c.z_true = s.z_true;
+    if (!colocated) {
+      c.normals = s.normals;
+      c.light_dirs = s.light_dirs;
+    }
     for (int64_t j = 0; j < s.obs.m(); ++j) c.image_names.push_back("light" + std::to_string(j));
     return c;
   }
@@ -34,6 +45,52 @@ Capture load_capture(const std::string& data, const CaptureOptions& options) {
   c.pixel_index = d.pixel_index;
   c.image_names = d.image_names;
   c.bit_depth = d.bit_depth;
+  c.normals = d.normals;
+  c.light_dirs = d.light_dirs;
+  c.saturated = d.saturated;
+  return c;
+}
+
+Capture perturb_normals(const Capture& capture, double amplitude_deg, uint64_t seed) {
+  TORCH_CHECK(capture.normals.defined() && capture.light_dirs.defined() && !capture.brdf.colocated(),
+              "perturb_normals: ", capture.source, " has no normals and light directions of a directional rig");
+  TORCH_CHECK(amplitude_deg >= 0 && amplitude_deg < 90, "perturb_normals: amplitude must be in [0, 90) degrees, got ",
+              amplitude_deg);
+  Capture c = capture;
+  auto n = capture.normals.to(torch::kFloat64);
+  auto gen = at::detail::createCPUGenerator(seed);
+  auto theta = torch::acos(n.select(1, 2).clamp(-1.0, 1.0));
+  auto phi = torch::atan2(n.select(1, 1), n.select(1, 0));
+  auto delta = (torch::rand({n.size(0)}, gen, torch::dtype(torch::kFloat64)) * 2 - 1) * (amplitude_deg * M_PI / 180.0);
+  // Keep the normal facing the camera: a polar angle past 90 degrees would turn the point away from the view.
+  auto theta_new = (theta + delta).clamp(0.0, 89.9 * M_PI / 180.0);
+  auto n_new = torch::stack({torch::sin(theta_new) * torch::cos(phi), torch::sin(theta_new) * torch::sin(phi),
+                             torch::cos(theta_new)}, 1);
+  auto wi = capture.light_dirs.to(torch::kFloat64).unsqueeze(0);          // [1, m, 3]
+  auto wo = torch::tensor({0.0, 0.0, 1.0}, torch::kFloat64).view({1, 1, 3});
+  auto P = cosines_from_directions(n_new.unsqueeze(1), wi, wo);           // [n_p, m, 4]
+  auto M = (P.select(2, 0) > kMinDmCosine) & (P.select(2, 1) > 0);
+  if (capture.saturated.defined()) M = M & ~capture.saturated;
+  c.obs.P = P.to(capture.obs.P.scalar_type()).contiguous();
+  c.obs.M = M.contiguous();
+  c.normals = n_new.to(capture.normals.scalar_type());
+  return c;
+}
+
+Capture expand_colocated(const Capture& capture) {
+  if (!capture.brdf.colocated()) return capture;
+  Capture c = capture;
+  auto cos_i = capture.obs.P.select(2, 0);
+  c.obs.P = torch::stack({cos_i, cos_i, cos_i, torch::ones_like(cos_i)}, 2).contiguous();
+  c.brdf.colocated(false);
+  return c;
+}
+
+Capture with_dtype(const Capture& capture, torch::ScalarType dtype) {
+  Capture c = capture;
+  c.obs.I = capture.obs.I.to(dtype);
+  c.obs.P = capture.obs.P.to(dtype);
+  c.obs.L = capture.obs.L.to(dtype);
   return c;
 }
 

@@ -20,6 +20,10 @@ struct Capture {
   std::vector<std::string> image_names;
   torch::Tensor B_true, z_true;  ///< the known answer (synthetic only)
   int bit_depth = 0;             ///< 8 or 16 for quantised captures, 0 for float
+  /// The geometry P was computed from (directional rigs, orthographic view o = (0, 0, 1)): [n_p, 3] unit
+  /// normals and [m, 3] unit directions to the lights; undefined for a co-located capture.
+  torch::Tensor normals, light_dirs;
+  torch::Tensor saturated;       ///< [n_p, m] bool: observations masked as saturated (undefined: none)
 };
 
 struct CaptureOptions {
@@ -30,8 +34,23 @@ struct CaptureOptions {
   TORCH_ARG(uint64_t, seed) = 0;
 };
 
-/// `data` empty: the built-in synthetic capture (seeded); otherwise a DiLiGenT folder.
+/// `data` empty (or "builtin"): the built-in synthetic capture (seeded); "builtin:colocated": the same
+/// materials under a co-located (flash) rig; otherwise a DiLiGenT folder.
 Capture load_capture(const std::string& data, const CaptureOptions& options);
+
+/// The capture with every normal's polar angle (from the view axis) perturbed by uniform noise in
+/// [-amplitude, amplitude] degrees (clamped to [0, 89.9] degrees; azimuth kept), seeded, and P and M recomputed
+/// from the perturbed normals as a user holding those normals would (M: i.n and o.n above the loaders' floor,
+/// not saturated). The paper's normal-noise experiment (Sec. 5.5). Needs normals and light_dirs.
+Capture perturb_normals(const Capture& capture, double amplitude_deg, uint64_t seed);
+
+/// A co-located capture (P [n_p, m, 1]) as a general one: P [n_p, m, 4] = (i.n, i.n, i.n, 1) and
+/// brdf.colocated(false), so the model evaluates every term the co-located simplification drops. The trade
+/// table measures what the simplification saves on the same data.
+Capture expand_colocated(const Capture& capture);
+
+/// The capture's observations in another floating dtype (float32 or float64).
+Capture with_dtype(const Capture& capture, torch::ScalarType dtype);
 
 /// Images j with j % stride == stride - 1 are held out (stride 8: every 8th image); stride 0: none.
 std::vector<int64_t> held_out_images(int64_t m, int64_t stride);

@@ -1,6 +1,6 @@
 #pragma once
-// den fit and den eval as library calls: load a capture, hold out images, initialise, train with checkpoints,
-// evaluate, and write the outputs.
+// den fit and den eval as library calls: load a capture, hold out images, fit it with DEN (initialise, train
+// with checkpoints) or a baseline (IO, DSC, ACLS: train/baseline.h), evaluate, and write the outputs.
 #include <train/capture.h>
 #include <train/init.h>
 #include <train/trainer.h>
@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include <string>
+#include <vector>
 
 namespace den {
 
@@ -15,18 +16,34 @@ struct RunOptions {
   RunOptions() = default;
   TORCH_ARG(std::string, data) = "";     ///< DiLiGenT folder; "" = built-in synthetic capture
   TORCH_ARG(std::string, out) = "";      ///< output folder ("" = write nothing)
-  /// Number of bases; 0: the capture's known number (the synthetic sphere's 3), else 9.
+  /// "den" (k-means start), "rden" (random start), or a baseline: "io", "dsc", "acls".
+  TORCH_ARG(std::string, method) = "den";
+  /// Number of bases; 0: ACLS 3, else the capture's known number (the synthetic sphere's 3), else 9.
   TORCH_ARG(int64_t, n_c) = 0;
   TORCH_ARG(InitMethod, init) = InitMethod::KMeans;
   TORCH_ARG(int64_t, test_stride) = 8;   ///< every test_stride-th image held out (0: none)
   TORCH_ARG(int64_t, drop_first) = 0;
   TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
+  /// DEN's training; for a baseline, epochs() caps its iterations and seconds() its time.
   TORCH_ARG(TrainerOptions, trainer) = TrainerOptions();
+  /// DEN's exact forward (autograd through S) instead of the Eq. 11 backward: slower, the trade table's row.
+  TORCH_ARG(bool, exact_shadowing) = false;
+  /// Floating dtype of the observations and the model (float32 or float64).
+  TORCH_ARG(torch::ScalarType, dtype) = torch::kFloat32;
+  /// Perturb the normals' polar angles by uniform noise of this amplitude in degrees before fitting
+  /// (perturb_normals; 0: the capture's own normals). Seeded by the trainer's seed.
+  TORCH_ARG(double, normal_noise_deg) = 0.0;
+  /// A co-located capture fitted with the general model (expand_colocated): the trade table's baseline row.
+  TORCH_ARG(bool, general_model) = false;
   TORCH_ARG(bool, resume) = false;
   TORCH_ARG(bool, progress) = true;
 };
 
-/// Everything den fit prints and writes to metrics.json.
+/// The methods run_fit knows.
+const std::vector<std::string>& fit_methods();
+
+/// Everything den fit writes to metrics.json, and "trace": [[seconds, training mse], ...] (DEN: each epoch's
+/// running batch loss; a baseline: its loss after each half-step).
 nlohmann::json run_fit(const RunOptions& options);
 
 /// Recompute the metrics of a saved model (an output folder of run_fit) on `data` ("" = the data it was fitted

@@ -84,13 +84,14 @@ TableLookup shadow_lookup(const torch::Tensor& cos_theta, int64_t n_t) {
 ShadowTables shadow_tables(const torch::Tensor& D, const BrdfTables& tables) {
   check_shape(D, "D", {tables.n_s, -1, -1}, "[n_s, n_c, C]");
   const auto dtype = D.scalar_type();
-  auto q = tables.q.to(dtype);
   auto A = tables.A.to(dtype);
   auto flat = D.reshape({tables.n_s, -1});  // [n_s, n_c * C]
-  auto ks = torch::matmul(q.unsqueeze(0), flat).reshape({D.size(1), D.size(2)});
   auto lambda = torch::matmul(A, flat).reshape({tables.n_t, D.size(1), D.size(2)});
-  ks = ks + kShadowRegulariser * tables.q_unit.to(dtype);
   lambda = lambda + kShadowRegulariser * tables.A_unit.to(dtype).reshape({tables.n_t, 1, 1});
+  // k_s = Lambda(n): A's last row is q (mu = 1 is the last node). Taking it from the same product, instead of a
+  // separate q . D, makes S(n) = k_s / Lambda(n) = 1 to the bit whatever order the BLAS sums in (a 1 x n_s
+  // product and an n_t x n_s one can round differently).
+  auto ks = lambda.select(0, tables.n_t - 1).clone();
   return {ks, lambda};
 }
 

@@ -1,5 +1,5 @@
 // `den bench ...`: performance measurements. Each measurement is a sub-subcommand of `bench`, added by its own
-// add_*_bench function below; only `backward` exists so far.
+// add_*_bench function: `backward` here; `convergence`, `trade` and `normal-noise` in their own files.
 //
 // `den bench backward`: forward + backward of the RP and DM layers, explicit backward (the custom autograd
 // Functions) against autograd through the plain-tensor reference of the same forward (DESIGN.md 4), on the same
@@ -318,6 +318,9 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   auto* bench = app.add_subcommand("bench", "Performance measurements");
   bench->require_subcommand(1);
   add_backward_bench(*bench, global);
+  add_convergence_bench(*bench, global);
+  add_trade_bench(*bench, global);
+  add_normal_noise_bench(*bench, global);
 }
 
 }  // namespace den::cli

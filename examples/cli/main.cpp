@@ -1,6 +1,8 @@
 // den: SVBRDF estimation with the Deep Embedding Network. `den --help` lists the subcommands.
 #include "commands.h"
 
+#include <den/util/allocator.h>
+
 #include <torch/torch.h>
 
 #include <iostream>
@@ -14,6 +16,7 @@ void apply_threads(const GlobalOptions& global) {
 }  // namespace den::cli
 
 int main(int argc, char** argv) {
+  den::tune_allocator();  // large tensor temporaries reuse heap pages (den/util/allocator.h)
   CLI::App app{"den: spatially-varying BRDFs from photographs with the Deep Embedding Network (Kim & Lee 2022)"};
   app.require_subcommand(1);
   den::cli::GlobalOptions global;

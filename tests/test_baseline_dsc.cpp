@@ -1,0 +1,291 @@
+// DSC baseline (DESIGN.md 7): per-cluster Cook-Torrance fits recover the synthetic capture's Beckmann materials.
+#include <gtest/gtest.h>
+
+#include <den/data/synthetic.h>
+#include <train/baseline_dsc.h>
+
+#include <chrono>
+#include <cmath>
+
+namespace {
+
+const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
+using Mat = den::SyntheticMaterial;
+
+// Three Beckmann materials on the Regions layout (pie slices), distinct albedos so the diffuse k-means separates
+// them; k_s chosen so the highlights peak near 0.5-0.9 with F0 = 0.04.
+std::vector<Mat> beckmann_materials() {
+  return {{Mat::Lobe::Beckmann, 0.15, 5.0, {{0.40, 0.06, 0.05}}},
+          {Mat::Lobe::Beckmann, 0.30, 8.0, {{0.12, 0.50, 0.14}}},
+          {Mat::Lobe::Beckmann, 0.50, 12.0, {{0.50, 0.58, 0.80}}}};
+}
+
+// Built once (0.25 s) and shared by the tests.
+const den::SyntheticCapture& beckmann_capture() {
+  static const den::SyntheticCapture cap = den::make_synthetic_capture(den::SyntheticOptions()
+                                         .n_c(3)
+                                         .materials(beckmann_materials())
+                                         .layout(den::SyntheticLayout::Regions)
+                                         .resolution(40)
+                                         .m(40)
+                                         .dtype(torch::kFloat64));
+  return cap;
+}
+
+double psnr(const torch::Tensor& render, const den::Observations& obs) {
+  auto M = obs.M.to(torch::kFloat64).unsqueeze(-1);
+  auto sse = ((render.to(torch::kFloat64) - obs.I.to(torch::kFloat64)) * M).pow(2).sum().item<double>();
+  auto mse = sse / (obs.M.sum().item<double>() * static_cast<double>(obs.channels()));
+  return -10.0 * std::log10(mse);
+}
+
+}  // namespace
+
+TEST(DscFit, RecoversBeckmannRoughnessPerCluster) {
+  auto cap = beckmann_capture();
+  const auto t0 = std::chrono::steady_clock::now();
+  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0).f0(0.04));
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(fit->method(), "dsc");
+  EXPECT_EQ(fit->n_c(), 3);
+  EXPECT_EQ(fit->stop_reason, "converged");
+  ASSERT_GE(fit->trace.size(), 2u);
+  EXPECT_GE(fit->iterations, 1);
+  // The fit lowers the diffuse-only start's error by orders of magnitude.
+  EXPECT_LT(fit->trace.back().mse, 1e-3 * fit->trace.front().mse);
+
+  auto state = fit->state();
+  auto labels = state.at("labels");
+  auto truth = cap.z_true.argmax(1);
+  auto w = fit->weights();
+  EXPECT_EQ(w.sizes(), (std::vector<int64_t>{cap.obs.n_p(), 3}));
+  EXPECT_TRUE(torch::allclose(w.sum(1), torch::ones({cap.obs.n_p()}, kF64)));
+  auto mats = beckmann_materials();
+  std::vector<int64_t> used;
+  for (int64_t c = 0; c < 3; ++c) {
+    auto members = labels.masked_select(truth == c);
+    ASSERT_GT(members.numel(), 0);
+    const int64_t k = std::get<0>(torch::mode(members)).item<int64_t>();  // majority cluster of material c
+    EXPECT_EQ(std::count(used.begin(), used.end(), k), 0) << "two materials share cluster " << k;
+    used.push_back(k);
+    // Noise-free Regions capture: the diffuse clusters are the materials exactly.
+    EXPECT_EQ((members == k).sum().item<int64_t>(), members.numel());
+    const double alpha = state.at("alpha")[k].item<double>();
+    const double rel = std::abs(alpha / mats[c].alpha - 1.0);
+    const auto kd_true = torch::tensor({mats[c].k_d[0], mats[c].k_d[1], mats[c].k_d[2]}, kF64);
+    const double kd_err = (state.at("kd")[k] - kd_true).abs().max().item<double>();
+    const double ks_rel = (state.at("ks")[k] / mats[c].k_s - 1.0).abs().max().item<double>();
+    std::printf("  material %lld: alpha %.4f (true %.2f, rel err %.2e), k_d err %.2e, k_s rel err %.2e\n",
+                static_cast<long long>(c), alpha, mats[c].alpha, rel, kd_err, ks_rel);
+    // Measured (seed 0): alpha rel err 7.5e-4 / 2.7e-4 / 3.6e-6, k_d err <= 2.3e-4, k_s rel err <= 6.8e-4 (the
+    // capture's table interpolant and Ashikhmin quadrature differ from the analytic lobe and Smith G1 by about
+    // that much). The brief's bound is 10 % on alpha; these are 5-10 times the measured errors.
+    EXPECT_LT(rel, 0.10);
+    EXPECT_LT(rel, 5e-3);
+    EXPECT_LT(kd_err, 2e-3);
+    EXPECT_LT(ks_rel, 5e-3);
+  }
+  auto j = fit->parameters();
+  EXPECT_EQ(j.at("clusters").size(), 3u);
+  EXPECT_EQ(j.at("clusters")[0].at("k_d").size(), 3u);
+  std::printf("  fit seconds %.3f, iterations %lld\n", seconds, static_cast<long long>(fit->iterations));
+}
+
+TEST(DscFit, RenderReproducesTheCapture) {
+  auto cap = beckmann_capture();
+  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0));
+  auto I = fit->render(cap.obs);
+  ASSERT_EQ(I.sizes(), cap.obs.I.sizes());
+  EXPECT_EQ(I.scalar_type(), torch::kFloat64);
+  EXPECT_TRUE(torch::isfinite(I).all().item<bool>());
+  EXPECT_TRUE((I.masked_select(~cap.obs.M.unsqueeze(-1).expand_as(I)) == 0).all().item<bool>());
+  const double db = psnr(I, cap.obs);
+  // The trace's last MSE is the training MSE of this render.
+  EXPECT_NEAR(-10.0 * std::log10(fit->trace.back().mse), db, 1e-6);
+  std::printf("  training PSNR %.2f dB\n", db);
+  // Measured 88.9 dB: the residual is the capture's tabulated-lobe and table-shadowing error, not the fit.
+  EXPECT_GT(db, 80.0);
+
+  // Relighting: a capture with other lights (same points) is rendered as well as the training one.
+  auto other = den::make_synthetic_capture(den::SyntheticOptions()
+                                               .n_c(3)
+                                               .materials(beckmann_materials())
+                                               .resolution(40)
+                                               .m(17)
+                                               .max_light_angle(70.0)
+                                               .dtype(torch::kFloat64));
+  const double db_test = psnr(fit->render(other.obs), other.obs);
+  std::printf("  relit PSNR %.2f dB\n", db_test);
+  // Measured 88.4 dB (lights out to 70 degrees, trained within 55).
+  EXPECT_GT(db_test, 80.0);
+}
+
+TEST(DscFit, NoisyQuantisedCaptureStaysClose) {
+  // Pixel noise sigma 0.01 and 8-bit quantisation (clipped to [0, 1], so the shiny highlights saturate).
+  auto cap = den::make_synthetic_capture(den::SyntheticOptions()
+                                             .n_c(3)
+                                             .materials(beckmann_materials())
+                                             .resolution(40)
+                                             .m(40)
+                                             .noise_sigma(0.01)
+                                             .bits(8)
+                                             .seed(5));
+  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0));
+  EXPECT_EQ(cap.obs.I.scalar_type(), torch::kFloat32);
+  EXPECT_EQ(fit->render(cap.obs).scalar_type(), torch::kFloat32);
+  auto labels = fit->state().at("labels");
+  auto truth = cap.z_true.argmax(1);
+  auto mats = beckmann_materials();
+  for (int64_t c = 0; c < 3; ++c) {
+    const int64_t k = std::get<0>(torch::mode(labels.masked_select(truth == c))).item<int64_t>();
+    const double rel = std::abs(fit->state().at("alpha")[k].item<double>() / mats[c].alpha - 1.0);
+    std::printf("  noisy material %lld: alpha rel err %.2e\n", static_cast<long long>(c), rel);
+    EXPECT_LT(rel, 0.10);
+    EXPECT_LT(rel, 0.01);  // measured <= 1.7e-3
+  }
+  const double db = psnr(fit->render(cap.obs).to(torch::kFloat64), cap.obs);
+  std::printf("  noisy training PSNR %.2f dB (noise floor %.2f dB)\n", db, -20.0 * std::log10(0.01));
+  EXPECT_GT(db, 38.0);
+}
+
+TEST(DscFit, ReassignmentSeparatesEqualAlbedos) {
+  // Two materials of the same colour that differ only in their lobe: k-means on the diffuse estimate cannot
+  // tell them apart, the BRDF-error reassignment (Lensch et al.) has to.
+  std::vector<Mat> mats = {{Mat::Lobe::Beckmann, 0.12, 4.0, {{0.3, 0.3, 0.3}}},
+                           {Mat::Lobe::Beckmann, 0.40, 4.0, {{0.3, 0.3, 0.3}}}};
+  auto cap = den::make_synthetic_capture(
+      den::SyntheticOptions().n_c(2).materials(mats).resolution(32).m(40).dtype(torch::kFloat64));
+  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(2).seed(0));
+  auto one_pass = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(2).seed(0).max_iterations(1));
+  auto truth = cap.z_true.argmax(1);
+  auto agreement = [&](const den::FittedSvbrdf& f) {
+    auto l = f.state().at("labels");
+    const double same = (l == truth).to(torch::kFloat64).mean().item<double>();
+    return std::max(same, 1.0 - same);  // up to the clusters' order
+  };
+  std::printf("  label agreement: k-means %.3f, after %lld passes %.3f (%s); MSE %.3e -> %.3e\n",
+              agreement(*one_pass), static_cast<long long>(fit->iterations), agreement(*fit),
+              fit->stop_reason.c_str(), one_pass->trace.back().mse, fit->trace.back().mse);
+  EXPECT_EQ(one_pass->stop_reason, "iterations");
+  EXPECT_LE(fit->trace.back().mse, one_pass->trace.back().mse);
+  // Measured: k-means 0.534, after 5 passes 0.979 with MSE 1.1e-3 -> 2.0e-9. The points left over are ones whose
+  // observations the two BRDFs render alike (no highlight of either lobe reaches them): they keep their label.
+  EXPECT_LT(agreement(*one_pass), 0.8);
+  EXPECT_GT(agreement(*fit), 0.95);
+  EXPECT_LT(fit->trace.back().mse, 1e-6);
+  auto alpha = std::get<0>(fit->state().at("alpha").sort());
+  EXPECT_NEAR(alpha[0].item<double>(), 0.12, 0.012);
+  EXPECT_NEAR(alpha[1].item<double>(), 0.40, 0.04);
+}
+
+TEST(DscFit, GreyColocatedCaptureFits) {
+  // Co-located rig: P is [n_p, m, 1] (i = o = h, i.h = 1); grey: C = 1. The capture folds F0 into its table and
+  // the fit folds it into k_s F0, so k_s still comes out as the material's.
+  auto cap = den::make_synthetic_capture(den::SyntheticOptions()
+                                             .rig(den::SyntheticRig::Colocated)
+                                             .n_points(600)
+                                             .m(30)
+                                             .n_c(3)
+                                             .channels(1)
+                                             .materials(beckmann_materials())
+                                             .dtype(torch::kFloat64));
+  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(1));
+  const double db = psnr(fit->render(cap.obs), cap.obs);
+  std::printf("  co-located grey PSNR %.2f dB\n", db);
+  EXPECT_GT(db, 85.0);  // measured 94.1 dB
+  auto alpha = std::get<0>(fit->state().at("alpha").sort());
+  auto mats = beckmann_materials();
+  for (int64_t c = 0; c < 3; ++c) EXPECT_NEAR(alpha[c].item<double>(), mats[c].alpha, 0.1 * mats[c].alpha);
+}
+
+TEST(DscState, RoundTripAndBadStateNamesTheField) {
+  auto cap = beckmann_capture();
+  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0).max_iterations(1));
+  auto state = fit->state();
+  auto loaded = den::load_dsc(state);
+  EXPECT_EQ(loaded->method(), "dsc");
+  EXPECT_TRUE(torch::equal(loaded->render(cap.obs), fit->render(cap.obs)));
+  EXPECT_TRUE(torch::equal(loaded->weights(), fit->weights()));
+  EXPECT_EQ(loaded->parameters(), fit->parameters());
+
+  auto expect_error = [](std::map<std::string, torch::Tensor> s, const std::string& needle) {
+    try {
+      den::load_dsc(s);
+      ADD_FAILURE() << "no error for " << needle;
+    } catch (const c10::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  auto missing = state;
+  missing.erase("alpha");
+  expect_error(missing, "'alpha'");
+  auto bad_ks = state;
+  bad_ks["ks"] = torch::zeros({3, 2}, kF64);
+  expect_error(bad_ks, "'ks' must be [3, 3]");
+  auto bad_labels = state;
+  bad_labels["labels"] = torch::full({5}, 7, torch::kInt64);
+  expect_error(bad_labels, "'labels'");
+  auto bad_f0 = state;
+  bad_f0["f0"] = torch::zeros({2}, kF64);
+  expect_error(bad_f0, "'f0' must be [3]");
+  // Rendering other points than the fitted ones is an error naming obs.I.
+  den::Observations few{cap.obs.I.narrow(0, 0, 10), cap.obs.P.narrow(0, 0, 10), cap.obs.L.narrow(0, 0, 10),
+                        cap.obs.M.narrow(0, 0, 10)};
+  EXPECT_THROW(loaded->render(few), c10::Error);
+}
+
+TEST(DscModel, NormalisedBeckmannAndSmithMatchTheProjectModel) {
+  // With i = o = n and F0 = 1 the specular factor is D / 4: check D against den::beckmann_ndf and its
+  // normalisation, integral of D (h.n) dw = 2 pi integral D cos sin dtheta = 1.
+  const int64_t N = 20000;
+  auto theta = (torch::arange(N, kF64) + 0.5) * (M_PI / 2 / N);
+  auto one = torch::ones({N}, kF64);
+  for (double alpha : {0.05, 0.15, 0.5, 1.0}) {
+    auto a = torch::full({1}, alpha, kF64);
+    auto D = 4.0 * den::cook_torrance_specular(one, one, torch::cos(theta), one, a, torch::ones({1}, kF64));
+    EXPECT_TRUE(torch::allclose(D, den::beckmann_ndf(theta, alpha), 1e-10, 1e-12)) << alpha;
+    const double integral = (D * torch::cos(theta) * torch::sin(theta)).sum().item<double>() * 2 * M_PI *
+                            (M_PI / 2 / N);
+    EXPECT_NEAR(integral, 1.0, 1e-4) << alpha;
+  }
+  // Smith G1 of the Beckmann lobe vs the project's Ashikhmin shadowing of its table (DESIGN.md 3): the same
+  // quantity, up to the table's interpolation.
+  const double alpha = 0.3;
+  auto tables = den::make_brdf_tables(90, 64, torch::kFloat64);
+  auto D = den::tabulate_ndf(90, [&](const torch::Tensor& t) { return den::beckmann_ndf(t, alpha); });
+  auto cos_k = torch::linspace(0.05, 1.0, 20, kF64);
+  auto S = den::shadowing(cos_k, D.view({90, 1, 1}), tables).view({20});
+  // G1(i) / (i.n) with o = h = n: spec = D(0) G1(i) / (i.n) F / 4.
+  auto ones = torch::ones({20}, kF64);
+  auto spec = den::cook_torrance_specular(cos_k, ones, ones, ones, torch::full({1}, alpha, kF64),
+                                          torch::ones({1}, kF64));
+  auto G1 = spec * 4.0 / den::beckmann_ndf(torch::zeros({1}, kF64), alpha) * cos_k;
+  const double err = (G1 - S).abs().max().item<double>();
+  std::printf("  max |Smith G1 - Ashikhmin S| = %.2e\n", err);
+  EXPECT_LT(err, 5e-3);
+}
+
+TEST(DscModel, FiniteAtExtremeGeometry) {
+  // cos = 0 (grazing light, grazing view, h at the horizon), exactly 1, and negatives clamped to 0.
+  auto c = torch::tensor({0.0, 1e-12, 1e-3, 0.5, 1.0, -0.2, 1.0 + 1e-12}, kF64);
+  for (double alpha : {0.02, 0.3, 1.0}) {
+    auto a = torch::full({1}, alpha, kF64), f0 = torch::full({1}, 0.04, kF64);
+    auto combos = torch::cartesian_prod({c, c, c, c});  // [7^4, 4]
+    auto s = den::cook_torrance_specular(combos.select(1, 0), combos.select(1, 1), combos.select(1, 2),
+                                         combos.select(1, 3), a, f0);
+    EXPECT_TRUE(torch::isfinite(s).all().item<bool>()) << alpha;
+    EXPECT_TRUE((s >= 0).all().item<bool>()) << alpha;
+  }
+  // A fitted model rendered at such geometry: finite everywhere, zero where masked or i.n <= 0.
+  auto cap = beckmann_capture();
+  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0).max_iterations(1));
+  const int64_t n_p = cap.obs.n_p(), m = 7;
+  auto P = c.view({1, m, 1}).expand({n_p, m, 4}).contiguous();
+  den::Observations ext{torch::zeros({n_p, m, 3}, kF64), P, torch::ones({n_p, m, 3}, kF64),
+                        torch::ones({n_p, m}, torch::kBool)};
+  auto I = fit->render(ext);
+  EXPECT_TRUE(torch::isfinite(I).all().item<bool>());
+  EXPECT_TRUE((I.select(1, 0) == 0).all().item<bool>());  // i.n = 0: no irradiance
+  den::Observations colocated{ext.I, P.narrow(2, 0, 1).contiguous(), ext.L, ext.M};
+  EXPECT_TRUE(torch::isfinite(fit->render(colocated)).all().item<bool>());
+}

@@ -1,0 +1,337 @@
+// ACLS baseline (Alldrin et al. 2008 style, DESIGN.md 7): bivariate tabulated bases, alternating exact NNLS.
+#include <train/baseline_acls.h>
+
+#include <den/solve/nonnegative_qp.h>
+#include <den/util/checks.h>
+#include <train/init.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace den {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
+// Observations per chunk of the accumulations: the table step's outer products are (4 n_c)^2 values per
+// observation and channel, so 2^14 observations bound a chunk to ~60 MB at n_c = 3, C = 3.
+constexpr int64_t kChunkObservations = int64_t{1} << 14;
+
+// The bilinear lookup of every observation into the (theta_h, theta_d) grid: 4 cell indices a * n_d + b and
+// their weights, [n_p, m, 4] each.
+struct Lookup {
+  torch::Tensor cell;    // int64
+  torch::Tensor weight;  // float64, sums to 1 over the last dimension
+};
+
+Lookup grid_lookup(const torch::Tensor& P, int64_t n_h, int64_t n_d) {
+  // Cosines clamped to [0, 1]: below the horizon the observation is masked anyway, and the clamp keeps every
+  // lookup inside the table (acos of a rounding excess over 1 would be NaN).
+  torch::Tensor cos_h, cos_d;
+  if (P.size(2) == 1) {  // co-located: h = i, so h.n = i.n, and i.h = 1
+    cos_h = P.select(2, 0).clamp(0.0, 1.0);
+    cos_d = torch::ones_like(cos_h);
+  } else {
+    cos_h = P.select(2, 2).clamp(0.0, 1.0);
+    cos_d = P.select(2, 3).clamp(0.0, 1.0);
+  }
+  auto theta_h = torch::acos(cos_h), theta_d = torch::acos(cos_d);
+  // Continuous grid coordinates: u = sqrt(theta_h / (pi/2)) (n_h - 1), v = theta_d / (pi/2) (n_d - 1).
+  auto u = torch::sqrt(theta_h / (M_PI / 2)).clamp(0.0, 1.0) * static_cast<double>(n_h - 1);
+  auto v = (theta_d / (M_PI / 2)).clamp(0.0, 1.0) * static_cast<double>(n_d - 1);
+  // The lower corner stops at n - 2 so that the upper one exists; the weight is then 1 at the last sample.
+  auto a0 = u.floor().clamp(0, static_cast<double>(n_h - 2));
+  auto b0 = v.floor().clamp(0, static_cast<double>(n_d - 2));
+  auto tu = (u - a0).clamp(0.0, 1.0), tv = (v - b0).clamp(0.0, 1.0);
+  auto a = a0.to(torch::kInt64), b = b0.to(torch::kInt64);
+  Lookup l;
+  l.cell = torch::stack({a * n_d + b, (a + 1) * n_d + b, a * n_d + b + 1, (a + 1) * n_d + b + 1}, 2);
+  l.weight = torch::stack({(1 - tu) * (1 - tv), tu * (1 - tv), (1 - tu) * tv, tu * tv}, 2);
+  return l;
+}
+
+// The training (or rendering) data in float64.
+struct Data {
+  torch::Tensor Y;  // [n_p, m, C] target, zero where masked
+  torch::Tensor R;  // [n_p, m, C] radiance L (i.n) M: the factor from reflectance to pixel
+  torch::Tensor M;  // [n_p, m] bool
+  Lookup lookup;
+};
+
+Data make_data(const Observations& obs, int64_t n_h, int64_t n_d) {
+  Data d;
+  d.M = obs.M;
+  auto Mf = obs.M.to(torch::kFloat64).unsqueeze(-1);
+  auto I = obs.I.to(torch::kFloat64);
+  auto P = obs.P.to(torch::kFloat64);
+  auto cos_i = P.select(2, 0).clamp(0.0, 1.0).unsqueeze(-1);
+  d.Y = (I * Mf).contiguous();
+  d.R = (obs.L.to(torch::kFloat64).expand_as(I) * cos_i * Mf).contiguous();
+  d.lookup = grid_lookup(P, n_h, n_d);
+  return d;
+}
+
+// Point ranges [begin, end) of about kChunkObservations observations each.
+std::vector<std::pair<int64_t, int64_t>> point_chunks(int64_t n_p, int64_t m) {
+  const int64_t step = std::max<int64_t>(1, kChunkObservations / std::max<int64_t>(m, 1));
+  std::vector<std::pair<int64_t, int64_t>> out;
+  for (int64_t p = 0; p < n_p; p += step) out.emplace_back(p, std::min(n_p, p + step));
+  return out;
+}
+
+// The bases' values at the observations of points [p0, p1): [p1 - p0, m, C, n_c]. tables [n_c, C, n_h, n_d].
+torch::Tensor basis_values(const torch::Tensor& tables, const Lookup& l, int64_t p0, int64_t p1) {
+  const int64_t n_c = tables.size(0), C = tables.size(1);
+  auto flat = tables.reshape({n_c * C, -1});  // [n_c C, cells]
+  auto cell = l.cell.narrow(0, p0, p1 - p0), weight = l.weight.narrow(0, p0, p1 - p0);  // [np, m, 4]
+  auto vals = flat.index_select(1, cell.reshape({-1})).view({n_c, C, cell.size(0), cell.size(1), 4});
+  auto f = (vals * weight.unsqueeze(0).unsqueeze(0)).sum(-1);  // [n_c, C, np, m]
+  return f.permute({2, 3, 1, 0});
+}
+
+// Rendered pixels [n_p, m, C] of weights w [n_p, n_c] and tables.
+torch::Tensor render_data(const Data& d, const torch::Tensor& w, const torch::Tensor& tables) {
+  auto out = torch::zeros_like(d.R);
+  for (auto [p0, p1] : point_chunks(d.R.size(0), d.R.size(1))) {
+    auto f = basis_values(tables, d.lookup, p0, p1);                       // [np, m, C, n_c]
+    auto rho = (f * w.narrow(0, p0, p1 - p0).view({p1 - p0, 1, 1, -1})).sum(-1);
+    out.narrow(0, p0, p1 - p0).copy_(rho * d.R.narrow(0, p0, p1 - p0));
+  }
+  return out;
+}
+
+// Training MSE: squared error over valid values / (valid observations x C).
+double training_mse(const Data& d, const torch::Tensor& w, const torch::Tensor& tables) {
+  const double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
+  if (n_values == 0) return 0.0;
+  return (render_data(d, w, tables) - d.Y).pow(2).sum().item<double>() / n_values;
+}
+
+// w step: per point, min over w >= 0 of sum_{j, k} (y_jk - R_jk sum_c w_c f_ck(j))^2. w0 warm-starts.
+torch::Tensor weight_step(const Data& d, const torch::Tensor& tables, const torch::Tensor& w0) {
+  const int64_t n_p = d.Y.size(0), n_c = tables.size(0);
+  auto H = torch::zeros({n_p, n_c, n_c}, kF64);
+  auto g = torch::zeros({n_p, n_c}, kF64);
+  for (auto [p0, p1] : point_chunks(n_p, d.Y.size(1))) {
+    auto A = basis_values(tables, d.lookup, p0, p1) * d.R.narrow(0, p0, p1 - p0).unsqueeze(-1);  // [np,m,C,n_c]
+    auto Af = A.reshape({p1 - p0, -1, n_c});
+    H.narrow(0, p0, p1 - p0).copy_(torch::bmm(Af.transpose(1, 2), Af));
+    g.narrow(0, p0, p1 - p0).copy_(torch::bmm(Af.transpose(1, 2), d.Y.narrow(0, p0, p1 - p0).reshape({p1 - p0, -1, 1})).squeeze(2));
+  }
+  return solve_nonnegative_qp(H, g, NonnegativeQp::Bounds, w0).x;
+}
+
+// The first-difference smoothness matrix of one channel's unknowns (n_c tables of n_h x n_d, flattened as
+// c * n_h n_d + a n_d + b): sum over neighbouring cells (i, j) of (f_i - f_j)^2 = f^T S f. [K, K] float64.
+torch::Tensor smoothness_matrix(int64_t n_c, int64_t n_h, int64_t n_d) {
+  const int64_t cells = n_h * n_d, K = n_c * cells;
+  std::vector<int64_t> from, to;
+  for (int64_t c = 0; c < n_c; ++c)
+    for (int64_t a = 0; a < n_h; ++a)
+      for (int64_t b = 0; b < n_d; ++b) {
+        const int64_t i = c * cells + a * n_d + b;
+        if (a + 1 < n_h) from.push_back(i), to.push_back(i + n_d);
+        if (b + 1 < n_d) from.push_back(i), to.push_back(i + 1);
+      }
+  auto fi = torch::tensor(from, torch::kInt64), ti = torch::tensor(to, torch::kInt64);
+  auto S = torch::zeros({K * K}, kF64);
+  auto ones = torch::ones({fi.numel()}, kF64);
+  S.index_add_(0, fi * K + fi, ones).index_add_(0, ti * K + ti, ones);
+  S.index_add_(0, fi * K + ti, -ones).index_add_(0, ti * K + fi, -ones);
+  return S.view({K, K});
+}
+
+// Table step: per channel k, min over f >= 0 of sum_obs (y_k - R_k sum_c w_c sum_q beta_q f_ck[cell_q])^2
+// + lambda_k f^T S f. The normal equations are accumulated per chunk of valid observations: each observation's
+// row of the design matrix has 4 n_c non-zeros u = w_c beta_q at columns c * cells + cell_q, so it adds
+// R_k^2 u u^T to H_k and R_k y_k u to g_k (index_add of the small outer products; duplicate columns, where a
+// lookup sits on the table's edge, add up as they should).
+torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Tensor& tables0,
+                         const torch::Tensor& S, double smoothness) {
+  const int64_t n_c = tables0.size(0), C = tables0.size(1), n_h = tables0.size(2), n_d = tables0.size(3);
+  const int64_t cells = n_h * n_d, K = n_c * cells, Q = 4 * n_c;
+  auto H = torch::zeros({C, K * K}, kF64);
+  auto g = torch::zeros({C, K}, kF64);
+  const int64_t m = d.Y.size(1);
+  auto col_offset = (torch::arange(n_c, torch::kInt64) * cells).view({1, n_c, 1});
+  for (auto [p0, p1] : point_chunks(d.Y.size(0), m)) {
+    const int64_t np = p1 - p0;
+    auto valid = d.M.narrow(0, p0, np).reshape({-1}).nonzero().squeeze(1);
+    if (valid.numel() == 0) continue;
+    auto point = valid.div(m, "floor") + p0;                                              // [N]
+    auto cell = d.lookup.cell.narrow(0, p0, np).reshape({-1, 4}).index_select(0, valid);  // [N, 4]
+    auto beta = d.lookup.weight.narrow(0, p0, np).reshape({-1, 4}).index_select(0, valid);
+    auto r = d.R.narrow(0, p0, np).reshape({-1, C}).index_select(0, valid);  // [N, C]
+    auto y = d.Y.narrow(0, p0, np).reshape({-1, C}).index_select(0, valid);
+    auto u = (w.index_select(0, point).unsqueeze(2) * beta.unsqueeze(1)).reshape({-1, Q});  // [N, Q]
+    auto col = (cell.unsqueeze(1) + col_offset).reshape({-1, Q});                            // [N, Q]
+    auto flat = (col.unsqueeze(2) * K + col.unsqueeze(1)).reshape({-1});                     // [N Q Q]
+    auto outer = (u.unsqueeze(2) * u.unsqueeze(1)).reshape({1, -1, Q * Q});                  // [1, N, QQ]
+    // One 1-D index_add_ per channel into that channel's contiguous row (measured at K = 1536: 0.02 s per
+    // 2.4M values, against 0.08 s for bincount and 0.45 s for index_add_ along dim 1 of [C, K K]).
+    auto cols = col.reshape({-1});
+    for (int64_t k = 0; k < C; ++k) {
+      auto rk = r.select(1, k);
+      H[k].index_add_(0, flat, (outer * (rk * rk).view({1, -1, 1})).reshape({-1}));
+      g[k].index_add_(0, cols, (u * (rk * y.select(1, k)).unsqueeze(1)).reshape({-1}));
+    }
+  }
+  auto Hk = H.view({C, K, K});
+  // The smoothness weight, relative to the data's mean curvature per unknown so that it is unit-free (and
+  // invariant to the w-f scale). A channel without data (mean diagonal 0) gets the plain weight.
+  auto mean_diag = torch::diagonal(Hk, 0, 1, 2).mean(1);
+  auto lambda = smoothness * torch::where(mean_diag > 0, mean_diag, torch::ones_like(mean_diag));
+  Hk = Hk + lambda.view({C, 1, 1}) * S.unsqueeze(0);
+  auto x = solve_nonnegative_qp(Hk, g, NonnegativeQp::Bounds, tables0.permute({1, 0, 2, 3}).reshape({C, K})).x;
+  return x.view({C, n_c, n_h, n_d}).permute({1, 0, 2, 3}).contiguous();
+}
+
+// The w-f scale: each basis's weights rescaled to mean 1 over the points and its tables by the inverse, so the
+// product (the fit) is unchanged and neither drifts towards 0 or infinity over the alternation. An unused basis
+// (all weights 0) is left as it is.
+void normalise(torch::Tensor& w, torch::Tensor& tables) {
+  auto s = w.mean(0);  // [n_c]
+  auto scale = torch::where(s > 0, s, torch::ones_like(s));
+  w = w / scale;
+  tables = tables * scale.view({-1, 1, 1, 1});
+}
+
+std::vector<double> to_vector(const torch::Tensor& t) {
+  auto c = t.to(torch::kFloat64).contiguous();
+  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
+}
+
+class AclsSvbrdf : public FittedSvbrdf {
+ public:
+  AclsSvbrdf(torch::Tensor w, torch::Tensor tables) : w_(std::move(w)), tables_(std::move(tables)) {}
+  std::string method() const override { return "acls"; }
+  int64_t n_c() const override { return w_.size(1); }
+
+  torch::Tensor render(const Observations& obs) const override {
+    const int64_t C = tables_.size(1);
+    TORCH_CHECK(obs.I.defined() && obs.I.dim() == 3 && obs.n_p() == w_.size(0) && obs.channels() == C,
+                "ACLS render: obs.I must be [n_p, m, C] = [", w_.size(0), ", m, ", C,
+                "] (the fitted points and channels), got ", shape_string(obs.I));
+    TORCH_CHECK(obs.P.defined() && obs.P.dim() == 3 && obs.P.size(0) == obs.n_p() && obs.P.size(1) == obs.m() &&
+                    (obs.P.size(2) == 4 || obs.P.size(2) == 1),
+                "ACLS render: obs.P must be [n_p, m, 4] or [n_p, m, 1], got ", shape_string(obs.P));
+    torch::NoGradGuard no_grad;
+    Data d = make_data(obs, tables_.size(2), tables_.size(3));
+    return render_data(d, w_, tables_).to(obs.I.scalar_type());
+  }
+
+  torch::Tensor weights() const override { return w_; }
+
+  nlohmann::json parameters() const override {
+    const int64_t n_h = tables_.size(2), n_d = tables_.size(3), C = tables_.size(1);
+    nlohmann::json j;
+    j["method"] = "acls";
+    j["model"] = "bivariate_tabulated_bilinear";
+    j["n_c"] = n_c();
+    j["channels"] = C;
+    auto u = torch::linspace(0.0, 1.0, n_h, kF64);
+    j["grid"] = {{"theta_h", to_vector(u * u * (M_PI / 2))},
+                 {"theta_h_mapping", "theta_h = (pi/2) (a / (n_theta_h - 1))^2"},
+                 {"theta_d", to_vector(torch::linspace(0.0, M_PI / 2, n_d, kF64))},
+                 {"theta_d_mapping", "theta_d = (pi/2) b / (n_theta_d - 1)"}};
+    j["bases"] = nlohmann::json::array();
+    auto mean_w = w_.mean(0);
+    for (int64_t c = 0; c < n_c(); ++c) {
+      nlohmann::json per_channel = nlohmann::json::array();
+      for (int64_t k = 0; k < C; ++k) {
+        nlohmann::json rows = nlohmann::json::array();
+        for (int64_t a = 0; a < n_h; ++a) rows.push_back(to_vector(tables_[c][k][a]));
+        per_channel.push_back(rows);
+      }
+      j["bases"].push_back({{"table", per_channel},  // [C][n_theta_h][n_theta_d]
+                            {"mean_weight", mean_w[c].item<double>()}});
+    }
+    return j;
+  }
+
+  std::map<std::string, torch::Tensor> state() const override { return {{"weights", w_}, {"tables", tables_}}; }
+
+ private:
+  torch::Tensor w_;       // [n_p, n_c] float64
+  torch::Tensor tables_;  // [n_c, C, n_h, n_d] float64
+};
+
+}  // namespace
+
+std::unique_ptr<FittedSvbrdf> fit_acls(const Observations& train, const BaselineOptions& options,
+                                       const AclsOptions& acls) {
+  const auto start = Clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  TORCH_CHECK(options.n_c() >= 1, "fit_acls: options.n_c (bases) must be >= 1, got ", options.n_c());
+  check_table_size(acls.n_theta_h(), "fit_acls: acls.n_theta_h");
+  check_table_size(acls.n_theta_d(), "fit_acls: acls.n_theta_d");
+  TORCH_CHECK(acls.smoothness() >= 0 && std::isfinite(acls.smoothness()),
+              "fit_acls: acls.smoothness must be finite and >= 0, got ", acls.smoothness());
+  validate(train, "fit_acls: train");
+  torch::NoGradGuard no_grad;
+  const int64_t n_c = options.n_c(), C = train.channels(), n_p = train.n_p();
+  const int64_t n_h = acls.n_theta_h(), n_d = acls.n_theta_d();
+
+  // The k-means start shared with DEN and DSC: a low quantile of each point's reflectance, k-means++ on it.
+  auto init = kmeans_start(train, options, "fit_acls");
+  Data d = make_data(train, n_h, n_d);
+  auto S = smoothness_matrix(n_c, n_h, n_d);
+
+  torch::Tensor w = torch::one_hot(init.labels.to(torch::kInt64), n_c).to(torch::kFloat64);
+  // All cells free as the first table step's warm start (the solver reads only x0 > 0 from it): most entries
+  // of a fitted table are positive, so block pivoting starts near the answer (from all-fixed it needed 78
+  // iterations on the co-located test capture, from all-free a handful).
+  torch::Tensor tables = torch::ones({n_c, C, n_h, n_d}, kF64);
+  normalise(w, tables);
+  tables = table_step(d, w, tables, S, acls.smoothness());
+
+  std::vector<TracePoint> trace{{elapsed(), training_mse(d, w, tables)}};
+  if (options.on_iteration()) options.on_iteration()(trace.back());
+  std::string stop_reason = "converged";
+  int64_t iterations = 0;
+  while (true) {
+    if (options.max_iterations() > 0 && iterations >= options.max_iterations()) {
+      stop_reason = "iterations";
+      break;
+    }
+    if (options.seconds() > 0 && elapsed() >= options.seconds()) {
+      stop_reason = "seconds";
+      break;
+    }
+    w = weight_step(d, tables, w);
+    normalise(w, tables);
+    tables = table_step(d, w, tables, S, acls.smoothness());
+    ++iterations;
+    const double previous = trace.back().mse;
+    trace.push_back({elapsed(), training_mse(d, w, tables)});
+    if (options.on_iteration()) options.on_iteration()(trace.back());
+    // Relative change of the training loss; a loss of exactly 0 has converged (1e-300 avoids 0 / 0).
+    if (std::abs(previous - trace.back().mse) <= options.tolerance() * std::max(previous, 1e-300)) break;
+  }
+  TORCH_CHECK(w.size(0) == n_p, "fit_acls: internal error, weights lost points");
+  auto fitted = std::make_unique<AclsSvbrdf>(w.contiguous(), tables.contiguous());
+  fitted->trace = std::move(trace);
+  fitted->stop_reason = stop_reason;
+  fitted->iterations = iterations;
+  return fitted;
+}
+
+std::unique_ptr<FittedSvbrdf> load_acls(const std::map<std::string, torch::Tensor>& state) {
+  auto get = [&](const char* name) { return state_entry(state, name, "load_acls"); };
+  auto w = get("weights"), tables = get("tables");
+  check_finite(tables, "load_acls: field 'tables'");
+  check_finite(w, "load_acls: field 'weights'");
+  TORCH_CHECK(tables.dim() == 4 && tables.size(0) >= 1 && (tables.size(1) == 1 || tables.size(1) == 3) &&
+                  tables.size(2) >= 2 && tables.size(3) >= 2,
+              "load_acls: field 'tables' must be [n_c, C, n_theta_h, n_theta_d] with C = 1 or 3 and both grid "
+              "sizes >= 2, got ", shape_string(tables));
+  const int64_t n_c = tables.size(0);
+  TORCH_CHECK(w.dim() == 2 && w.size(1) == n_c, "load_acls: field 'weights' must be [n_p, ", n_c,
+              "] (n_c of 'tables'), got ", shape_string(w));
+  TORCH_CHECK((w >= 0).all().item<bool>(), "load_acls: field 'weights' must be >= 0");
+  TORCH_CHECK((tables >= 0).all().item<bool>(), "load_acls: field 'tables' must be >= 0");
+  return std::make_unique<AclsSvbrdf>(w.to(torch::kFloat64).contiguous(), tables.to(torch::kFloat64).contiguous());
+}
+
+}  // namespace den

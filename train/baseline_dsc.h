@@ -1,0 +1,44 @@
+#pragma once
+// DSC: discrete spatial clustering in the manner of Lensch et al. 2003 (DESIGN.md 7). Hard clusters of the
+// per-point diffuse colour (k-means++ in RGB, the same start as DEN's), one parametric Cook-Torrance BRDF per
+// cluster:
+//   rho(i, o) = k_d / pi + k_s D(theta_h; alpha) G1(i) G1(o) F(i.h; F0) / (4 (i.n)(o.n)),
+// D the normalised Beckmann NDF exp(-tan^2 / alpha^2) / (pi alpha^2 cos^4) (integral of (h.n) D dw = 1, the
+// lobe of den::beckmann_ndf, so alpha and k_s mean what they mean in den::SyntheticMaterial), G1 the exact
+// Smith masking of that NDF (the erf form; Smith's G1 = (k.n) / integral max(k.h, 0) D dw is the Ashikhmin
+// shadowing of DESIGN.md 3 for this lobe), F Schlick's. k_d and k_s per channel; alpha and F0 per cluster.
+//
+// Fitting, per cluster: for fixed alpha the model is linear in (k_d, k_s) per channel, a two-variable
+// non-negative least squares solved in closed form; alpha is searched over a log-spaced grid and refined by
+// golden-section search in log alpha. Then (Lensch's reassignment) every point moves to the cluster whose BRDF
+// explains its observations best and the clusters are refitted, until no label changes.
+#include <train/baseline.h>
+
+#include <array>
+
+namespace den {
+
+/// The Cook-Torrance specular factor per unit k_s, D G1(i) G1(o) F / (4 (i.n)(o.n)), in the stable form
+/// D (G1(i) / (i.n)) (G1(o) / (o.n)) F / 4 that stays finite at i.n = 0 or o.n = 0 (G1 / cos -> finite).
+/// cos_i, cos_o, cos_h, cos_d (= i.h): cosines, any common broadcastable shape, floating, clamped to [0, 1]
+/// here; alpha (> 0) and f0 broadcast against them. Returns the broadcast shape, dtype of cos_i.
+torch::Tensor cook_torrance_specular(const torch::Tensor& cos_i, const torch::Tensor& cos_o,
+                                     const torch::Tensor& cos_h, const torch::Tensor& cos_d,
+                                     const torch::Tensor& alpha, const torch::Tensor& f0);
+
+/// The four cosines (i.n, o.n, h.n, i.h) of P [.., 4], or of a co-located P [.., 1] (i = o = h: o.n = h.n = i.n,
+/// i.h = 1). Each has P's shape without the last dimension.
+std::array<torch::Tensor, 4> dsc_cosines(const torch::Tensor& P);
+
+/// Fit DSC to the training observations (any C in {1, 3}, float32 or float64; computed in float64).
+/// options: n_c clusters, seed (k-means++), f0 (the fixed Schlick F0, see baseline_dsc.cpp), max_iterations
+/// (1: the k-means clusters only, no reassignment), seconds, on_iteration. The trace has one point at the
+/// k-means start (each cluster's mean diffuse colour, no specular) and one after each fit-and-reassign pass.
+std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineOptions& options);
+
+/// Rebuild a DSC fit from FittedSvbrdf::state(): "labels" int64 [n_p] in [0, n_c), "kd" [n_c, C] and "ks"
+/// [n_c, C] (>= 0), "alpha" [n_c] (> 0), "f0" [n_c]; C = 1 or 3. Throws naming the field that is missing or
+/// has the wrong shape.
+std::unique_ptr<FittedSvbrdf> load_dsc(const std::map<std::string, torch::Tensor>& state);
+
+}  // namespace den

@@ -1,0 +1,231 @@
+#include <train/baseline_io.h>
+
+#include <den/solve/nonnegative_qp.h>
+#include <train/init.h>
+#include <train/tabulated_fit.h>
+
+#include <chrono>
+
+namespace den {
+namespace {
+constexpr int64_t kChunk = 1024;  // points per chunk: bounds the [p, m, n_c, C, 3] rows of the table step
+
+struct IoProblem {
+  PreparedObservations prep;  // float64
+  BrdfTables tables;
+  torch::Tensor f0;           // [n_c]
+  int64_t n_s = 0, n_c = 0, C = 0;
+  double n_values = 1;        // the MSE's denominator
+};
+
+std::vector<torch::Tensor> chunks(int64_t n_p) {
+  std::vector<torch::Tensor> out;
+  for (int64_t s = 0; s < n_p; s += kChunk) out.push_back(torch::arange(s, std::min(n_p, s + kChunk), torch::kInt64));
+  return out;
+}
+
+/// Training MSE of (B, z).
+double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z) {
+  double sse = 0;
+  for (const auto& idx : chunks(pb.prep.n_p())) {
+    auto rho = eval_bases(B, pb.f0, pb.prep.terms.select(idx), pb.tables, true);
+    auto rendered = render(z.index_select(0, idx), rho, pb.prep.radiance.index_select(0, idx));
+    sse += (rendered - pb.prep.target.index_select(0, idx)).pow(2).sum().item<double>();
+  }
+  return sse / pb.n_values;
+}
+
+/// The z step: per point min ||R z - I||^2 over the simplex, R [m C, n_c] the bases' renderings. Returns z and
+/// the MSE it reaches (from the normal equations: ||R z - I||^2 = z^T H z - 2 g^T z + I^T I, no extra pass).
+std::pair<torch::Tensor, double> z_step(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z_prev) {
+  std::vector<torch::Tensor> parts;
+  double sse = 0;
+  for (const auto& idx : chunks(pb.prep.n_p())) {
+    auto rho = eval_bases(B, pb.f0, pb.prep.terms.select(idx), pb.tables, true);      // [p, m, n_c, C]
+    auto R = rho * pb.prep.radiance.index_select(0, idx).unsqueeze(2);              // zero where masked
+    auto target = pb.prep.target.index_select(0, idx);                               // [p, m, C]
+    auto H = torch::einsum("pmcx,pmdx->pcd", {R, R});
+    auto g = torch::einsum("pmcx,pmx->pc", {R, target});
+    auto z = solve_nonnegative_qp(H, g, NonnegativeQp::Simplex, z_prev.index_select(0, idx)).x;
+    auto zHz = torch::einsum("pc,pcd,pd->p", {z, H, z});
+    sse += (zHz - 2 * (g * z).sum(1)).sum().item<double>() + target.pow(2).sum().item<double>();
+    parts.push_back(z);
+  }
+  return {torch::cat(parts), std::max(0.0, sse) / pb.n_values};
+}
+
+/// The table step's least squares, solved exactly: with z fixed and S, F held at B's, I^ is linear in the
+/// entries of B* (each observation reads two NDF samples and k_d of every basis). Returns the minimiser.
+torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z, double smoothness) {
+  const int64_t n_s = pb.n_s, n_c = pb.n_c, C = pb.C, K3 = 3 * n_c, K = (n_s + 1) * n_c;
+  ShadowTables st;
+  if (pb.prep.terms.options.shadowing()) st = shadow_tables(B.narrow(0, 0, n_s), pb.tables);
+  // The rendering per unit NDF value: S, F and the cosines of each observation, with D = 1 and k_d = 0.
+  auto B_unit = torch::zeros_like(B);
+  B_unit.narrow(0, 0, n_s).fill_(1.0);
+  // Normal equations grouped by NDF bin: the observations of bin b read the same 3 n_c entries.
+  auto Hb = torch::zeros({n_s, C, K3, K3}, torch::kFloat64);
+  auto gb = torch::zeros({n_s, C, K3}, torch::kFloat64);
+  for (const auto& idx : chunks(pb.prep.n_p())) {
+    auto terms = pb.prep.terms.select(idx);
+    auto G = eval_bases_with_shadow(B_unit, pb.f0, terms, st);                       // [p, m, n_c, C]
+    auto base = z.index_select(0, idx).unsqueeze(1).unsqueeze(-1) *
+                pb.prep.radiance.index_select(0, idx).unsqueeze(2);                   // [p, m, n_c, C]
+    auto w = terms.h.weight.unsqueeze(-1).unsqueeze(-1);
+    auto a = torch::stack({base * G * (1 - w), base * G * w, base / M_PI}, -1);      // [p, m, n_c, C, 3]
+    const int64_t n_obs = a.size(0) * a.size(1);
+    a = a.permute({0, 1, 3, 2, 4}).reshape({n_obs, C, K3});                         // entries ordered (c, t)
+    auto valid = pb.prep.mask.index_select(0, idx).reshape({n_obs}).nonzero().squeeze(1);
+    auto bins = terms.h.index.reshape({n_obs}).index_select(0, valid);
+    a = a.index_select(0, valid);
+    auto target = pb.prep.target.index_select(0, idx).reshape({n_obs, C}).index_select(0, valid);
+    auto order = bins.argsort();
+    a = a.index_select(0, order);
+    target = target.index_select(0, order);
+    auto counts = torch::bincount(bins, {}, n_s);
+    auto cnt = counts.accessor<int64_t, 1>();
+    int64_t start = 0;
+    for (int64_t b = 0; b < n_s; ++b) {
+      if (cnt[b] == 0) continue;
+      auto A = a.narrow(0, start, cnt[b]);
+      Hb[b] += torch::einsum("nci,ncj->cij", {A, A});
+      gb[b] += torch::einsum("nci,nc->ci", {A, target.narrow(0, start, cnt[b])});
+      start += cnt[b];
+    }
+  }
+  auto H = torch::zeros({C, K, K}, torch::kFloat64);
+  auto g = torch::zeros({C, K}, torch::kFloat64);
+  auto pos = torch::empty({K3}, torch::kInt64);
+  const auto channel = torch::arange(C, torch::kInt64);
+  auto p = pos.accessor<int64_t, 1>();
+  for (int64_t b = 0; b < n_s; ++b) {
+    for (int64_t c = 0; c < n_c; ++c) {
+      p[3 * c + 0] = c * (n_s + 1) + b;
+      p[3 * c + 1] = c * (n_s + 1) + std::min(b + 1, n_s - 1);  // past the last sample the weight is 0
+      p[3 * c + 2] = c * (n_s + 1) + n_s;                       // k_d
+    }
+    // Accumulating: past the last sample two entries of a row share a position.
+    c10::List<c10::optional<torch::Tensor>> h_index, g_index;
+    h_index.push_back(channel.view({-1, 1, 1}));
+    h_index.push_back(pos.view({1, -1, 1}));
+    h_index.push_back(pos.view({1, 1, -1}));
+    g_index.push_back(channel.view({-1, 1}));
+    g_index.push_back(pos.view({1, -1}));
+    H.index_put_(h_index, Hb[b], true);
+    g.index_put_(g_index, gb[b], true);
+  }
+  // A proximal term towards the current tables, 1e-9 of the mean diagonal: entries no observation reads
+  // (NDF bins beyond every measured theta_h) keep their value instead of leaving H singular; for observed
+  // entries the pull is far below the data's.
+  // Smoothness: lambda (relative to the mean diagonal) times the squared second difference of every NDF table
+  // along u. A bin that only a few training observations reach is otherwise free to fit their noise with a
+  // spike that new lights then see. Measured (20 alternations, built-in capture): held-out PSNR 11.4 dB without
+  // it, 44.1 dB at 1e-4; on the ball crop 44.0 against 45.2 dB held out (training 49.2 against 47.5 dB).
+  if (smoothness > 0) {
+    auto L = torch::zeros({n_s - 2, n_s}, torch::kFloat64);
+    for (int64_t k = 0; k + 2 < n_s; ++k) {
+      L[k][k] = 1.0;
+      L[k][k + 1] = -2.0;
+      L[k][k + 2] = 1.0;
+    }
+    auto LtL = L.t().mm(L);
+    auto scale = H.diagonal(0, 1, 2).mean(1) * smoothness;  // [C]
+    for (int64_t c = 0; c < n_c; ++c) {
+      auto block = H.narrow(1, c * (n_s + 1), n_s).narrow(2, c * (n_s + 1), n_s);
+      block += scale.view({C, 1, 1}) * LtL;
+    }
+  }
+  auto x0 = B.permute({2, 1, 0}).reshape({C, K});
+  auto mu = (H.diagonal(0, 1, 2).mean(1) * 1e-9).clamp_min(1e-30).view({C, 1});
+  H += torch::diag_embed(mu.expand({C, K}));
+  g += mu * x0;
+  auto x = solve_nonnegative_qp(H, g, NonnegativeQp::Bounds, x0).x;
+  return x.view({C, n_c, n_s + 1}).permute({2, 1, 0}).contiguous();
+}
+}  // namespace
+
+std::unique_ptr<FittedSvbrdf> fit_io(const Observations& train_in, const BaselineOptions& o, const IoOptions& io) {
+  TORCH_CHECK(o.n_c() >= 1, "fit_io: n_c must be >= 1, got ", o.n_c());
+  torch::NoGradGuard no_grad;
+  Observations train{train_in.I.to(torch::kFloat64), train_in.P.to(torch::kFloat64),
+                     train_in.L.to(torch::kFloat64), train_in.M};
+  // The same start as DEN: k-means clusters of the diffuse colour, each with its initial table.
+  auto init = kmeans_start(train, o, "fit_io");
+  auto z = torch::one_hot(init.labels.clamp_min(0), o.n_c()).to(torch::kFloat64);
+  return fit_io_from(train, init.B, z, o, io);
+}
+
+std::unique_ptr<FittedSvbrdf> fit_io_from(const Observations& train_in, const torch::Tensor& B0,
+                                          const torch::Tensor& z0, const BaselineOptions& o, const IoOptions& io) {
+  TORCH_CHECK(io.smoothness() >= 0, "fit_io: smoothness must be >= 0, got ", io.smoothness());
+  torch::NoGradGuard no_grad;
+  // The clock starts here, as DEN's does after the same initialisation, so curves compare the fitting alone.
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  Observations train{train_in.I.to(torch::kFloat64), train_in.P.to(torch::kFloat64),
+                     train_in.L.to(torch::kFloat64), train_in.M};
+  IoProblem pb;
+  pb.prep = prepare(train, o.brdf(), "io");
+  pb.n_s = o.brdf().n_s();
+  pb.n_c = B0.size(1);
+  pb.C = train.channels();
+  TORCH_CHECK(B0.dim() == 3 && B0.size(0) == pb.n_s + 1 && B0.size(2) == pb.C, "fit_io: B0 has shape ",
+              B0.sizes(), "; expected [n_s + 1, n_c, C] = [", pb.n_s + 1, ", n_c, ", pb.C, "]");
+  TORCH_CHECK(z0.dim() == 2 && z0.size(0) == train.n_p() && z0.size(1) == pb.n_c, "fit_io: z0 has shape ",
+              z0.sizes(), "; expected [n_p, n_c] = [", train.n_p(), ", ", pb.n_c, "]");
+  pb.tables = make_brdf_tables(pb.n_s, o.brdf().n_t(), torch::kFloat64);
+  pb.f0 = torch::full({pb.n_c}, o.f0(), torch::kFloat64);
+  pb.n_values = static_cast<double>(std::max<int64_t>(1, pb.prep.n_values()));
+  auto B = B0.to(torch::kFloat64);
+  auto z = z0.to(torch::kFloat64);
+  std::vector<TracePoint> trace;
+  auto record = [&](double mse) {
+    trace.push_back({elapsed(), mse});
+    if (o.on_iteration()) o.on_iteration()(trace.back());
+  };
+  double loss = loss_of(pb, B, z);
+  record(loss);
+  std::string stop = "iterations";
+  int64_t it = 0;
+  while (o.max_iterations() == 0 || it < o.max_iterations()) {
+    ++it;
+    const double before = loss;
+    auto [z_new, z_loss] = z_step(pb, B, z);
+    z = z_new;
+    loss = z_loss;
+    record(loss);
+    // Table step with backtracking: the solution assumes S and F of the current tables; halve the step
+    // towards it until the true loss (S recomputed) does not rise. B + t (X - B) stays non-negative.
+    if (o.seconds() > 0 && elapsed() >= o.seconds()) {
+      stop = "seconds";
+      break;
+    }
+    auto X = table_solution(pb, B, z, io.smoothness());
+    double t = 1.0;
+    for (int k = 0; k < 8; ++k, t *= 0.5) {
+      auto B_try = B + t * (X - B);
+      const double l = loss_of(pb, B_try, z);
+      if (l <= loss) {
+        B = B_try;
+        loss = l;
+        break;
+      }
+    }
+    record(loss);
+    if (before > 0 && (before - loss) / before < o.tolerance()) {
+      stop = "converged";
+      break;
+    }
+    if (o.seconds() > 0 && elapsed() >= o.seconds()) {
+      stop = "seconds";
+      break;
+    }
+  }
+  auto result = make_tabulated_fit("io", z, B, o.f0(), o.brdf());
+  result->trace = std::move(trace);
+  result->stop_reason = stop;
+  result->iterations = it;
+  return result;
+}
+
+}  // namespace den

@@ -1,0 +1,34 @@
+#pragma once
+// IO: the iterative optimisation of Nam et al. 2018 as the DEN paper compares against it (Sec. 5.3, DESIGN.md 7),
+// on den's own reflectance model (the same tabulated B* [n_s + 1, n_c, C] as DEN, so the two differ only in how
+// they are fitted). From the same k-means initialisation, alternate
+//   - z step: per point, a non-negative least squares for z with sum(z) = 1, B* fixed (exact, batched);
+//   - table step: one non-negative least squares for all NDF samples and k_d per colour channel, z fixed and S
+//     and F held at the last pass's tables (exact on the normal equations), damped by a backtracking line search
+//     on the true loss: with S held, the new tables change S, and a full step can raise the loss; a small
+//     smoothness term on the tables keeps barely observed NDF bins from fitting noise (IoOptions);
+// until the relative loss change over an alternation falls under options.tolerance(), max_iterations or the
+// time budget.
+#include <train/baseline.h>
+
+namespace den {
+
+struct IoOptions {
+  IoOptions() = default;
+  /// Weight of the NDF tables' second-difference smoothness in the table step, relative to the normal
+  /// matrix's mean diagonal (0: none, the plain alternation). See baseline_io.cpp for the measured effect.
+  TORCH_ARG(double, smoothness) = 1e-4;
+};
+
+/// Fit IO to the training observations (float32 or float64; solved in float64). The result renders with
+/// den's tabulated model (train/tabulated_fit.h).
+std::unique_ptr<FittedSvbrdf> fit_io(const Observations& train, const BaselineOptions& options,
+                                     const IoOptions& io = IoOptions());
+
+/// IO from a given start: B0 [n_s + 1, n_c, C], z0 [n_p, n_c] (rows on the simplex); options.n_c() is
+/// ignored. fit_io calls it after the k-means initialisation.
+std::unique_ptr<FittedSvbrdf> fit_io_from(const Observations& train, const torch::Tensor& B0,
+                                          const torch::Tensor& z0, const BaselineOptions& options,
+                                          const IoOptions& io = IoOptions());
+
+}  // namespace den
