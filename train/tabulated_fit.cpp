@@ -1,6 +1,7 @@
 #include <train/tabulated_fit.h>
 
 #include <den/util/checks.h>
+#include <modules/reprojection.h>
 
 #include <sstream>
 
@@ -14,13 +15,18 @@ torch::Tensor scalar(double v) { return torch::tensor(v, torch::kFloat64); }
 class TabulatedFit final : public FittedSvbrdf {
  public:
   TabulatedFit(std::string method, torch::Tensor z, torch::Tensor B, double f0, BrdfOptions brdf)
-      : method_(std::move(method)), z_(std::move(z)), B_(std::move(B)), f0_(f0), brdf_(std::move(brdf)) {
+      : method_(std::move(method)), z_(std::move(z)), B_(std::move(B)), f0_(f0), brdf_(std::move(brdf)), rp_(nullptr) {
     TORCH_CHECK(B_.dim() == 3 && B_.size(0) == brdf_.n_s() + 1, method_, ": B has shape ", shape_string(B_),
                 "; expected [n_s + 1, n_c, C] with n_s = ", brdf_.n_s());
     TORCH_CHECK(z_.dim() == 2 && z_.size(1) == B_.size(1), method_, ": z has shape ", shape_string(z_),
                 "; expected [n_p, n_c] with n_c = ", B_.size(1));
     check_finite(B_, "B");
     check_finite(z_, "z");
+    // Rendering goes through RP's kernel, not the reference eval_bases: it is many times faster on a whole
+    // capture and never materialises the [n_p, m, n_c, C] per-basis values.
+    rp_ = ReProjection(ReProjectionOptions(B_.size(1), B_.size(2)).brdf(brdf_).f0(f0_));
+    rp_->to(B_.scalar_type());
+    rp_->set_basis(B_);
   }
   std::string method() const override { return method_; }
   int64_t n_c() const override { return B_.size(1); }
@@ -32,15 +38,16 @@ class TabulatedFit final : public FittedSvbrdf {
     TORCH_CHECK(obs.channels() == B_.size(2), method_, ": render got ", obs.channels(),
                 " channels; the fit has ", B_.size(2));
     torch::NoGradGuard no_grad;
-    Observations o64{obs.I.to(torch::kFloat64), obs.P.to(torch::kFloat64), obs.L.to(torch::kFloat64), obs.M};
-    auto prep = prepare(o64, brdf_, method_ + " render");
-    auto tables = make_brdf_tables(brdf_.n_s(), brdf_.n_t(), torch::kFloat64);
-    auto f0 = torch::full({n_c()}, f0_, torch::kFloat64);
+    const auto dtype = B_.scalar_type();
+    auto z = z_.to(dtype);
     std::vector<torch::Tensor> parts;
     for (int64_t s = 0; s < obs.n_p(); s += kChunk) {
+      // Prepared chunk by chunk: the whole capture's terms in the fit's dtype would be gigabytes.
       auto idx = torch::arange(s, std::min(obs.n_p(), s + kChunk), torch::kInt64);
-      auto rho = eval_bases(B_, f0, prep.terms.select(idx), tables, true);
-      parts.push_back(den::render(z_.index_select(0, idx), rho, prep.radiance.index_select(0, idx)));
+      auto L = obs.L.dim() == 3 && obs.L.size(0) == obs.n_p() ? obs.L.index_select(0, idx) : obs.L;
+      Observations chunk{obs.I.index_select(0, idx).to(dtype), obs.P.index_select(0, idx).to(dtype), L.to(dtype),
+                         obs.M.index_select(0, idx)};
+      parts.push_back(rp_->forward(z.index_select(0, idx), prepare(chunk, brdf_, method_ + " render")));
     }
     return torch::cat(parts).to(obs.I.scalar_type());
   }
@@ -63,6 +70,7 @@ class TabulatedFit final : public FittedSvbrdf {
   torch::Tensor z_, B_;
   double f0_;
   BrdfOptions brdf_;
+  mutable ReProjection rp_;  // forward() is not const; rendering does not change it
 };
 
 double scalar_entry(const std::map<std::string, torch::Tensor>& state, const std::string& key,
@@ -76,8 +84,8 @@ double scalar_entry(const std::map<std::string, torch::Tensor>& state, const std
 
 std::unique_ptr<FittedSvbrdf> make_tabulated_fit(const std::string& method, const torch::Tensor& z,
                                                  const torch::Tensor& B, double f0, const BrdfOptions& brdf) {
-  return std::make_unique<TabulatedFit>(method, z.detach().to(torch::kFloat64).contiguous(),
-                                        B.detach().to(torch::kFloat64).contiguous(), f0, brdf);
+  return std::make_unique<TabulatedFit>(method, z.detach().to(B.scalar_type()).contiguous(),
+                                        B.detach().contiguous(), f0, brdf);
 }
 
 std::unique_ptr<FittedSvbrdf> load_tabulated_fit(const std::string& method,

@@ -6,7 +6,7 @@
 namespace den {
 
 /// z [n_p, n_c] (rows on the simplex), B [n_s + 1, n_c, C] (rows 0..n_s-1 the NDF, row n_s k_d), Schlick f0,
-/// and the model's options (brdf.n_s() must match B). Tensors are kept in float64.
+/// and the model's options (brdf.n_s() must match B). Kept and rendered in B's dtype (through RP's kernel).
 std::unique_ptr<FittedSvbrdf> make_tabulated_fit(const std::string& method, const torch::Tensor& z,
                                                  const torch::Tensor& B, double f0, const BrdfOptions& brdf);
 
