@@ -9,8 +9,12 @@ InitResult kmeans_start(const Observations& train, const BaselineOptions& option
   const bool colocated = train.P.size(2) == 1;
   brdf.colocated(colocated);
   if (colocated) brdf.fresnel(false);
-  return initialise_basis(train, prepare(train, brdf, who + ": train"), options.n_c(), options.f0(),
-                          InitOptions().seed(options.seed()));
+  return kmeans_start(train, prepare(train, brdf, who + ": train"), options);
+}
+
+InitResult kmeans_start(const Observations& train, const PreparedObservations& prepared,
+                        const BaselineOptions& options) {
+  return initialise_basis(train, prepared, options.n_c(), options.f0(), InitOptions().seed(options.seed()));
 }
 
 const torch::Tensor& state_entry(const std::map<std::string, torch::Tensor>& state, const std::string& key,

@@ -73,6 +73,10 @@ struct InitResult;
 /// without Fresnel, when P is [n_p, m, 1]); `who` names the caller in errors.
 InitResult kmeans_start(const Observations& train, const BaselineOptions& options, const std::string& who);
 
+/// The same start from observations the caller has prepared already (under options equivalent to the above).
+InitResult kmeans_start(const Observations& train, const PreparedObservations& prepared,
+                        const BaselineOptions& options);
+
 /// state.at(key) for a loader, or an error "<who>: state has no field '<key>'" when it is missing or undefined.
 const torch::Tensor& state_entry(const std::map<std::string, torch::Tensor>& state, const std::string& key,
                                  const std::string& who);

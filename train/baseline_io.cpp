@@ -144,28 +144,44 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
 }
 }  // namespace
 
+namespace {
+Observations to_float64(const Observations& obs) {
+  return {obs.I.to(torch::kFloat64), obs.P.to(torch::kFloat64), obs.L.to(torch::kFloat64), obs.M};
+}
+
+/// The alternation on float64 observations `train` and their prepared form (computed once by the caller).
+std::unique_ptr<FittedSvbrdf> run_io(const Observations& train, PreparedObservations prep, const torch::Tensor& B0,
+                                     const torch::Tensor& z0, const BaselineOptions& o, const IoOptions& io);
+}  // namespace
+
 std::unique_ptr<FittedSvbrdf> fit_io(const Observations& train_in, const BaselineOptions& o, const IoOptions& io) {
   TORCH_CHECK(o.n_c() >= 1, "fit_io: n_c must be >= 1, got ", o.n_c());
   torch::NoGradGuard no_grad;
-  Observations train{train_in.I.to(torch::kFloat64), train_in.P.to(torch::kFloat64),
-                     train_in.L.to(torch::kFloat64), train_in.M};
+  auto train = to_float64(train_in);
+  auto prep = prepare(train, o.brdf(), "io");
   // The same start as DEN: k-means clusters of the diffuse colour, each with its initial table.
-  auto init = kmeans_start(train, o, "fit_io");
+  auto init = kmeans_start(train, prep, o);
   auto z = torch::one_hot(init.labels.clamp_min(0), o.n_c()).to(torch::kFloat64);
-  return fit_io_from(train, init.B, z, o, io);
+  return run_io(train, std::move(prep), init.B, z, o, io);
 }
 
 std::unique_ptr<FittedSvbrdf> fit_io_from(const Observations& train_in, const torch::Tensor& B0,
                                           const torch::Tensor& z0, const BaselineOptions& o, const IoOptions& io) {
-  TORCH_CHECK(io.smoothness() >= 0, "fit_io: smoothness must be >= 0, got ", io.smoothness());
   torch::NoGradGuard no_grad;
+  auto train = to_float64(train_in);
+  auto prep = prepare(train, o.brdf(), "io");
+  return run_io(train, std::move(prep), B0, z0, o, io);
+}
+
+namespace {
+std::unique_ptr<FittedSvbrdf> run_io(const Observations& train, PreparedObservations prep, const torch::Tensor& B0,
+                                     const torch::Tensor& z0, const BaselineOptions& o, const IoOptions& io) {
+  TORCH_CHECK(io.smoothness() >= 0, "fit_io: smoothness must be >= 0, got ", io.smoothness());
   // The clock starts here, as DEN's does after the same initialisation, so curves compare the fitting alone.
   const auto start = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
-  Observations train{train_in.I.to(torch::kFloat64), train_in.P.to(torch::kFloat64),
-                     train_in.L.to(torch::kFloat64), train_in.M};
   IoProblem pb;
-  pb.prep = prepare(train, o.brdf(), "io");
+  pb.prep = std::move(prep);
   pb.n_s = o.brdf().n_s();
   pb.n_c = B0.size(1);
   pb.C = train.channels();
@@ -227,5 +243,7 @@ std::unique_ptr<FittedSvbrdf> fit_io_from(const Observations& train_in, const to
   result->iterations = it;
   return result;
 }
+
+}  // namespace
 
 }  // namespace den
