@@ -36,7 +36,7 @@ target_include_directories(den PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # The imported target, not ${TORCH_LIBRARIES}: no absolute library path leaks into the exported targets.
 target_link_libraries(den PUBLIC torch nlohmann_json::nlohmann_json)
-target_link_libraries(den PRIVATE PNG::PNG OpenEXR::OpenEXR PkgConfig::MATIO)
+target_link_libraries(den PRIVATE PNG::PNG OpenEXR::OpenEXR PkgConfig::MATIO ${CMAKE_DL_LIBS})
 if(OpenMP_CXX_FOUND)
   target_link_libraries(den PRIVATE OpenMP::OpenMP_CXX)
 endif()

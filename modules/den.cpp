@@ -20,10 +20,14 @@ void DenImpl::reset() {
 
 torch::Tensor DenImpl::encode(const PreparedObservations& obs) { return encoder->forward(dm->forward(obs)); }
 
-DenOutput DenImpl::forward(const PreparedObservations& obs) {
+DenOutput DenImpl::forward(const PreparedObservations& obs) { return forward(obs, obs); }
+
+DenOutput DenImpl::forward(const PreparedObservations& seen, const PreparedObservations& obs) {
+  TORCH_CHECK(seen.n_p() == obs.n_p() && seen.m() == obs.m(), "Den forward: seen [", seen.n_p(), ", ", seen.m(),
+              "] and obs [", obs.n_p(), ", ", obs.m(), "] must hold the same points and images");
   DenOutput out;
   // The trainable-DM variant reads RP's parameter, so DM's backward adds to its gradient.
-  out.d = options.trainable_dm() ? dm->forward(obs, rp->B) : dm->forward(obs);
+  out.d = options.trainable_dm() ? dm->forward(seen, rp->B) : dm->forward(seen);
   out.z = encoder->forward(out.d);
   out.rendered = rp->forward(out.z, obs);
   return out;

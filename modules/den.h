@@ -32,6 +32,9 @@ class DenImpl : public torch::nn::Cloneable<DenImpl> {
   void reset() override;
 
   DenOutput forward(const PreparedObservations& obs);
+  /// z from `seen` (DM and encoder), the rendering of all of `obs` (RP): the same points, `seen` with some
+  /// observations' DM weights zeroed (the trainer's light hold-out, TrainerOptions::light_holdout).
+  DenOutput forward(const PreparedObservations& seen, const PreparedObservations& obs);
   /// Blend weights alone (no rendering), e.g. to export the weight map.
   torch::Tensor encode(const PreparedObservations& obs);
 

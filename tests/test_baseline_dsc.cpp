@@ -74,9 +74,13 @@ TEST(DscFit, RecoversBeckmannRoughnessPerCluster) {
     const double rel = std::abs(alpha / mats[c].alpha - 1.0);
     const auto kd_true = torch::tensor({mats[c].k_d[0], mats[c].k_d[1], mats[c].k_d[2]}, kF64);
     const double kd_err = (state.at("kd")[k] - kd_true).abs().max().item<double>();
-    const double ks_rel = (state.at("ks")[k] / mats[c].k_s - 1.0).abs().max().item<double>();
-    std::printf("  material %lld: alpha %.4f (true %.2f, rel err %.2e), k_d err %.2e, k_s rel err %.2e\n",
-                static_cast<long long>(c), alpha, mats[c].alpha, rel, kd_err, ks_rel);
+    // Lights within 55 degrees of the view: (1 - i.h)^5 < 3e-3, so F varies by < 8 % over the capture and the
+    // data pin down k_s F0 (the specular scale) far better than k_s and F0 apart.
+    const double f0 = state.at("f0")[k].item<double>();
+    const double ks_rel = (state.at("ks")[k] * f0 / (mats[c].k_s * 0.04) - 1.0).abs().max().item<double>();
+    std::printf("  material %lld: alpha %.4f (true %.2f, rel err %.2e), k_d err %.2e, F0 %.4f (true 0.04), "
+                "k_s F0 rel err %.2e\n",
+                static_cast<long long>(c), alpha, mats[c].alpha, rel, kd_err, f0, ks_rel);
     // Measured (seed 0): alpha rel err 7.5e-4 / 2.7e-4 / 3.6e-6, k_d err <= 2.3e-4, k_s rel err <= 6.8e-4 (the
     // capture's table interpolant and Ashikhmin quadrature differ from the analytic lobe and Smith G1 by about
     // that much). The brief's bound is 10 % on alpha; these are 5-10 times the measured errors.
@@ -116,7 +120,7 @@ TEST(DscFit, RenderReproducesTheCapture) {
                                                .dtype(torch::kFloat64));
   const double db_test = psnr(fit->render(other.obs), other.obs);
   std::printf("  relit PSNR %.2f dB\n", db_test);
-  // Measured 88.4 dB (lights out to 70 degrees, trained within 55).
+  // Measured 87.1 dB (lights out to 70 degrees, trained within 55: the weakly identified F0 extrapolates).
   EXPECT_GT(db_test, 80.0);
 }
 
@@ -143,6 +147,10 @@ TEST(DscFit, NoisyQuantisedCaptureStaysClose) {
     EXPECT_LT(rel, 0.10);
     EXPECT_LT(rel, 0.01);  // measured <= 1.7e-3
   }
+  // Lights within 55 degrees and noise sigma 0.01: F moves by < 8 %, far inside the noise, so fitting F0 gains
+  // less than fitting noise would and the start (0.04, the truth) is held.
+  std::printf("  noisy F0 %s\n", torch::str(fit->state().at("f0")).c_str());
+  EXPECT_TRUE(torch::equal(fit->state().at("f0"), torch::full({3}, 0.04, kF64)));
   const double db = psnr(fit->render(cap.obs).to(torch::kFloat64), cap.obs);
   std::printf("  noisy training PSNR %.2f dB (noise floor %.2f dB)\n", db, -20.0 * std::log10(0.01));
   EXPECT_GT(db, 38.0);
@@ -196,6 +204,8 @@ TEST(DscFit, GreyColocatedCaptureFits) {
   auto alpha = std::get<0>(fit->state().at("alpha").sort());
   auto mats = beckmann_materials();
   for (int64_t c = 0; c < 3; ++c) EXPECT_NEAR(alpha[c].item<double>(), mats[c].alpha, 0.1 * mats[c].alpha);
+  // i.h = 1 hides F0 in k_s: it is held at the option's value, not fitted to rounding noise.
+  EXPECT_TRUE(torch::equal(fit->state().at("f0"), torch::full({3}, 0.04, kF64)));
 }
 
 TEST(DscState, RoundTripAndBadStateNamesTheField) {
@@ -232,6 +242,40 @@ TEST(DscState, RoundTripAndBadStateNamesTheField) {
   den::Observations few{cap.obs.I.narrow(0, 0, 10), cap.obs.P.narrow(0, 0, 10), cap.obs.L.narrow(0, 0, 10),
                         cap.obs.M.narrow(0, 0, 10)};
   EXPECT_THROW(loaded->render(few), c10::Error);
+}
+
+TEST(DscModel, FusedLobeMomentsMatchTheTensorForm) {
+  // Random geometry including the clamps' edges (cosines 0 and 1), three roughness values, 5000 observations
+  // (three chunks of the fused kernel).
+  torch::manual_seed(3);
+  const int64_t n = 5000;
+  auto cosines = [&] {
+    auto c = torch::rand({n}, kF64);
+    c.index_put_({torch::indexing::Slice(0, 10)}, 0.0);
+    c.index_put_({torch::indexing::Slice(10, 20)}, 1.0);
+    return c;
+  };
+  auto ci = cosines(), co = cosines(), ch = cosines();
+  auto alphas = torch::tensor({0.02, 0.3, 1.0}, kF64);
+  auto w1 = torch::rand({n, 12}, kF64), w2 = torch::rand({n, 9}, kF64);
+  auto S = den::cook_torrance_lobe_moments(ci, co, ch, alphas, w1, w2);
+  ASSERT_EQ(S.sizes(), (std::vector<int64_t>{3, 21}));
+  auto base = den::cook_torrance_specular(ci.unsqueeze(0), co.unsqueeze(0), ch.unsqueeze(0), torch::ones({1, n}, kF64),
+                                          alphas.unsqueeze(1), torch::ones({1}, kF64));  // F0 = 1: F = 1
+  auto expected = torch::cat({base.mm(w1), (base * base).mm(w2)}, 1);
+  const double rel = ((S - expected).abs() / expected.abs().clamp_min(1e-300)).max().item<double>();
+  std::printf("  fused lobe moments: max rel err %.2e\n", rel);
+  EXPECT_LT(rel, 1e-12);
+  // The same bits whatever the thread count.
+  const int threads = at::get_num_threads();
+  at::set_num_threads(1);
+  auto S1 = den::cook_torrance_lobe_moments(ci, co, ch, alphas, w1, w2);
+  at::set_num_threads(2);
+  auto S2 = den::cook_torrance_lobe_moments(ci, co, ch, alphas, w1, w2);
+  at::set_num_threads(threads);
+  EXPECT_TRUE(torch::equal(S1, S2));
+  EXPECT_THROW(den::cook_torrance_lobe_moments(ci, co, ch.narrow(0, 0, 10), alphas, w1, w2), c10::Error);
+  EXPECT_THROW(den::cook_torrance_lobe_moments(ci, co, ch, alphas, w1.narrow(0, 0, 10), w2), c10::Error);
 }
 
 TEST(DscModel, NormalisedBeckmannAndSmithMatchTheProjectModel) {
@@ -288,4 +332,30 @@ TEST(DscModel, FiniteAtExtremeGeometry) {
   EXPECT_TRUE((I.select(1, 0) == 0).all().item<bool>());  // i.n = 0: no irradiance
   den::Observations colocated{ext.I, P.narrow(2, 0, 1).contiguous(), ext.L, ext.M};
   EXPECT_TRUE(torch::isfinite(fit->render(colocated)).all().item<bool>());
+}
+
+TEST(DscFit, FitsFresnelWhereTheRigShowsIt) {
+  // Lights out to 88 degrees from the view: i.h reaches cos 44 degrees and (1 - i.h)^5 1.7e-3, so F moves by up
+  // to 4 % (F0 0.04) or 0.7 % (F0 0.2) across the capture: enough to identify F0 on noise-free data. (Within 80
+  // degrees F0 0.2 moves F by < 0.3 %, the size of the capture's tabulated-lobe error, and is not identified.)
+  for (double f0 : {0.04, 0.2}) {
+    auto cap = den::make_synthetic_capture(den::SyntheticOptions()
+                                               .n_c(3)
+                                               .materials(beckmann_materials())
+                                               .layout(den::SyntheticLayout::Regions)
+                                               .resolution(40)
+                                               .m(40)
+                                               .f0(f0)
+                                               .max_light_angle(88.0)
+                                               .dtype(torch::kFloat64));
+    // Start F0 far from the truth: the fit has to move it.
+    auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0).f0(0.5));
+    auto fitted = fit->state().at("f0");
+    ASSERT_EQ(fitted.sizes(), (std::vector<int64_t>{3}));
+    const double rel = (fitted / f0 - 1.0).abs().max().item<double>();
+    std::printf("  F0 %.2f: fitted %.4f %.4f %.4f (max rel err %.2e)\n", f0, fitted[0].item<double>(),
+                fitted[1].item<double>(), fitted[2].item<double>(), rel);
+    // Measured (seed 0): max rel err 9.1e-3 (F0 0.04) and 3.5e-2 (F0 0.2).
+    EXPECT_LT(rel, 0.10);
+  }
 }

@@ -4,6 +4,7 @@
 
 #include <train/run.h>
 
+#include <cmath>
 #include <filesystem>
 #include <unistd.h>
 
@@ -31,7 +32,44 @@ TEST(FitSynthetic, EvalRecomputesTheFitMetrics) {
   auto evaluated = den::run_eval(out.string(), "");
   EXPECT_DOUBLE_EQ(fitted.at("psnr_db").get<double>(), evaluated.at("psnr_db").get<double>());
   EXPECT_DOUBLE_EQ(fitted.at("psnr_test_db").get<double>(), evaluated.at("psnr_test_db").get<double>());
+  // One entry per image; the training ones' sums give back the training PSNR.
+  const auto& per_image = fitted.at("per_image");
+  ASSERT_EQ(per_image.size(), fitted.at("n_images").get<size_t>());
+  double sse = 0, n = 0;
+  int64_t n_test = 0;
+  for (const auto& e : per_image) {
+    if (e.at("split") == "test") {
+      ++n_test;
+      continue;
+    }
+    sse += std::pow(e.at("rmse").get<double>(), 2) * e.at("n_values").get<double>();
+    n += e.at("n_values").get<double>();
+  }
+  EXPECT_EQ(n_test, fitted.at("n_test_images").get<int64_t>());
+  // float32 sums over a different grouping: ~1e-7 relative, 1e-6 dB.
+  EXPECT_NEAR(-10.0 * std::log10(sse / n), fitted.at("psnr_db").get<double>(), 1e-5);
   for (const char* f : {"metrics.json", "basis.json", "basis.csv", "weights.exr", "model.json", "checkpoint.pt"})
     EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
   std::filesystem::remove_all(out);
+}
+
+TEST(FitSynthetic, LightHoldoutFitsFromLightsTheEncoderDidNotSee) {
+  // Half of each batch's observations hidden from DM and scored: the fit still recovers the capture.
+  at::set_num_threads(2);
+  auto run = [](int64_t epochs) {
+    return den::run_fit(den::RunOptions().n_c(3).progress(false).trainer(
+        den::TrainerOptions().epochs(epochs).batch_size(256).seed(0).light_holdout(0.5)));
+  };
+  auto j = run(120);
+  std::printf("  light hold-out 0.5: train %.2f dB, held out %.2f dB, k_d per point %.3f, NDF per point %.3f\n",
+              j.at("psnr_db").get<double>(), j.at("psnr_test_db").get<double>(),
+              j.at("ground_truth").at("point_kd_rel_err").get<double>(),
+              j.at("ground_truth").at("point_ndf_rel_err").get<double>());
+  EXPECT_GE(j.at("psnr_test_db").get<double>(), 50.0);
+  EXPECT_LE(j.at("ground_truth").at("point_kd_rel_err").get<double>(), 0.10);
+  // Deterministic: the hidden sets come from the trainer's seeded generator.
+  EXPECT_EQ(run(2).at("psnr_db").get<double>(), run(2).at("psnr_db").get<double>());
+  EXPECT_THROW(den::run_fit(den::RunOptions().n_c(3).progress(false).trainer(
+                   den::TrainerOptions().epochs(1).light_holdout(1.0))),
+               c10::Error);
 }

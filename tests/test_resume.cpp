@@ -2,6 +2,8 @@
 // process was killed with SIGKILL mid-run; resuming with other options is refused with what differs.
 #include <gtest/gtest.h>
 
+#include <den/util/blas.h>
+
 #include <train/checkpoint.h>
 #include <train/run.h>
 
@@ -25,9 +27,9 @@ fs::path scratch(const std::string& name) {
   return p;
 }
 
-den::RunOptions options(const fs::path& out, int64_t epochs) {
+den::RunOptions options(const fs::path& out, int64_t epochs, double light_holdout = 0.0) {
   return den::RunOptions().out(out.string()).n_c(3).progress(false).trainer(
-      den::TrainerOptions().epochs(epochs).batch_size(256).seed(5));
+      den::TrainerOptions().epochs(epochs).batch_size(256).seed(5).light_holdout(light_holdout));
 }
 
 /// The model tensors of a finished run's checkpoint.
@@ -47,7 +49,10 @@ void expect_identical(const std::vector<torch::Tensor>& a, const std::vector<tor
 
 class Resume : public ::testing::Test {
  protected:
-  void SetUp() override { at::set_num_threads(2); }  // the same thread count in every run compared
+  void SetUp() override {
+    at::set_num_threads(2);    // the same thread count in every run compared,
+    den::limit_blas_threads();  // and the same BLAS threads as the den program the kill test spawns
+  }
 };
 
 TEST_F(Resume, StopAndResumeEqualsUninterrupted) {
@@ -69,7 +74,8 @@ TEST_F(Resume, ResumeAfterSigkillEqualsUninterrupted) {
 #else
   auto whole = scratch("whole_kill"), killed = scratch("killed");
   const int64_t epochs = 40;
-  den::run_fit(options(whole, epochs));
+  // den fit's default light hold-out (0.5): its hidden sets come from the checkpointed generator too.
+  den::run_fit(options(whole, epochs, 0.5));
   fs::create_directories(killed);
   std::vector<std::string> args = {DEN_CLI_PATH, "--threads", "2", "fit", "--out", killed.string(), "--nc", "3",
                                    "--epochs", std::to_string(epochs), "--batch-size", "256", "--seed", "5",
@@ -88,7 +94,7 @@ TEST_F(Resume, ResumeAfterSigkillEqualsUninterrupted) {
   int status = 0;
   ::waitpid(pid, &status, 0);
   ASSERT_TRUE(WIFSIGNALED(status)) << "the child finished before it could be killed: the test proves nothing";
-  auto resumed = den::run_fit(options(killed, epochs).resume(true));
+  auto resumed = den::run_fit(options(killed, epochs, 0.5).resume(true));
   EXPECT_GT(resumed["resumed_from"].get<int64_t>(), 0);
   EXPECT_LT(resumed["resumed_from"].get<int64_t>(), epochs);
   expect_identical(model_tensors(whole), model_tensors(killed));

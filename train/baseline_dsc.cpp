@@ -14,9 +14,6 @@ namespace {
 
 const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
-// sin(theta) is floored here so a = cos / (alpha sin) stays finite at the normal (sin = 0): there a ~ 1e12 /
-// alpha, erf(a) = 1 and exp(-a^2) = 0 in float64, which is the limit G1 / cos = 1.
-constexpr double kMinSine = 1e-12;
 // Denominators of the 2x2 normal equations are floored here: a sum of squares that is exactly 0 (no radiance,
 // or a lobe that no observation reaches) then gives a 0 coefficient instead of 0 / 0.
 constexpr double kMinNormal = 1e-300;
@@ -29,11 +26,10 @@ constexpr double kMinRelativeDet = 1e-12;
 constexpr double kAlphaMin = 0.02, kAlphaMax = 1.0;
 constexpr int64_t kAlphaGrid = 40;
 constexpr int kGoldenSteps = 30;  // interval shrinks by 0.618^30 ~ 5e-7 of a grid step (in log alpha)
-// Grid values x observations per batch of the [G, N] specular matrix (256 KB in float64). Measured on the
-// project's 2-core machine: elementwise ops on [40, 16000] temporaries ran ~50 times slower per element than on
-// [40, 1000] ones (fresh large allocations page-fault; small ones are reused from cache), 1.2 s vs 0.2 s for the
-// test capture's whole fit.
-constexpr int64_t kMaxBatchElements = int64_t{1} << 15;
+// The F0 grid (log-spaced up to 1, a metal's white F0). 0.01 is below every common dielectric (water 0.02, glass
+// 0.04); below it the Schlick term alone would carry the specular lobe, which no photometric rig can show.
+constexpr double kF0Min = 0.01;
+constexpr int64_t kF0Grid = 25;
 
 // The training data in float64, flattened per point: what both the fit and the reassignment read.
 struct Data {
@@ -55,51 +51,79 @@ Data make_data(const Observations& obs) {
 }
 
 // The valid observations of one cluster's points, as flat vectors.
+// With spec(F0) = base (F0 (1 - s5) + s5), s5 = (1 - i.h)^5, the normal equations' sums are base (or base^2)
+// against right-hand sides that do not depend on alpha: w1 and w2 are built once per cluster, so a pass over the
+// data for one alpha is the lobe and two matrix products.
 struct ClusterData {
-  torch::Tensor y, r;                // [N, C]
   std::array<torch::Tensor, 4> cos;  // [N] each
-  int64_t N() const { return y.size(0); }
+  torch::Tensor w1;                  // [N, 4C]: (r^2 / pi)(1 - s5), (r^2 / pi) s5, y r (1 - s5), y r s5
+  torch::Tensor w2;                  // [N, 3C]: r^2 (1 - s5)^2, r^2 (1 - s5) s5, r^2 s5^2
+  torch::Tensor Saa, Sya, Syy;       // [1, 1, C]: the k_d column a = r / pi and the target y
+  bool fresnel_visible = false;      // some observation has i.h < 1 (never in a co-located rig)
+  int64_t C = 0;
+  int64_t N() const { return cos[0].size(0); }
+  int64_t n_values() const { return N() * C; }
 };
 
 ClusterData gather_cluster(const Data& d, const torch::Tensor& points) {
   const int64_t C = d.Y.size(2);
   auto valid = d.M.index_select(0, points).reshape({-1}).nonzero().squeeze(1);
   ClusterData c;
-  c.y = d.Y.index_select(0, points).reshape({-1, C}).index_select(0, valid);
-  c.r = d.R.index_select(0, points).reshape({-1, C}).index_select(0, valid);
+  c.C = C;
+  auto y = d.Y.index_select(0, points).reshape({-1, C}).index_select(0, valid);
+  auto r = d.R.index_select(0, points).reshape({-1, C}).index_select(0, valid);
   for (int k = 0; k < 4; ++k) c.cos[k] = d.cos[k].index_select(0, points).reshape({-1}).index_select(0, valid);
+  auto a = r / M_PI;
+  c.Saa = (a * a).sum(0).view({1, 1, C});
+  c.Sya = (y * a).sum(0).view({1, 1, C});
+  c.Syy = (y * y).sum(0).view({1, 1, C});
+  auto x = 1.0 - c.cos[3].clamp(0.0, 1.0).unsqueeze(1);  // [N, 1]
+  auto x2 = x * x;
+  auto s5 = x2 * x2 * x, t5 = 1.0 - s5;  // as in cook_torrance_specular
+  auto rr = r * r, rra = rr / M_PI, yr = y * r;
+  c.w1 = torch::cat({rra * t5, rra * s5, yr * t5, yr * s5}, 1);
+  c.w2 = torch::cat({rr * (t5 * t5), rr * (t5 * s5), rr * (s5 * s5)}, 1);
+  c.fresnel_visible = c.N() > 0 && (c.cos[3] < 1.0).any().item<bool>();
   return c;
 }
 
 struct LinearFit {
-  torch::Tensor kd, ks;  // [G, C]
-  torch::Tensor loss;    // [G]: squared error summed over the cluster's valid values
+  torch::Tensor kd, ks;  // [G, F, C]
+  torch::Tensor loss;    // [G, F]: squared error summed over the cluster's valid values
 };
 
-// For each alpha of `alphas` [G]: the non-negative least squares (k_d, k_s) per channel of
+// The sums of the normal equations for each alpha of `alphas` [G], in a form where F0 is free: with
+// spec(F0) = F0 u + v (u = base (1 - s5), v = base s5, base = D G1 G1 / 4 (i.n)(o.n)), every sum that involves
+// the k_s column is a polynomial of degree <= 2 in F0, so one pass over the observations serves every F0.
+struct Moments {
+  torch::Tensor Saa, Sya, Syy;       // [1, 1, C]
+  torch::Tensor Sau, Sav, Syu, Syv;  // [G, 1, C]
+  torch::Tensor Suu, Suv, Svv;       // [G, 1, C]
+};
+
+Moments moments(const ClusterData& c, const torch::Tensor& alphas) {
+  const int64_t C = c.C;
+  auto S = cook_torrance_lobe_moments(c.cos[0], c.cos[1], c.cos[2], alphas, c.w1, c.w2);  // [G, 7C]
+  auto S1 = S.narrow(1, 0, 4 * C), S2 = S.narrow(1, 4 * C, 3 * C);
+  auto part = [&](const torch::Tensor& S, int64_t j) { return S.narrow(1, j * C, C).unsqueeze(1); };  // [G, 1, C]
+  Moments m;
+  m.Saa = c.Saa; m.Sya = c.Sya; m.Syy = c.Syy;
+  m.Sau = part(S1, 0); m.Sav = part(S1, 1); m.Syu = part(S1, 2); m.Syv = part(S1, 3);
+  m.Suu = part(S2, 0); m.Suv = part(S2, 1); m.Svv = part(S2, 2);
+  return m;
+}
+
+// For each alpha of the moments [G] and each F0 of `f0s` [F]: the non-negative least squares (k_d, k_s) per
+// channel of
 //   y ~ k_d (r / pi) + k_s (spec r),
 // in closed form. The objective is a convex quadratic, so the NNLS optimum is the best feasible one of the four
 // active-set candidates: both free (the unconstrained solution, if non-negative), k_s = 0, k_d = 0, both 0.
-LinearFit solve_linear(const ClusterData& c, const torch::Tensor& alphas, double f0) {
-  const int64_t G = alphas.size(0), N = c.N(), C = c.y.size(1);
-  auto a = c.r / M_PI;                                             // [N, C] the k_d column
-  auto Saa = (a * a).sum(0).unsqueeze(0).expand({G, -1});          // [G, C]
-  auto Sya = (c.y * a).sum(0).unsqueeze(0).expand({G, -1});
-  auto Syy = (c.y * c.y).sum(0).unsqueeze(0).expand({G, -1});
-  // The k_s column is spec r, spec [G, N]: its sums are accumulated over batches of observations.
-  auto Sab = torch::zeros({G, C}, kF64), Sbb = torch::zeros({G, C}, kF64), Syb = torch::zeros({G, C}, kF64);
-  auto f0_t = torch::full({1}, f0, kF64);
-  auto alpha_col = alphas.unsqueeze(1);
-  const int64_t batch = std::max<int64_t>(1, kMaxBatchElements / G);
-  for (int64_t k = 0; k < N; k += batch) {
-    const int64_t n = std::min(batch, N - k);
-    auto cos = [&](int j) { return c.cos[j].narrow(0, k, n).unsqueeze(0); };
-    auto spec = cook_torrance_specular(cos(0), cos(1), cos(2), cos(3), alpha_col, f0_t);  // [G, n]
-    auto r = c.r.narrow(0, k, n), y = c.y.narrow(0, k, n);
-    Sab.add_(spec.mm(r * r / M_PI));
-    Sbb.add_((spec * spec).mm(r * r));
-    Syb.add_(spec.mm(y * r));
-  }
+LinearFit solve_linear(const Moments& m, const torch::Tensor& f0s) {
+  auto f = f0s.view({1, -1, 1});                                            // [1, F, 1]
+  auto Sab = f * m.Sau + m.Sav;                                             // [G, F, C]
+  auto Syb = f * m.Syu + m.Syv;
+  auto Sbb = f * f * m.Suu + 2.0 * f * m.Suv + m.Svv;
+  auto Saa = m.Saa.expand_as(Sab), Sya = m.Sya.expand_as(Sab), Syy = m.Syy.expand_as(Sab);
 
   auto loss_of = [&](const torch::Tensor& kd, const torch::Tensor& ks) {
     return Syy - 2.0 * kd * Sya - 2.0 * ks * Syb + kd * kd * Saa + 2.0 * kd * ks * Sab + ks * ks * Sbb;
@@ -113,17 +137,17 @@ LinearFit solve_linear(const ClusterData& c, const torch::Tensor& alphas, double
   auto ks_2 = (Syb / Sbb.clamp_min(kMinNormal)).clamp_min(0.0);
   auto zero = torch::zeros_like(Saa);
   auto inf = torch::full_like(Saa, std::numeric_limits<double>::infinity());
-  auto kd = torch::stack({kd_u, kd_1, zero, zero});  // [4, G, C]
+  auto kd = torch::stack({kd_u, kd_1, zero, zero});  // [4, G, F, C]
   auto ks = torch::stack({ks_u, zero, ks_2, zero});
   auto loss = torch::stack({torch::where(free_ok, loss_of(kd_u, ks_u), inf), loss_of(kd_1, zero),
                             loss_of(zero, ks_2), Syy});
-  auto best = loss.argmin(0, true);  // [1, G, C]
-  LinearFit f;
-  f.kd = kd.gather(0, best).squeeze(0);
-  f.ks = ks.gather(0, best).squeeze(0);
+  auto best = loss.argmin(0, true);  // [1, G, F, C]
+  LinearFit out;
+  out.kd = kd.gather(0, best).squeeze(0);
+  out.ks = ks.gather(0, best).squeeze(0);
   // The expanded quadratic cancels to rounding near a perfect fit; a sum of squares is never below 0.
-  f.loss = loss.gather(0, best).squeeze(0).clamp_min(0.0).sum(1);
-  return f;
+  out.loss = loss.gather(0, best).squeeze(0).clamp_min(0.0).sum(-1);
+  return out;
 }
 
 struct ClusterFit {
@@ -131,45 +155,92 @@ struct ClusterFit {
   torch::Tensor kd, ks;  // [C]
 };
 
-// Grid search over alpha, then golden-section refinement in log alpha between the best grid value's neighbours.
-ClusterFit fit_cluster(const ClusterData& c, double f0, int64_t C) {
+// Golden-section search of f on [lo, hi] (f need not be unimodal there: the caller keeps the best point seen).
+template <class F>
+std::pair<double, double> golden_section(F&& f, double lo, double hi, int steps) {
+  const double phi = (std::sqrt(5.0) - 1.0) / 2.0;
+  double x1 = hi - phi * (hi - lo), x2 = lo + phi * (hi - lo);
+  double f1 = f(x1), f2 = f(x2);
+  for (int k = 0; k < steps; ++k) {
+    if (f1 < f2) {
+      hi = x2; x2 = x1; f2 = f1;
+      x1 = hi - phi * (hi - lo); f1 = f(x1);
+    } else {
+      lo = x1; x1 = x2; f1 = f2;
+      x2 = lo + phi * (hi - lo); f2 = f(x2);
+    }
+  }
+  return f1 < f2 ? std::pair{x1, f1} : std::pair{x2, f2};
+}
+
+// Joint search over (alpha, F0): a log-spaced grid of both; golden-section refinement in log alpha (F0 profiled
+// over its grid: the F0 axis costs broadcasts, not a pass over the data), then in log F0 at that alpha. The best
+// point seen is kept, so the result is never worse than the grid.
+// F0 is kept only where the data show it. `f0_fixed` (the start) is held when no observation shows Fresnel
+// (co-located, i.h = 1: F = F0 and only k_s F0 is measured) and when fitting F0 lowers the loss by no more than
+// fitting one more free parameter to noise would: by Akaike's criterion for Gaussian errors, unless
+// n ln(loss_held / loss_fitted) > 2 over the cluster's n values. In DiLiGenT's rig (1 - i.h)^5 is so small that
+// the gain is ~1e-7 of the loss and F0 would otherwise wander to the grid's ends, k_s with it.
+ClusterFit fit_cluster(const ClusterData& c, double f0_fixed, int64_t C) {
   ClusterFit out;
-  out.f0 = f0;
+  out.f0 = f0_fixed;
   if (c.N() == 0) {  // no valid observation: nothing to fit, a black cluster
     out.alpha = std::sqrt(kAlphaMin * kAlphaMax);
     out.kd = torch::zeros({C}, kF64);
     out.ks = torch::zeros({C}, kF64);
     return out;
   }
-  auto log_grid = torch::linspace(std::log(kAlphaMin), std::log(kAlphaMax), kAlphaGrid, kF64);
-  auto grid_loss = solve_linear(c, log_grid.exp(), f0).loss;
-  const int64_t g = grid_loss.argmin().item<int64_t>();
+  auto log_alpha_grid = torch::linspace(std::log(kAlphaMin), std::log(kAlphaMax), kAlphaGrid, kF64);
+  auto grid_m = moments(c, log_alpha_grid.exp());
+  const bool fit_f0 = c.fresnel_visible;
+  // The F0 candidates: the log grid, then f0_fixed itself (last; exp(log x) may round away from it).
+  auto f0_held = torch::full({1}, f0_fixed, kF64);
+  auto f0_grid = fit_f0 ? torch::cat({torch::linspace(std::log(kF0Min), 0.0, kF0Grid, kF64).exp(), f0_held})
+                        : f0_held;
+  const int64_t n_f0 = f0_grid.size(0);
 
-  auto eval = [&](double log_alpha) {
-    return solve_linear(c, torch::full({1}, std::exp(log_alpha), kF64), f0).loss.item<double>();
+  // Best (log alpha, F0) seen, and best log alpha with F0 held.
+  double best = std::numeric_limits<double>::infinity(), best_la = 0, best_f0 = f0_fixed;
+  double held = best, held_la = 0;
+  auto consider = [&](double la, const torch::Tensor& loss_f) {  // loss_f [n_f0] at log alpha la
+    const int64_t k = loss_f.argmin().item<int64_t>();
+    const double lk = loss_f[k].item<double>(), lh = loss_f[n_f0 - 1].item<double>();
+    if (lk < best) { best = lk; best_la = la; best_f0 = f0_grid[k].item<double>(); }
+    if (lh < held) { held = lh; held_la = la; }
+    return lk;
   };
-  double best_x = log_grid[g].item<double>(), best_f = grid_loss[g].item<double>();
-  double lo = log_grid[std::max<int64_t>(g - 1, 0)].item<double>();
-  double hi = log_grid[std::min<int64_t>(g + 1, kAlphaGrid - 1)].item<double>();
-  const double phi = (std::sqrt(5.0) - 1.0) / 2.0;
-  double x1 = hi - phi * (hi - lo), x2 = lo + phi * (hi - lo);
-  double f1 = eval(x1), f2 = eval(x2);
-  for (int k = 0; k < kGoldenSteps; ++k) {
-    if (f1 < f2) {
-      hi = x2; x2 = x1; f2 = f1;
-      x1 = hi - phi * (hi - lo); f1 = eval(x1);
-    } else {
-      lo = x1; x1 = x2; f1 = f2;
-      x2 = lo + phi * (hi - lo); f2 = eval(x2);
-    }
+  auto grid_loss = solve_linear(grid_m, f0_grid).loss;  // [G, n_f0]
+  for (int64_t g = 0; g < kAlphaGrid; ++g) consider(log_alpha_grid[g].item<double>(), grid_loss[g]);
+
+  // 1. log alpha between the best grid alpha's neighbours, F0 profiled.
+  const int64_t g = (log_alpha_grid - best_la).abs().argmin().item<int64_t>();
+  const double a_lo = log_alpha_grid[std::max<int64_t>(g - 1, 0)].item<double>();
+  const double a_hi = log_alpha_grid[std::min<int64_t>(g + 1, kAlphaGrid - 1)].item<double>();
+  golden_section(
+      [&](double la) {
+        return consider(la, solve_linear(moments(c, torch::full({1}, std::exp(la), kF64)), f0_grid).loss[0]);
+      },
+      a_lo, a_hi, kGoldenSteps);
+  if (fit_f0) {
+    // 2. log F0 at that alpha, between the grid neighbours of the best F0 (one pass over the data for the lot).
+    auto mom = moments(c, torch::full({1}, std::exp(best_la), kF64));
+    auto log_f0_grid = f0_grid.narrow(0, 0, kF0Grid).log();
+    const int64_t fk = (log_f0_grid - std::log(best_f0)).abs().argmin().item<int64_t>();
+    const double f_lo = log_f0_grid[std::max<int64_t>(fk - 1, 0)].item<double>();
+    const double f_hi = log_f0_grid[std::min<int64_t>(fk + 1, kF0Grid - 1)].item<double>();
+    auto [lf, l] = golden_section(
+        [&](double lf) { return solve_linear(mom, torch::full({1}, std::exp(lf), kF64)).loss.item<double>(); },
+        f_lo, f_hi, kGoldenSteps);
+    if (l < best) { best = l; best_f0 = std::exp(lf); }
+    const double n_values = static_cast<double>(c.n_values());
+    const bool shows_f0 = best > 0 ? n_values * std::log(held / best) > 2.0 : held > 0;
+    if (!shows_f0) { best = held; best_la = held_la; best_f0 = f0_fixed; }
   }
-  // Never worse than the grid: the loss need not be unimodal between the neighbours.
-  if (f1 < best_f) { best_x = x1; best_f = f1; }
-  if (f2 < best_f) { best_x = x2; best_f = f2; }
-  out.alpha = std::exp(best_x);
-  auto fit = solve_linear(c, torch::full({1}, out.alpha, kF64), f0);
-  out.kd = fit.kd[0];
-  out.ks = fit.ks[0];
+  out.alpha = std::exp(best_la);
+  out.f0 = best_f0;
+  auto fit = solve_linear(moments(c, torch::full({1}, out.alpha, kF64)), torch::full({1}, out.f0, kF64));
+  out.kd = fit.kd[0][0];
+  out.ks = fit.ks[0][0];
   return out;
 }
 
@@ -266,47 +337,6 @@ using Clock = std::chrono::steady_clock;
 
 }  // namespace
 
-torch::Tensor cook_torrance_specular(const torch::Tensor& cos_i, const torch::Tensor& cos_o,
-                                     const torch::Tensor& cos_h, const torch::Tensor& cos_d,
-                                     const torch::Tensor& alpha, const torch::Tensor& f0) {
-  TORCH_CHECK(cos_i.is_floating_point(), "cook_torrance_specular: cos_i must be floating, got ",
-              cos_i.scalar_type());
-  auto alpha_t = alpha.to(cos_i.scalar_type());
-  auto a2 = alpha_t * alpha_t;
-  // Normalised Beckmann NDF (den::beckmann_ndf's lobe). h.n is floored at kMinCosine (brdf_options.h): there
-  // tan^2 = 1e6 and exp(-tan^2 / alpha^2) underflows to 0, the lobe's limit at theta_h = pi/2.
-  auto ch = cos_h.clamp(kMinCosine, 1.0);
-  auto ch2 = ch * ch;
-  auto tan2 = (1.0 - ch2) / ch2;
-  auto D = torch::exp(-tan2 / a2) / (M_PI * a2 * ch2 * ch2);
-  // Smith G1 of the Beckmann NDF over (k.n), exact erf form: G1 = 2 / (1 + erf(a) + exp(-a^2) / (a sqrt(pi)))
-  // with a = cos / (alpha sin), so G1 / cos = 2 / (cos (1 + erf(a)) + alpha sin exp(-a^2) / sqrt(pi)): finite at
-  // cos = 0 (-> 2 sqrt(pi) / alpha) and exactly 1 at the normal, no floor on cos needed.
-  auto g1_over_cos = [&](const torch::Tensor& cos_k) {
-    auto c = cos_k.clamp(0.0, 1.0);
-    auto s = torch::sqrt((1.0 - c * c).clamp_min(0.0));
-    auto a = c / (alpha_t * s.clamp_min(kMinSine));
-    return 2.0 / (c * (1.0 + torch::erf(a)) + alpha_t * s * torch::exp(-a * a) / std::sqrt(M_PI));
-  };
-  auto x = 1.0 - cos_d.clamp(0.0, 1.0);
-  auto x2 = x * x;
-  auto F = f0 + (1.0 - f0) * (x2 * x2 * x);  // Schlick's (1 - i.h)^5, as products (pow is slower)
-  return D * g1_over_cos(cos_i) * g1_over_cos(cos_o) * F.to(cos_i.scalar_type()) / 4.0;
-}
-
-std::array<torch::Tensor, 4> dsc_cosines(const torch::Tensor& P) {
-  TORCH_CHECK(P.defined() && P.dim() >= 1 && (P.size(-1) == 4 || P.size(-1) == 1),
-              "dsc_cosines: P must be [..., 4] (i.n, o.n, h.n, i.h) or [..., 1] (i.n, co-located), got ",
-              P.defined() ? shape_string(P) : std::string("undefined"));
-  auto Pc = P.clamp(0.0, 1.0);
-  if (P.size(-1) == 1) {
-    auto ci = Pc.select(-1, 0);
-    // Co-located: i = o = h, so o.n = h.n = i.n and i.h = 1 (F = F0).
-    return {ci, ci, ci, torch::ones_like(ci)};
-  }
-  return {Pc.select(-1, 0), Pc.select(-1, 1), Pc.select(-1, 2), Pc.select(-1, 3)};
-}
-
 std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineOptions& options) {
   const auto start = Clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
@@ -322,10 +352,10 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
   torch::Tensor labels = init.labels.to(torch::kInt64);
   Data d = make_data(train);
 
-  // F0 is fixed at options.f0() for every cluster: it only shows in (1 - i.h)^5, which is below 1e-4 for the
-  // half angles of a photometric-stereo rig (i.h > 0.85 when lights are within ~60 degrees of the view) and
-  // exactly 0 co-located, so the data cannot tell F0 from the scale of k_s (the fitted k_s F0 is what is
-  // measured). Searching F0 would only pick noise and make k_s arbitrary.
+  // F0 is fitted per cluster with alpha, k_d and k_s. It shows only in (1 - i.h)^5, which is below 1e-4 for most
+  // half angles of a photometric-stereo rig (i.h > 0.85 when lights are within ~60 degrees of the view), so it is
+  // weakly identified there: k_s F0 is what the data pin down. options.f0() is the start and the value held in a
+  // co-located rig (i.h = 1), where F0 cannot be told from the scale of k_s at all.
   Params p;
   p.f0 = torch::full({n_c}, options.f0(), kF64);
   p.alpha = torch::full({n_c}, std::sqrt(kAlphaMin * kAlphaMax), kF64);
@@ -348,6 +378,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
     q.kd = p.kd.clone();
     q.ks = p.ks.clone();
     q.alpha = p.alpha.clone();
+    q.f0 = p.f0.clone();
     for (int64_t c = 0; c < n_c; ++c) {
       auto points = (labels == c).nonzero().squeeze(1);
       if (points.numel() == 0) continue;  // emptied by reassignment: keep its BRDF, it may win points back
@@ -355,6 +386,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
       q.kd[c].copy_(fit.kd);
       q.ks[c].copy_(fit.ks);
       q.alpha[c] = fit.alpha;
+      q.f0[c] = fit.f0;
     }
     const double mse = training_mse(d, labels, q);
     ++iterations;

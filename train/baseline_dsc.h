@@ -8,30 +8,19 @@
 // Smith masking of that NDF (the erf form; Smith's G1 = (k.n) / integral max(k.h, 0) D dw is the Ashikhmin
 // shadowing of DESIGN.md 3 for this lobe), F Schlick's. k_d and k_s per channel; alpha and F0 per cluster.
 //
-// Fitting, per cluster: for fixed alpha the model is linear in (k_d, k_s) per channel, a two-variable
-// non-negative least squares solved in closed form; alpha is searched over a log-spaced grid and refined by
-// golden-section search in log alpha. Then (Lensch's reassignment) every point moves to the cluster whose BRDF
+// Fitting, per cluster: for fixed (alpha, F0) the model is linear in (k_d, k_s) per channel, a two-variable
+// non-negative least squares solved in closed form; (alpha, F0) are searched over a log-spaced grid (one pass over
+// the data per alpha serves every F0: the normal equations are quadratic in F0) and refined by golden-section
+// searches in log alpha and log F0. Then (Lensch's reassignment) every point moves to the cluster whose BRDF
 // explains its observations best and the clusters are refitted, until no label changes.
+#include <den/brdf/cook_torrance.h>
 #include <train/baseline.h>
-
-#include <array>
 
 namespace den {
 
-/// The Cook-Torrance specular factor per unit k_s, D G1(i) G1(o) F / (4 (i.n)(o.n)), in the stable form
-/// D (G1(i) / (i.n)) (G1(o) / (o.n)) F / 4 that stays finite at i.n = 0 or o.n = 0 (G1 / cos -> finite).
-/// cos_i, cos_o, cos_h, cos_d (= i.h): cosines, any common broadcastable shape, floating, clamped to [0, 1]
-/// here; alpha (> 0) and f0 broadcast against them. Returns the broadcast shape, dtype of cos_i.
-torch::Tensor cook_torrance_specular(const torch::Tensor& cos_i, const torch::Tensor& cos_o,
-                                     const torch::Tensor& cos_h, const torch::Tensor& cos_d,
-                                     const torch::Tensor& alpha, const torch::Tensor& f0);
-
-/// The four cosines (i.n, o.n, h.n, i.h) of P [.., 4], or of a co-located P [.., 1] (i = o = h: o.n = h.n = i.n,
-/// i.h = 1). Each has P's shape without the last dimension.
-std::array<torch::Tensor, 4> dsc_cosines(const torch::Tensor& P);
-
 /// Fit DSC to the training observations (any C in {1, 3}, float32 or float64; computed in float64).
-/// options: n_c clusters, seed (k-means++), f0 (the fixed Schlick F0, see baseline_dsc.cpp), max_iterations
+/// options: n_c clusters, seed (k-means++), f0 (the Schlick F0 each cluster starts from, and
+/// holds in a co-located rig, where i.h = 1 hides F0 in k_s), max_iterations
 /// (1: the k-means clusters only, no reassignment), seconds, on_iteration. The trace has one point at the
 /// k-means start (each cluster's mean diffuse colour, no specular) and one after each fit-and-reassign pass.
 std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineOptions& options);

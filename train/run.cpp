@@ -70,19 +70,38 @@ nlohmann::json error_breakdown(const torch::Tensor& rendered, const PreparedObse
           {"psnr_without_shadow_like_db", psnr_from_mse(rest_mse)}};
 }
 
+/// One entry per image of `images` (capture indices, in obs's image order): which images the model fits worst.
+void add_per_image(nlohmann::json& out, const torch::Tensor& rendered, const PreparedObservations& obs,
+                   const std::vector<int64_t>& images, const char* split) {
+  auto sse = (rendered - obs.target).to(torch::kFloat64).pow(2).sum(torch::IntArrayRef{0, 2}).contiguous();  // [m]
+  auto n = (obs.mask.sum(0) * obs.channels()).to(torch::kFloat64).contiguous();            // [m]
+  for (size_t k = 0; k < images.size(); ++k) {
+    const double count = n[k].item<double>(), mse = count > 0 ? sse[k].item<double>() / count : 0.0;
+    out.push_back({{"image", images[k]}, {"split", split}, {"n_values", static_cast<int64_t>(count)},
+                   {"rmse", std::sqrt(mse)}, {"psnr_db", count > 0 ? nlohmann::json(psnr_from_mse(mse)) : nlohmann::json()}});
+  }
+}
+
 nlohmann::json metrics(const FittedSvbrdf& fit, const Split& s, const Capture& c) {
   auto rendered = fit.render(s.obs_train);
   const double mse = mse_of(rendered, s.prep_train);
   nlohmann::json j = {{"psnr_db", psnr_from_mse(mse)}, {"rmse", std::sqrt(mse)},
                       {"error_breakdown", error_breakdown(rendered, s.prep_train)}};
+  nlohmann::json per_image = nlohmann::json::array();
+  add_per_image(per_image, rendered, s.prep_train, s.train, "train");
   if (!s.test.empty()) {
-    const double mse_test = mse_of(fit.render(s.obs_test), s.prep_test);
+    auto rendered_test = fit.render(s.obs_test);
+    add_per_image(per_image, rendered_test, s.prep_test, s.test, "test");
+    const double mse_test = mse_of(rendered_test, s.prep_test);
     j["psnr_test_db"] = psnr_from_mse(mse_test);
     j["rmse_test"] = std::sqrt(mse_test);
   } else {
     j["psnr_test_db"] = nullptr;
     j["rmse_test"] = nullptr;
   }
+  std::sort(per_image.begin(), per_image.end(),
+            [](const nlohmann::json& a, const nlohmann::json& b) { return a.at("image") < b.at("image"); });
+  j["per_image"] = std::move(per_image);
   auto state = fit.state();
   if (c.z_true.defined() && c.z_true.size(1) == fit.n_c() && state.count("B")) {
     auto z = fit.weights();
@@ -299,6 +318,7 @@ nlohmann::json run_fit(const RunOptions& options) {
   j["fresnel"] = capture.brdf.fresnel();
   j["exact_shadowing"] = o.exact_shadowing();
   j["normal_noise_deg"] = o.normal_noise_deg();
+  if (is_den(o.method())) j["light_holdout"] = o.trainer().light_holdout();
   if (!o.out().empty()) {
     write_text(out / "model.json", model_json(o, capture, o.method(), o.n_c()).dump(1));
     if (!is_den(o.method())) write_state(out / "fit.pt", *result);

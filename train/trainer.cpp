@@ -35,6 +35,7 @@ Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data,
   f["lr_basis"] = str(o.lr_basis());
   f["seed"] = std::to_string(o.seed());
   f["smoothness"] = str(o.smoothness());
+  if (o.light_holdout() > 0) f["light_holdout"] = str(o.light_holdout());  // absent: old checkpoints resume
   return f;
 }
 }  // namespace
@@ -60,6 +61,8 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
               const std::function<void(const EpochLog&)>& on_epoch) {
   TORCH_CHECK(options.batch_size() >= 1, "fit: batch_size must be >= 1, got ", options.batch_size());
   TORCH_CHECK(options.epochs() >= 0, "fit: epochs must be >= 0, got ", options.epochs());
+  TORCH_CHECK(options.light_holdout() >= 0.0 && options.light_holdout() < 1.0,
+              "fit: light_holdout must be in [0, 1), got ", options.light_holdout());
   TORCH_CHECK(!options.resume() || !options.checkpoint().empty(), "fit: resume needs a checkpoint path");
   auto gen = at::detail::createCPUGenerator(options.seed());
   const int64_t n_s = model->options.brdf().n_s();
@@ -114,10 +117,23 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
     int64_t values = 0;
     for (int64_t s = 0; s < n_p; s += options.batch_size()) {
       auto batch = data.select(order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
-      const int64_t n = batch.n_values();
+      int64_t n = batch.n_values();
       if (n == 0) continue;  // nothing to fit in an all-masked batch
-      auto out = model->forward(batch);
-      auto loss = reconstruction_loss(out.rendered, batch);
+      torch::Tensor loss;
+      DenOutput out;
+      if (options.light_holdout() > 0) {
+        auto hidden = torch::rand({batch.n_p(), batch.m()}, gen, batch.target.options()) < options.light_holdout();
+        PreparedObservations seen = batch;
+        seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
+        out = model->forward(seen, batch);
+        auto scored = (hidden & batch.mask).unsqueeze(-1).to(out.rendered.scalar_type());
+        n = static_cast<int64_t>(scored.sum().item<double>()) * batch.channels();
+        if (n == 0) continue;
+        loss = ((out.rendered - batch.target) * scored).pow(2).sum() / static_cast<double>(n);
+      } else {
+        out = model->forward(batch);
+        loss = reconstruction_loss(out.rendered, batch);
+      }
       auto objective = loss;
       if (options.smoothness() > 0) {
         auto D = model->rp->B.narrow(0, 0, n_s);

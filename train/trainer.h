@@ -32,6 +32,10 @@ struct TrainerOptions {
   /// mean(D^2), scale-free. A real NDF is smooth in u, while samples that only a few training lights reach
   /// can otherwise fit noise and generalise worse to new lights (0: off, the paper's loss).
   TORCH_ARG(double, smoothness) = 0.0;
+  /// Light hold-out: in every batch each observation is hidden from DM with this probability, and the loss is
+  /// taken over the hidden ones only, so z must predict lights it did not see (0: off, the paper's loss).
+  /// Against over-fitting where per-point weights can fit each training light's own errors (the ball).
+  TORCH_ARG(double, light_holdout) = 0.0;
   /// Checkpoint file ("" : none), written every checkpoint_epochs epochs (0: not by count), every
   /// checkpoint_seconds seconds (0: not by time), and at the end.
   TORCH_ARG(std::string, checkpoint) = "";

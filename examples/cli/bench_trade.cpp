@@ -80,7 +80,8 @@ std::string fixed(double v, int digits) {
 void run_trade(const TradeArgs& a, const GlobalOptions& global) {
   const std::string threads = std::to_string(global.threads > 0 ? global.threads : 0);
   std::vector<Row> rows{
-      {"default: Eq. 11 backward, float32, n_s 90, S and F on, batch 1024", a.data, {}},
+      {"default: Eq. 11 backward, float32, n_s 90, S and F on, batch 1024, light hold-out 0.5", a.data, {}},
+      {"light hold-out off (the paper's loss)", a.data, {"--light-holdout", "0"}},
       {"exact gradient (autograd through S)", a.data, {"--exact-shadowing"}},
       {"float64", a.data, {"--dtype", "float64"}},
       {"n_s 30", a.data, {"--n-s", "30"}},

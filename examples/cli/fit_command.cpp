@@ -12,7 +12,7 @@ struct FitArgs {
   std::string data, out, init = "kmeans", method = "den", n_c = "default", dtype = "float32";
   // Defaults: a DiLiGenT object fits within 2 minutes on 2 cores (the budget stops it first).
   int64_t n_s = 90, epochs = 200, batch_size = 1024, test_stride = 8, drop_first = 0, plateau = 0;
-  double seconds = 100, lr = 1e-2, lr_basis = 1e-2, smoothness = 0, normal_noise = 0, nc_tolerance = 0.01;
+  double seconds = 100, lr = 1e-2, lr_basis = 1e-2, smoothness = 0, light_holdout = 0.5, normal_noise = 0, nc_tolerance = 0.01;
   uint64_t seed = 0;
   bool resume = false, json = false, no_progress = false, no_shadowing = false, no_fresnel = false,
        exact_shadowing = false, general_model = false;
@@ -47,6 +47,11 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--lr", a->lr, "Adam learning rate of the encoder")->check(CLI::PositiveNumber);
   cmd->add_option("--lr-basis", a->lr_basis, "Adam learning rate of B*, relative to its mean NDF value")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--light-holdout", a->light_holdout,
+                  "DEN: hide each observation from the encoder with this probability per batch and score only the "
+                  "hidden ones, so the weights must predict lights they did not see (0: the paper's loss)")
+      ->check(CLI::Range(0.0, 0.95))
+      ->capture_default_str();
   cmd->add_option("--smoothness", a->smoothness, "weight of the NDF smoothness prior (0: off)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--n-s", a->n_s, "NDF samples per basis table")->check(CLI::Range(2, 100000));
@@ -75,6 +80,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
                        .lr(a->lr)
                        .lr_basis(a->lr_basis)
                        .smoothness(a->smoothness)
+                       .light_holdout(a->light_holdout)
                        .seed(a->seed)
                        .checkpoint_epochs(a->checkpoint_epochs)
                        .checkpoint_seconds(a->checkpoint_seconds);
@@ -113,6 +119,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
       j = run_fit(options);
     }
     j.erase("trace");
+    j.erase("per_image");  // in metrics.json: one entry per image is too long for a line
     std::cout << (a->json ? j.dump() : j.dump(2)) << std::endl;
   });
 }

@@ -2,6 +2,7 @@
 #include "commands.h"
 
 #include <den/util/allocator.h>
+#include <den/util/blas.h>
 
 #include <torch/torch.h>
 
@@ -16,7 +17,8 @@ void apply_threads(const GlobalOptions& global) {
 }  // namespace den::cli
 
 int main(int argc, char** argv) {
-  den::tune_allocator();  // large tensor temporaries reuse heap pages (den/util/allocator.h)
+  den::tune_allocator();      // large tensor temporaries reuse heap pages (den/util/allocator.h)
+  den::limit_blas_threads();  // OpenBLAS's spinning workers would take the cores from torch's (den/util/blas.h)
   CLI::App app{"den: spatially-varying BRDFs from photographs with the Deep Embedding Network (Kim & Lee 2022)"};
   app.require_subcommand(1);
   den::cli::GlobalOptions global;
