@@ -278,6 +278,38 @@ TEST(DscModel, FusedLobeMomentsMatchTheTensorForm) {
   EXPECT_THROW(den::cook_torrance_lobe_moments(ci, co, ch, alphas, w1.narrow(0, 0, 10), w2), c10::Error);
 }
 
+TEST(DscModel, FusedPointErrorsMatchTheTensorForm) {
+  // 50 points x 7 observations x 3 colours under 4 BRDFs, the cosines' clamp edges included.
+  torch::manual_seed(4);
+  const int64_t n_p = 50, m = 7, C = 3;
+  std::array<torch::Tensor, 4> cos;
+  for (auto& c : cos) {
+    c = torch::rand({n_p, m}, kF64);
+    c.index_put_({0, 0}, 0.0);
+    c.index_put_({1, 1}, 1.0);
+  }
+  auto R = torch::rand({n_p, m, C}, kF64), Y = torch::rand({n_p, m, C}, kF64);
+  auto kd = torch::rand({4, C}, kF64), ks = torch::rand({4, C}, kF64);
+  auto alpha = torch::tensor({0.02, 0.1, 0.4, 1.0}, kF64), f0 = torch::tensor({0.04, 0.01, 1.0, 0.2}, kF64);
+  auto E = den::cook_torrance_point_sse(cos, R, Y, kd, ks, alpha, f0);
+  ASSERT_EQ(E.sizes(), (std::vector<int64_t>{4, n_p}));
+  for (int64_t k = 0; k < 4; ++k) {
+    auto spec = den::cook_torrance_specular(cos[0], cos[1], cos[2], cos[3], alpha[k], f0[k]);  // [n_p, m]
+    auto rho = kd[k] / M_PI + ks[k] * spec.unsqueeze(-1);
+    auto expected = (rho * R - Y).pow(2).sum(torch::IntArrayRef{1, 2});
+    const double rel = ((E[k] - expected).abs() / expected.abs()).max().item<double>();
+    EXPECT_LT(rel, 1e-12) << "BRDF " << k;
+  }
+  const int threads = at::get_num_threads();
+  at::set_num_threads(1);
+  auto E1 = den::cook_torrance_point_sse(cos, R, Y, kd, ks, alpha, f0);
+  at::set_num_threads(2);
+  auto E2 = den::cook_torrance_point_sse(cos, R, Y, kd, ks, alpha, f0);
+  at::set_num_threads(threads);
+  EXPECT_TRUE(torch::equal(E1, E2));
+  EXPECT_THROW(den::cook_torrance_point_sse(cos, R, Y.narrow(0, 0, 10), kd, ks, alpha, f0), c10::Error);
+}
+
 TEST(DscModel, NormalisedBeckmannAndSmithMatchTheProjectModel) {
   // With i = o = n and F0 = 1 the specular factor is D / 4: check D against den::beckmann_ndf and its
   // normalisation, integral of D (h.n) dw = 2 pi integral D cos sin dtheta = 1.

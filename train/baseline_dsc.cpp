@@ -270,13 +270,9 @@ double training_mse(const Data& d, const torch::Tensor& labels, const Params& p)
 // Lensch's reassignment: each point's squared error under every cluster's BRDF [n_c, n_p]; a point moves only
 // when another cluster is strictly better (so ties, and points without valid observations, stay put).
 torch::Tensor reassign(const Data& d, const torch::Tensor& labels, const Params& p) {
-  const int64_t n_p = labels.size(0);
-  std::vector<torch::Tensor> err;
-  for (int64_t c = 0; c < p.n_c(); ++c) {
-    auto all_c = torch::full({n_p}, c, torch::kInt64);
-    err.push_back((render_labels(all_c, p, d.cos, d.R) - d.Y).pow(2).sum({1, 2}));
-  }
-  auto E = torch::stack(err);  // [n_c, n_p]
+  // Fused (den/brdf/cook_torrance.h): the tensor form rendered [n_p, m, C] per cluster with ~25 temporaries
+  // each, about 35 s a pass on pot1.
+  auto E = cook_torrance_point_sse(d.cos, d.R, d.Y, p.kd, p.ks, p.alpha, p.f0);  // [n_c, n_p]
   auto best = E.min(0);
   auto current = E.gather(0, labels.unsqueeze(0)).squeeze(0);
   return torch::where(std::get<0>(best) < current, std::get<1>(best), labels);

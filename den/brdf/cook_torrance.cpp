@@ -98,6 +98,64 @@ torch::Tensor cook_torrance_lobe_moments(const torch::Tensor& cos_i, const torch
   return partial.sum(0);
 }
 
+torch::Tensor cook_torrance_point_sse(const std::array<torch::Tensor, 4>& cos, const torch::Tensor& R,
+                                      const torch::Tensor& Y, const torch::Tensor& kd, const torch::Tensor& ks,
+                                      const torch::Tensor& alpha, const torch::Tensor& f0) {
+  TORCH_CHECK(R.dim() == 3 && Y.sizes() == R.sizes() && R.scalar_type() == torch::kFloat64 &&
+                  Y.scalar_type() == torch::kFloat64 && R.device().is_cpu() && Y.device().is_cpu(),
+              "cook_torrance_point_sse: R and Y must be float64 CPU [n_p, m, C] of one shape, got ", shape_string(R),
+              " and ", shape_string(Y));
+  const int64_t n_p = R.size(0), m = R.size(1), C = R.size(2);
+  for (const auto& t : cos)
+    TORCH_CHECK(t.dim() == 2 && t.size(0) == n_p && t.size(1) == m && t.scalar_type() == torch::kFloat64,
+                "cook_torrance_point_sse: each cosine must be float64 [n_p, m] = [", n_p, ", ", m, "], got ",
+                shape_string(t));
+  const int64_t K = alpha.size(0);
+  TORCH_CHECK(alpha.dim() == 1 && f0.dim() == 1 && f0.size(0) == K && kd.dim() == 2 && kd.size(0) == K &&
+                  kd.size(1) == C && ks.sizes() == kd.sizes(),
+              "cook_torrance_point_sse: kd, ks must be [K, C] = [", K, ", ", C, "] and alpha, f0 [K], got kd ",
+              shape_string(kd), ", ks ", shape_string(ks), ", f0 ", shape_string(f0));
+  auto f64 = [](const torch::Tensor& t) { return t.to(torch::kFloat64).contiguous(); };
+  auto ci_t = f64(cos[0]), co_t = f64(cos[1]), ch_t = f64(cos[2]), cd_t = f64(cos[3]);
+  auto R_t = f64(R), Y_t = f64(Y), kd_t = f64(kd), ks_t = f64(ks), al_t = f64(alpha), f0_t = f64(f0);
+  auto out = torch::zeros({K, n_p}, R_t.options());
+  const double *ci = ci_t.data_ptr<double>(), *co = co_t.data_ptr<double>(), *ch = ch_t.data_ptr<double>();
+  const double *cd = cd_t.data_ptr<double>(), *Rv = R_t.data_ptr<double>(), *Yv = Y_t.data_ptr<double>();
+  const double *kdv = kd_t.data_ptr<double>(), *ksv = ks_t.data_ptr<double>(), *al = al_t.data_ptr<double>();
+  const double* f0v = f0_t.data_ptr<double>();
+  double* o = out.data_ptr<double>();
+  const double inv_sqrt_pi = 1.0 / std::sqrt(M_PI);
+  // cook_torrance_specular's expressions, one (point, BRDF) pair at a time; each sum runs over one point's
+  // observations in order, so the result does not depend on the thread count.
+  at::parallel_for(0, n_p, 64, [&](int64_t begin, int64_t end) {
+    for (int64_t p = begin; p < end; ++p)
+      for (int64_t k = 0; k < K; ++k) {
+        const double a = al[k], a2 = a * a, F0 = f0v[k];
+        auto g1_over_cos = [&](double cos_k) {
+          const double c = std::min(std::max(cos_k, 0.0), 1.0);
+          const double s = std::sqrt(std::max(1.0 - c * c, 0.0));
+          const double t = c / (a * std::max(s, kMinSine));
+          return 2.0 / (c * (1.0 + std::erf(t)) + a * s * std::exp(-t * t) * inv_sqrt_pi);
+        };
+        double sse = 0;
+        for (int64_t j = 0; j < m; ++j) {
+          const int64_t e = p * m + j;
+          const double h = std::min(std::max(ch[e], kMinCosine), 1.0), h2 = h * h;
+          const double D = std::exp(-((1.0 - h2) / h2) / a2) / (M_PI * a2 * h2 * h2);
+          const double x = 1.0 - std::min(std::max(cd[e], 0.0), 1.0), x2 = x * x;
+          const double F = F0 + (1.0 - F0) * (x2 * x2 * x);
+          const double spec = D * g1_over_cos(ci[e]) * g1_over_cos(co[e]) * F / 4.0;
+          for (int64_t c = 0; c < C; ++c) {
+            const double r = (kdv[k * C + c] / M_PI + ksv[k * C + c] * spec) * Rv[e * C + c] - Yv[e * C + c];
+            sse += r * r;
+          }
+        }
+        o[k * n_p + p] = sse;
+      }
+  });
+  return out;
+}
+
 std::array<torch::Tensor, 4> dsc_cosines(const torch::Tensor& P) {
   TORCH_CHECK(P.defined() && P.dim() >= 1 && (P.size(-1) == 4 || P.size(-1) == 1),
               "dsc_cosines: P must be [..., 4] (i.n, o.n, h.n, i.h) or [..., 1] (i.n, co-located), got ",

@@ -25,6 +25,15 @@ torch::Tensor cook_torrance_lobe_moments(const torch::Tensor& cos_i, const torch
                                         const torch::Tensor& cos_h, const torch::Tensor& alphas,
                                         const torch::Tensor& w1, const torch::Tensor& w2);
 
+/// Squared error of every point under each of K Cook-Torrance BRDFs: out[k, p] = sum over p's observations j
+/// and channels of ((kd[k] / pi + ks[k] spec_k(p, j)) R[p, j] - Y[p, j])^2, spec_k the factor of
+/// cook_torrance_specular with alpha[k] and f0[k]. cos: (i.n, o.n, h.n, i.h), each float64 [n_p, m]; R (the
+/// radiance factor, 0 where masked) and Y (the target, 0 where masked) float64 [n_p, m, C]; kd, ks [K, C];
+/// alpha, f0 [K]. Returns float64 [K, n_p]; deterministic at any thread count. DSC's reassignment, fused.
+torch::Tensor cook_torrance_point_sse(const std::array<torch::Tensor, 4>& cos, const torch::Tensor& R,
+                                      const torch::Tensor& Y, const torch::Tensor& kd, const torch::Tensor& ks,
+                                      const torch::Tensor& alpha, const torch::Tensor& f0);
+
 /// The four cosines (i.n, o.n, h.n, i.h) of P [.., 4], or of a co-located P [.., 1] (i = o = h: o.n = h.n = i.n,
 /// i.h = 1). Each has P's shape without the last dimension.
 std::array<torch::Tensor, 4> dsc_cosines(const torch::Tensor& P);
