@@ -261,18 +261,23 @@ torch::Tensor render_labels(const torch::Tensor& labels, const Params& p, const 
   return rho * R;
 }
 
-double training_mse(const Data& d, const torch::Tensor& labels, const Params& p) {
-  const double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
-  if (n_values == 0) return 0.0;
-  return (render_labels(labels, p, d.cos, d.R) - d.Y).pow(2).sum().item<double>() / n_values;
+// Each point's squared error under every cluster's BRDF, [n_c, n_p]. Fused (den/brdf/cook_torrance.h): the tensor
+// form rendered [n_p, m, C] per cluster with ~25 temporaries each, about 35 s for all clusters on pot1. One
+// evaluation per pass serves both the pass's training MSE (the current labels' entries) and the reassignment.
+torch::Tensor point_errors(const Data& d, const Params& p) {
+  return cook_torrance_point_sse(d.cos, d.R, d.Y, p.kd, p.ks, p.alpha, p.f0);
 }
 
-// Lensch's reassignment: each point's squared error under every cluster's BRDF [n_c, n_p]; a point moves only
-// when another cluster is strictly better (so ties, and points without valid observations, stay put).
-torch::Tensor reassign(const Data& d, const torch::Tensor& labels, const Params& p) {
-  // Fused (den/brdf/cook_torrance.h): the tensor form rendered [n_p, m, C] per cluster with ~25 temporaries
-  // each, about 35 s a pass on pot1.
-  auto E = cook_torrance_point_sse(d.cos, d.R, d.Y, p.kd, p.ks, p.alpha, p.f0);  // [n_c, n_p]
+// The training MSE of `labels` from point_errors.
+double training_mse(const Data& d, const torch::Tensor& E, const torch::Tensor& labels) {
+  const double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
+  if (n_values == 0) return 0.0;
+  return E.gather(0, labels.unsqueeze(0)).sum().item<double>() / n_values;
+}
+
+// Lensch's reassignment from point_errors E [n_c, n_p]: a point moves only when another cluster is strictly
+// better (so ties, and points without valid observations, stay put).
+torch::Tensor reassign(const torch::Tensor& E, const torch::Tensor& labels) {
   auto best = E.min(0);
   auto current = E.gather(0, labels.unsqueeze(0)).squeeze(0);
   return torch::where(std::get<0>(best) < current, std::get<1>(best), labels);
@@ -361,7 +366,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
   p.kd = torch::zeros({n_c, C}, kF64).index_add_(0, labels, init.diffuse.to(torch::kFloat64)) / counts;
 
   auto record = [&](double mse) { return TracePoint{elapsed(), mse}; };
-  std::vector<TracePoint> trace{record(training_mse(d, labels, p))};
+  std::vector<TracePoint> trace{record(training_mse(d, point_errors(d, p), labels))};
   if (options.on_iteration()) options.on_iteration()(trace.back());
 
   std::string stop_reason = "converged";
@@ -384,7 +389,8 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
       q.alpha[c] = fit.alpha;
       q.f0[c] = fit.f0;
     }
-    const double mse = training_mse(d, labels, q);
+    auto E = point_errors(d, q);
+    const double mse = training_mse(d, E, labels);
     ++iterations;
     trace.push_back(record(mse));
     if (options.on_iteration()) options.on_iteration()(trace.back());
@@ -404,7 +410,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
       stop_reason = "seconds";
       break;
     }
-    auto next = reassign(d, labels, q);
+    auto next = reassign(E, labels);
     if (torch::equal(next, labels)) break;  // converged: the refit would reproduce q
     previous = mse;
     p = q;

@@ -15,6 +15,21 @@ namespace {
 // alpha, erf(a) = 1 and exp(-a^2) = 0 in float64, which is the limit G1 / cos = 1.
 constexpr double kMinSine = 1e-12;
 
+// cook_torrance_specular's lobe with F = 1, one observation at a time, for the fused kernels below: the same
+// expressions, clamps and floors as the tensor form.
+inline double lobe(double alpha, double cos_i, double cos_o, double cos_h) {
+  const double a2 = alpha * alpha;
+  auto g1_over_cos = [&](double cos_k) {
+    const double c = std::min(std::max(cos_k, 0.0), 1.0);
+    const double s = std::sqrt(std::max(1.0 - c * c, 0.0));
+    const double t = c / (alpha * std::max(s, kMinSine));
+    return 2.0 / (c * (1.0 + std::erf(t)) + alpha * s * std::exp(-t * t) / std::sqrt(M_PI));
+  };
+  const double h = std::min(std::max(cos_h, kMinCosine), 1.0), h2 = h * h;
+  const double D = std::exp(-((1.0 - h2) / h2) / a2) / (M_PI * a2 * h2 * h2);
+  return D * g1_over_cos(cos_i) * g1_over_cos(cos_o) / 4.0;
+}
+
 }  // namespace
 
 torch::Tensor cook_torrance_specular(const torch::Tensor& cos_i, const torch::Tensor& cos_o,
@@ -71,25 +86,15 @@ torch::Tensor cook_torrance_lobe_moments(const torch::Tensor& cos_i, const torch
   const double *ci = ci_t.data_ptr<double>(), *co = co_t.data_ptr<double>(), *ch = ch_t.data_ptr<double>();
   const double *al = al_t.data_ptr<double>(), *v1 = w1_t.data_ptr<double>(), *v2 = w2_t.data_ptr<double>();
   double* out = partial.data_ptr<double>();
-  const double inv_sqrt_pi = 1.0 / std::sqrt(M_PI);
-  // The expressions, clamps and floors of cook_torrance_specular, one element at a time: its tensor form makes
+  // The lobe one element at a time (lobe() above): cook_torrance_specular's tensor form makes
   // ~25 passes with temporaries, and the products with w that followed it woke BLAS threads that spun against
   // torch's own; together they dominated DSC's fit.
   at::parallel_for(0, n_chunks * G, 1, [&](int64_t begin, int64_t end) {
     for (int64_t task = begin; task < end; ++task) {
       const int64_t chunk = task / G, g = task % G;
-      const double a = al[g], a2 = a * a;
       double* acc = out + (chunk * G + g) * K;
-      auto g1_over_cos = [&](double cos_k) {
-        const double c = std::min(std::max(cos_k, 0.0), 1.0);
-        const double s = std::sqrt(std::max(1.0 - c * c, 0.0));
-        const double t = c / (a * std::max(s, kMinSine));
-        return 2.0 / (c * (1.0 + std::erf(t)) + a * s * std::exp(-t * t) * inv_sqrt_pi);
-      };
       for (int64_t j = chunk * kChunk, j_end = std::min(n, j + kChunk); j < j_end; ++j) {
-        const double h = std::min(std::max(ch[j], kMinCosine), 1.0), h2 = h * h;
-        const double D = std::exp(-((1.0 - h2) / h2) / a2) / (M_PI * a2 * h2 * h2);
-        const double b = D * g1_over_cos(ci[j]) * g1_over_cos(co[j]) / 4.0, b2 = b * b;
+        const double b = lobe(al[g], ci[j], co[j], ch[j]), b2 = b * b;
         for (int64_t k = 0; k < K1; ++k) acc[k] += b * v1[j * K1 + k];
         for (int64_t k = 0; k < K2; ++k) acc[K1 + k] += b2 * v2[j * K2 + k];
       }
@@ -124,27 +129,17 @@ torch::Tensor cook_torrance_point_sse(const std::array<torch::Tensor, 4>& cos, c
   const double *kdv = kd_t.data_ptr<double>(), *ksv = ks_t.data_ptr<double>(), *al = al_t.data_ptr<double>();
   const double* f0v = f0_t.data_ptr<double>();
   double* o = out.data_ptr<double>();
-  const double inv_sqrt_pi = 1.0 / std::sqrt(M_PI);
-  // cook_torrance_specular's expressions, one (point, BRDF) pair at a time; each sum runs over one point's
+  // One (point, BRDF) pair at a time (lobe() above); each sum runs over one point's
   // observations in order, so the result does not depend on the thread count.
   at::parallel_for(0, n_p, 64, [&](int64_t begin, int64_t end) {
     for (int64_t p = begin; p < end; ++p)
       for (int64_t k = 0; k < K; ++k) {
-        const double a = al[k], a2 = a * a, F0 = f0v[k];
-        auto g1_over_cos = [&](double cos_k) {
-          const double c = std::min(std::max(cos_k, 0.0), 1.0);
-          const double s = std::sqrt(std::max(1.0 - c * c, 0.0));
-          const double t = c / (a * std::max(s, kMinSine));
-          return 2.0 / (c * (1.0 + std::erf(t)) + a * s * std::exp(-t * t) * inv_sqrt_pi);
-        };
+        const double F0 = f0v[k];
         double sse = 0;
         for (int64_t j = 0; j < m; ++j) {
           const int64_t e = p * m + j;
-          const double h = std::min(std::max(ch[e], kMinCosine), 1.0), h2 = h * h;
-          const double D = std::exp(-((1.0 - h2) / h2) / a2) / (M_PI * a2 * h2 * h2);
           const double x = 1.0 - std::min(std::max(cd[e], 0.0), 1.0), x2 = x * x;
-          const double F = F0 + (1.0 - F0) * (x2 * x2 * x);
-          const double spec = D * g1_over_cos(ci[e]) * g1_over_cos(co[e]) * F / 4.0;
+          const double spec = lobe(al[k], ci[e], co[e], ch[e]) * (F0 + (1.0 - F0) * (x2 * x2 * x));
           for (int64_t c = 0; c < C; ++c) {
             const double r = (kdv[k * C + c] / M_PI + ksv[k * C + c] * spec) * Rv[e * C + c] - Yv[e * C + c];
             sse += r * r;
