@@ -24,7 +24,17 @@ pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 
 file(GLOB DEN_SOURCES CONFIGURE_DEPENDS
   ${PROJECT_SOURCE_DIR}/den/*.cpp ${PROJECT_SOURCE_DIR}/den/*/*.cpp
-  ${PROJECT_SOURCE_DIR}/modules/*.cpp ${PROJECT_SOURCE_DIR}/train/*.cpp)
+  ${PROJECT_SOURCE_DIR}/modules/*.cpp ${PROJECT_SOURCE_DIR}/train/*.cpp ${PROJECT_SOURCE_DIR}/train/*/*.cpp)
+
+# One include prefix for every public header, whatever its folder: <den/brdf/...> from den/, <den/modules/...>
+# from modules/ and <den/train/...> from train/. In the build tree the last two are symbolic links under
+# include/den; installed, they are plain folders under <prefix>/include/den.
+file(MAKE_DIRECTORY ${PROJECT_BINARY_DIR}/include/den)
+foreach(dir modules train)
+  if(NOT EXISTS ${PROJECT_BINARY_DIR}/include/den/${dir})
+    file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${dir} ${PROJECT_BINARY_DIR}/include/den/${dir} SYMBOLIC)
+  endif()
+endforeach()
 
 # Shared, so that the private I/O dependencies below stay private for consumers of den::den.
 add_library(den SHARED ${DEN_SOURCES})
@@ -32,7 +42,7 @@ add_library(den::den ALIAS den)
 target_compile_features(den PUBLIC cxx_std_17)
 set_target_properties(den PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
 target_include_directories(den PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # The imported target, not ${TORCH_LIBRARIES}: no absolute library path leaks into the exported targets.
 target_link_libraries(den PUBLIC torch nlohmann_json::nlohmann_json)
@@ -88,7 +98,11 @@ install(TARGETS den EXPORT denTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY den modules train DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+# Public headers only: the kernels' internals (modules/detail) stay in the source tree.
+install(DIRECTORY den DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(DIRECTORY modules/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/den/modules FILES_MATCHING PATTERN "*.h"
+        PATTERN detail EXCLUDE)
+install(DIRECTORY train/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/den/train FILES_MATCHING PATTERN "*.h")
 install(EXPORT denTargets NAMESPACE den:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/den)
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/denConfig.cmake.in ${PROJECT_BINARY_DIR}/denConfig.cmake

@@ -1,4 +1,4 @@
-#include <modules/den.h>
+#include <den/modules/den.h>
 
 namespace den {
 
@@ -43,12 +43,6 @@ void DenImpl::set_basis(const torch::Tensor& B) {
 void DenImpl::project() {
   rp->project();
   sync_dm();
-}
-
-torch::Tensor reconstruction_loss(const torch::Tensor& rendered, const PreparedObservations& obs) {
-  // Masked entries are 0 in both target and rendering, so they add nothing to the sum.
-  const double n = static_cast<double>(std::max<int64_t>(1, obs.n_values()));  // an all-masked batch: loss 0
-  return (rendered - obs.target).pow(2).sum() / n;
 }
 
 }  // namespace den

@@ -1,8 +1,9 @@
 #pragma once
 // The Deep Embedding Network (paper Sec. 4, Fig. 2): DM -> 8-layer encoder -> softmax -> RP.
-#include <modules/distance_measure.h>
-#include <modules/encoder.h>
-#include <modules/reprojection.h>
+#include <den/modules/distance_measure.h>
+#include <den/modules/loss.h>
+#include <den/modules/encoder.h>
+#include <den/modules/reprojection.h>
 
 namespace den {
 
@@ -44,6 +45,8 @@ class DenImpl : public torch::nn::Cloneable<DenImpl> {
   void set_basis(const torch::Tensor& B);
   /// D >= 0 and k_d >= 0 after an optimiser step; DM is re-synchronised.
   void project();
+  /// The fitted model: RP's B* (the trained parameter, shared), F0 and the options.
+  const TabulatedSvbrdf& svbrdf() const { return rp->svbrdf(); }
 
   DenOptions options;
   DistanceMeasure dm{nullptr};
@@ -51,8 +54,5 @@ class DenImpl : public torch::nn::Cloneable<DenImpl> {
   ReProjection rp{nullptr};
 };
 TORCH_MODULE(Den);
-
-/// The rendering loss (Eq. 10): mean of (I - I^)^2 over valid observations and channels.
-torch::Tensor reconstruction_loss(const torch::Tensor& rendered, const PreparedObservations& obs);
 
 }  // namespace den

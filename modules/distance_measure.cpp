@@ -1,7 +1,7 @@
-#include <modules/distance_measure.h>
+#include <den/modules/distance_measure.h>
 
 #include <den/util/checks.h>
-#include <modules/distance_measure_function.h>
+#include <den/modules/distance_measure_function.h>
 
 namespace den {
 
@@ -17,13 +17,15 @@ void DistanceMeasureImpl::reset() {
   init[o.brdf().n_s()].fill_(0.5);
   B = register_buffer("B", init);
   f0 = register_buffer("f0", torch::full({o.n_c()}, o.f0()));
+  svbrdf_ = TabulatedSvbrdf(B, f0, o.brdf(), "B");
 }
 
-torch::Tensor DistanceMeasureImpl::forward(const PreparedObservations& obs) { return forward(obs, B); }
+torch::Tensor DistanceMeasureImpl::forward(const PreparedObservations& obs) {
+  return distance_measure_layer(svbrdf_, obs);
+}
 
 torch::Tensor DistanceMeasureImpl::forward(const PreparedObservations& obs, const torch::Tensor& basis) {
-  const auto tables = make_brdf_tables(options.brdf().n_s(), options.brdf().n_t(), basis.scalar_type());
-  return distance_measure_layer(basis, f0.to(basis.scalar_type()), obs.rho_obs, obs.dm_weight, obs.terms, tables);
+  return distance_measure_layer(basis, svbrdf_, obs);
 }
 
 void DistanceMeasureImpl::copy_from(const torch::Tensor& value) {

@@ -1,7 +1,7 @@
 // CPU kernels of the Distance-Measure layer (Eq. 9) and its backward for B*.
 #include <den/util/checks.h>
-#include <modules/basis_kernel.h>
-#include <modules/kernels.h>
+#include <den/modules/detail/basis_kernel.h>
+#include <den/modules/detail/kernels.h>
 
 #include <ATen/Parallel.h>
 

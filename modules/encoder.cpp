@@ -1,4 +1,4 @@
-#include <modules/encoder.h>
+#include <den/modules/encoder.h>
 
 #include <den/util/checks.h>
 

@@ -1,8 +1,9 @@
-#include <modules/gradcheck.h>
+#include <den/modules/gradcheck.h>
 
+#include <den/brdf/microfacet.h>
 #include <den/util/finite_difference.h>
-#include <modules/distance_measure_function.h>
-#include <modules/reprojection_function.h>
+#include <den/modules/distance_measure_function.h>
+#include <den/modules/reprojection_function.h>
 
 #include <algorithm>
 
@@ -10,20 +11,17 @@ namespace den {
 namespace {
 struct Prepared {
   PreparedObservations obs;
-  BrdfTables tables;
-  ShadowTables st0;  // S of the unperturbed B*, held fixed by the Eq. 11 forward
-  torch::Tensor B, z, f0;
+  TabulatedSvbrdf model;  // over the unperturbed B*: its S is what the Eq. 11 forward holds fixed
+  torch::Tensor B, z;
 };
 
 Prepared prepare_case(const LayerCase& c) {
   Observations o{c.obs.I.to(torch::kFloat64), c.obs.P.to(torch::kFloat64), c.obs.L.to(torch::kFloat64), c.obs.M};
   Prepared p;
   p.obs = prepare(o, c.brdf, c.name);
-  p.tables = make_brdf_tables(c.brdf.n_s(), c.brdf.n_t(), torch::kFloat64);
   p.B = c.B.to(torch::kFloat64).contiguous().clone();
   p.z = c.z.to(torch::kFloat64).contiguous().clone();
-  p.f0 = c.f0.to(torch::kFloat64);
-  if (c.brdf.shadowing()) p.st0 = shadow_tables(p.B.narrow(0, 0, c.brdf.n_s()), p.tables);
+  p.model = TabulatedSvbrdf(p.B.clone(), c.f0.to(torch::kFloat64), c.brdf, c.name + ": B");
   return p;
 }
 
@@ -55,18 +53,15 @@ LayerCaseResult check_reprojection(const LayerCase& c, const GradcheckOptions& o
   auto gen = at::detail::createCPUGenerator(options.seed());
   auto R = torch::randn(p.obs.target.sizes(), gen, torch::dtype(torch::kFloat64));
   const auto& terms = p.obs.terms;
-  auto manual = [&](const torch::Tensor& z, const torch::Tensor& B) {
-    return reprojection(z, B, p.f0, p.obs.radiance, terms, p.tables);
-  };
-  auto reference = [&](const torch::Tensor& z, const torch::Tensor& B) {
-    return render(z, eval_bases(B, p.f0, terms, p.tables, /*detach_shadowing=*/true), p.obs.radiance);
+  // The explicit backward; autograd through the reference with S held (the Eq. 11 forward); autograd through S.
+  auto manual = [&](const torch::Tensor& z, const torch::Tensor& B) { return reprojection(z, B, p.model, p.obs); };
+  auto held = [&](const torch::Tensor& z, const torch::Tensor& B) {
+    return render(z, eval_bases(B, p.model, terms, ShadowMode::Held), p.obs.radiance);
   };
   auto exact = [&](const torch::Tensor& z, const torch::Tensor& B) {
-    return render(z, eval_bases(B, p.f0, terms, p.tables, /*detach_shadowing=*/false), p.obs.radiance);
+    return render(z, eval_bases(B, p.model, terms, ShadowMode::Exact), p.obs.radiance);
   };
-  auto held = [&](const torch::Tensor& z, const torch::Tensor& B) {
-    return render(z, eval_bases_with_shadow(B, p.f0, terms, p.st0), p.obs.radiance);
-  };
+  const auto& reference = held;
   auto g_manual = grads_of(manual, p, R, true);
   auto g_ref = grads_of(reference, p, R, true);
   auto g_exact = grads_of(exact, p, R, true);
@@ -91,18 +86,14 @@ LayerCaseResult check_distance_measure(const LayerCase& c, const GradcheckOption
   auto gen = at::detail::createCPUGenerator(options.seed() + 1);
   auto R = torch::randn({p.obs.n_p(), p.B.size(1)}, gen, torch::dtype(torch::kFloat64));
   const auto& o = p.obs;
-  auto manual = [&](const torch::Tensor&, const torch::Tensor& B) {
-    return distance_measure_layer(B, p.f0, o.rho_obs, o.dm_weight, o.terms, p.tables);
-  };
-  auto reference = [&](const torch::Tensor&, const torch::Tensor& B) {
-    return distance_measure(eval_bases(B, p.f0, o.terms, p.tables, true), o.rho_obs, o.dm_weight);
+  auto manual = [&](const torch::Tensor&, const torch::Tensor& B) { return distance_measure_layer(B, p.model, o); };
+  auto held = [&](const torch::Tensor&, const torch::Tensor& B) {
+    return distance_measure(eval_bases(B, p.model, o.terms, ShadowMode::Held), o.rho_obs, o.dm_weight);
   };
   auto exact = [&](const torch::Tensor&, const torch::Tensor& B) {
-    return distance_measure(eval_bases(B, p.f0, o.terms, p.tables, false), o.rho_obs, o.dm_weight);
+    return distance_measure(eval_bases(B, p.model, o.terms, ShadowMode::Exact), o.rho_obs, o.dm_weight);
   };
-  auto held = [&](const torch::Tensor&, const torch::Tensor& B) {
-    return distance_measure(eval_bases_with_shadow(B, p.f0, o.terms, p.st0), o.rho_obs, o.dm_weight);
-  };
+  const auto& reference = held;
   auto g_manual = grads_of(manual, p, R, false).second;
   auto g_ref = grads_of(reference, p, R, false).second;
   auto g_exact = grads_of(exact, p, R, false).second;

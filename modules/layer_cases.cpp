@@ -1,4 +1,4 @@
-#include <modules/layer_cases.h>
+#include <den/modules/layer_cases.h>
 
 #include <den/data/geometry.h>
 

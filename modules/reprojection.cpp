@@ -1,7 +1,8 @@
-#include <modules/reprojection.h>
+#include <den/modules/reprojection.h>
 
+#include <den/brdf/microfacet.h>
 #include <den/util/checks.h>
-#include <modules/reprojection_function.h>
+#include <den/modules/reprojection_function.h>
 
 namespace den {
 
@@ -17,14 +18,15 @@ void ReProjectionImpl::reset() {
   init[o.brdf().n_s()].fill_(0.5);
   B = register_parameter("B", init);
   f0 = register_buffer("f0", torch::full({o.n_c()}, o.f0()));
+  svbrdf_ = TabulatedSvbrdf(B, f0, o.brdf(), "B");
 }
 
 torch::Tensor ReProjectionImpl::forward(const torch::Tensor& z, const PreparedObservations& obs) {
-  const auto tables = make_brdf_tables(options.brdf().n_s(), options.brdf().n_t(), B.scalar_type());
   if (options.exact_shadowing()) {
-    return render(z, eval_bases(B, f0, obs.terms, tables, /*detach_shadowing=*/false), obs.radiance);
+    check_shape(z, "z", {obs.n_p(), options.n_c()}, "[n_p, n_c] matching the observations and B");
+    return render(z, eval_bases(svbrdf_, obs.terms, ShadowMode::Exact), obs.radiance);
   }
-  return reprojection(z, B, f0, obs.radiance, obs.terms, tables);
+  return reprojection(z, svbrdf_, obs);
 }
 
 void ReProjectionImpl::set_basis(const torch::Tensor& value) {

@@ -2,6 +2,7 @@
 // The Re-Projection layer (paper Sec. 4.2): the single-layer decoder that renders I^ from blend weights z and the
 // tabulated basis BRDFs B*, its trainable weight.
 #include <den/data/observations.h>
+#include <den/model/tabulated_svbrdf.h>
 
 #include <torch/torch.h>
 
@@ -11,7 +12,7 @@ struct ReProjectionOptions {
   ReProjectionOptions(int64_t n_c, int64_t channels = 3) : n_c_(n_c), channels_(channels) {}
   TORCH_ARG(int64_t, n_c);
   TORCH_ARG(int64_t, channels);
-  /// Which terms the scene needs (n_s, n_t, shadowing, Fresnel, co-located).
+  /// Which terms the scene needs (n_s, n_t, shadowing, Fresnel, co-located): the options of the layer's model.
   TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
   /// Schlick F0 of every basis (fixed, not trained).
   TORCH_ARG(double, f0) = 0.04;
@@ -32,10 +33,15 @@ class ReProjectionImpl : public torch::nn::Cloneable<ReProjectionImpl> {
   void set_basis(const torch::Tensor& B);
   /// Project onto the constraints after an optimiser step: D >= 0 and k_d >= 0 (DESIGN.md 3).
   void project();
+  /// The layer's model: B* (this layer's parameter, shared), F0 and the options.
+  const TabulatedSvbrdf& svbrdf() const { return svbrdf_; }
 
   ReProjectionOptions options;
   torch::Tensor B;   ///< parameter [n_s + 1, n_c, C]: rows 0..n_s-1 the NDF tables, row n_s k_d
   torch::Tensor f0;  ///< buffer [n_c]
+
+ private:
+  TabulatedSvbrdf svbrdf_;
 };
 TORCH_MODULE(ReProjection);
 

@@ -1,7 +1,7 @@
 // CPU kernels of the Re-Projection layer (Eq. 10-12).
 #include <den/util/checks.h>
-#include <modules/basis_kernel.h>
-#include <modules/kernels.h>
+#include <den/modules/detail/basis_kernel.h>
+#include <den/modules/detail/kernels.h>
 
 #include <ATen/Parallel.h>
 

@@ -1,4 +1,4 @@
-#include <modules/saved_terms.h>
+#include <den/modules/detail/saved_terms.h>
 
 #include <den/util/checks.h>
 
@@ -13,14 +13,6 @@ torch::Tensor get(const SavedData& s, const char* key) {
   return it == s.end() ? torch::Tensor() : it->second.toTensor();
 }
 }  // namespace
-
-ShadowTables held_shadow_tables(const torch::Tensor& B, const torch::Tensor& f0, const ObservationTerms& terms,
-                                const BrdfTables& tables) {
-  check_basis(B, f0, terms.options);
-  check_finite(B, "B");  // a NaN in B* would spread through every rendered pixel and gradient
-  if (!terms.options.shadowing()) return {};
-  return shadow_tables(B.narrow(0, 0, terms.options.n_s()), tables);
-}
 
 void save_terms(SavedData& s, const ObservationTerms& t, const ShadowTables& st) {
   s["n_s"] = t.options.n_s();

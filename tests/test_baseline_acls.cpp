@@ -1,8 +1,10 @@
-// The ACLS baseline (train/baseline_acls.h) on the built-in synthetic capture.
+// The ACLS baseline (train/baselines/acls.h) on the built-in synthetic capture.
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <den/data/synthetic.h>
-#include <train/baseline_acls.h>
+#include <den/train/baselines/acls.h>
 
 #include <cmath>
 #include <iostream>
@@ -63,7 +65,7 @@ const Fitted& fitted(den::SyntheticLayout layout) {
   f.cap = capture(layout);
   f.train = images(f.cap.obs, training_index(f.cap.obs.m()));
   f.held = images(f.cap.obs, held_out_index(f.cap.obs.m()));
-  f.fit = den::fit_acls(f.train, options(), small_grid());
+  f.fit = den::fit_acls(den::test::prepared(f.train), options(), small_grid());
   return cache.emplace(static_cast<int>(layout), std::move(f)).first->second;
 }
 
@@ -98,7 +100,7 @@ TEST(AclsFit, BlendLayoutLowersTheLossAndFitsTheTrainingImages) {
     EXPECT_GE(f.fit->trace[t].seconds, f.fit->trace[t - 1].seconds);
   }
   // The trace's MSE is the rendered training MSE.
-  EXPECT_NEAR(psnr(f.fit->render(f.train), f.train), mse_to_psnr(last), 1e-6);
+  EXPECT_NEAR(psnr(f.fit->render(den::test::prepared(f.train)), f.train), mse_to_psnr(last), 1e-6);
 }
 
 TEST(AclsFit, RegionsLayoutStartsCloseAndImproves) {
@@ -120,7 +122,7 @@ TEST(AclsFit, HeldOutImagesAreCloseToTraining) {
   // Regions 60.4 dB training, 54.6 dB held-out; Blend 58.1 / 51.9 dB (gap ~6 dB, asserted within 8).
   for (auto layout : {den::SyntheticLayout::Regions, den::SyntheticLayout::Blend}) {
     const auto& f = fitted(layout);
-    const double p_train = psnr(f.fit->render(f.train), f.train), p_held = psnr(f.fit->render(f.held), f.held);
+    const double p_train = psnr(f.fit->render(den::test::prepared(f.train)), f.train), p_held = psnr(f.fit->render(den::test::prepared(f.held)), f.held);
     std::cout << "[ ACLS held-out ] training " << p_train << " dB, held-out " << p_held << " dB\n";
     EXPECT_GT(p_held, p_train - 8.0);
     EXPECT_GT(p_held, 48.0);
@@ -156,7 +158,7 @@ TEST(AclsState, RoundTripIsIdentical) {
   auto loaded = den::load_acls(f.fit->state());
   EXPECT_TRUE(torch::equal(loaded->weights(), f.fit->weights()));
   EXPECT_TRUE(torch::equal(loaded->state().at("tables"), f.fit->state().at("tables")));
-  EXPECT_TRUE(torch::equal(loaded->render(f.held), f.fit->render(f.held)));
+  EXPECT_TRUE(torch::equal(loaded->render(den::test::prepared(f.held)), f.fit->render(den::test::prepared(f.held))));
   EXPECT_EQ(loaded->parameters().dump(), f.fit->parameters().dump());
 }
 
@@ -180,7 +182,10 @@ TEST(AclsState, BadStateIsRejectedNamingTheField) {
   // A render with another capture's points is refused, naming the shape expected.
   den::Observations few = f.train;
   few.I = few.I.narrow(0, 0, 5);
-  expect_error([&] { f.fit->render(few); }, "[n_p, m, C]");
+  few.P = few.P.narrow(0, 0, 5);
+  few.L = few.L.dim() == 3 && few.L.size(0) > 1 ? few.L.narrow(0, 0, 5) : few.L;
+  few.M = few.M.narrow(0, 0, 5);
+  expect_error([&] { f.fit->render(den::test::prepared(few)); }, "[n_p, m, C]");
 }
 
 TEST(AclsFit, FiniteAtExtremes) {
@@ -200,8 +205,8 @@ TEST(AclsFit, FiniteAtExtremes) {
   f32.I = obs.I.to(torch::kFloat32);
   f32.P = obs.P.to(torch::kFloat32);
   f32.L = obs.L.to(torch::kFloat32);
-  auto fit = den::fit_acls(f32, den::BaselineOptions().n_c(3).max_iterations(2), small_grid());
-  auto r = fit->render(f32);
+  auto fit = den::fit_acls(den::test::prepared(f32), den::BaselineOptions().n_c(3).max_iterations(2), small_grid());
+  auto r = fit->render(den::test::prepared(f32));
   EXPECT_EQ(r.scalar_type(), torch::kFloat32);
   EXPECT_TRUE(torch::isfinite(r).all().item<bool>());
   EXPECT_TRUE(torch::isfinite(fit->weights()).all().item<bool>());
@@ -224,17 +229,17 @@ TEST(AclsFit, ColocatedCaptureFitsAlongThetaH) {
                                              .n_c(3)
                                              .layout(den::SyntheticLayout::Blend)
                                              .dtype(torch::kFloat64));
-  auto fit = den::fit_acls(cap.obs, den::BaselineOptions().n_c(3).max_iterations(6), small_grid());
+  auto fit = den::fit_acls(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).max_iterations(6), small_grid());
   const double first = fit->trace.front().mse, last = fit->trace.back().mse;
   std::cout << "[ ACLS co-located ] start " << mse_to_psnr(first) << " dB, end " << mse_to_psnr(last) << " dB\n";
   EXPECT_LT(last, 0.5 * first);
   EXPECT_GT(mse_to_psnr(last), 40.0);
-  EXPECT_TRUE(torch::isfinite(fit->render(cap.obs)).all().item<bool>());
+  EXPECT_TRUE(torch::isfinite(fit->render(den::test::prepared(cap.obs))).all().item<bool>());
 }
 
 TEST(AclsFit, BadOptionsAreRejected) {
   auto cap = capture(den::SyntheticLayout::Regions);
-  expect_error([&] { den::fit_acls(cap.obs, den::BaselineOptions().n_c(0)); }, "n_c");
-  expect_error([&] { den::fit_acls(cap.obs, options(), den::AclsOptions().n_theta_h(1)); }, "n_theta_h");
-  expect_error([&] { den::fit_acls(cap.obs, options(), den::AclsOptions().smoothness(-1)); }, "smoothness");
+  expect_error([&] { den::fit_acls(den::test::prepared(cap.obs), den::BaselineOptions().n_c(0)); }, "n_c");
+  expect_error([&] { den::fit_acls(den::test::prepared(cap.obs), options(), den::AclsOptions().n_theta_h(1)); }, "n_theta_h");
+  expect_error([&] { den::fit_acls(den::test::prepared(cap.obs), options(), den::AclsOptions().smoothness(-1)); }, "smoothness");
 }

@@ -1,8 +1,10 @@
 // DSC baseline (DESIGN.md 7): per-cluster Cook-Torrance fits recover the synthetic capture's Beckmann materials.
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <den/data/synthetic.h>
-#include <train/baseline_dsc.h>
+#include <den/train/baselines/dsc.h>
 
 #include <chrono>
 #include <cmath>
@@ -44,7 +46,7 @@ double psnr(const torch::Tensor& render, const den::Observations& obs) {
 TEST(DscFit, RecoversBeckmannRoughnessPerCluster) {
   auto cap = beckmann_capture();
   const auto t0 = std::chrono::steady_clock::now();
-  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0).f0(0.04));
+  auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).seed(0).f0(0.04));
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(fit->method(), "dsc");
   EXPECT_EQ(fit->n_c(), 3);
@@ -97,8 +99,8 @@ TEST(DscFit, RecoversBeckmannRoughnessPerCluster) {
 
 TEST(DscFit, RenderReproducesTheCapture) {
   auto cap = beckmann_capture();
-  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0));
-  auto I = fit->render(cap.obs);
+  auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).seed(0));
+  auto I = fit->render(den::test::prepared(cap.obs));
   ASSERT_EQ(I.sizes(), cap.obs.I.sizes());
   EXPECT_EQ(I.scalar_type(), torch::kFloat64);
   EXPECT_TRUE(torch::isfinite(I).all().item<bool>());
@@ -118,7 +120,7 @@ TEST(DscFit, RenderReproducesTheCapture) {
                                                .m(17)
                                                .max_light_angle(70.0)
                                                .dtype(torch::kFloat64));
-  const double db_test = psnr(fit->render(other.obs), other.obs);
+  const double db_test = psnr(fit->render(den::test::prepared(other.obs)), other.obs);
   std::printf("  relit PSNR %.2f dB\n", db_test);
   // Measured 87.1 dB (lights out to 70 degrees, trained within 55: the weakly identified F0 extrapolates).
   EXPECT_GT(db_test, 80.0);
@@ -134,9 +136,9 @@ TEST(DscFit, NoisyQuantisedCaptureStaysClose) {
                                              .noise_sigma(0.01)
                                              .bits(8)
                                              .seed(5));
-  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0));
+  auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).seed(0));
   EXPECT_EQ(cap.obs.I.scalar_type(), torch::kFloat32);
-  EXPECT_EQ(fit->render(cap.obs).scalar_type(), torch::kFloat32);
+  EXPECT_EQ(fit->render(den::test::prepared(cap.obs)).scalar_type(), torch::kFloat32);
   auto labels = fit->state().at("labels");
   auto truth = cap.z_true.argmax(1);
   auto mats = beckmann_materials();
@@ -151,7 +153,7 @@ TEST(DscFit, NoisyQuantisedCaptureStaysClose) {
   // less than fitting noise would and the start (0.04, the truth) is held.
   std::printf("  noisy F0 %s\n", torch::str(fit->state().at("f0")).c_str());
   EXPECT_TRUE(torch::equal(fit->state().at("f0"), torch::full({3}, 0.04, kF64)));
-  const double db = psnr(fit->render(cap.obs).to(torch::kFloat64), cap.obs);
+  const double db = psnr(fit->render(den::test::prepared(cap.obs)).to(torch::kFloat64), cap.obs);
   std::printf("  noisy training PSNR %.2f dB (noise floor %.2f dB)\n", db, -20.0 * std::log10(0.01));
   EXPECT_GT(db, 38.0);
 }
@@ -163,8 +165,8 @@ TEST(DscFit, ReassignmentSeparatesEqualAlbedos) {
                            {Mat::Lobe::Beckmann, 0.40, 4.0, {{0.3, 0.3, 0.3}}}};
   auto cap = den::make_synthetic_capture(
       den::SyntheticOptions().n_c(2).materials(mats).resolution(32).m(40).dtype(torch::kFloat64));
-  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(2).seed(0));
-  auto one_pass = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(2).seed(0).max_iterations(1));
+  auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(2).seed(0));
+  auto one_pass = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(2).seed(0).max_iterations(1));
   auto truth = cap.z_true.argmax(1);
   auto agreement = [&](const den::FittedSvbrdf& f) {
     auto l = f.state().at("labels");
@@ -197,8 +199,8 @@ TEST(DscFit, GreyColocatedCaptureFits) {
                                              .channels(1)
                                              .materials(beckmann_materials())
                                              .dtype(torch::kFloat64));
-  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(1));
-  const double db = psnr(fit->render(cap.obs), cap.obs);
+  auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).seed(1));
+  const double db = psnr(fit->render(den::test::prepared(cap.obs)), cap.obs);
   std::printf("  co-located grey PSNR %.2f dB\n", db);
   EXPECT_GT(db, 85.0);  // measured 94.1 dB
   auto alpha = std::get<0>(fit->state().at("alpha").sort());
@@ -210,11 +212,11 @@ TEST(DscFit, GreyColocatedCaptureFits) {
 
 TEST(DscState, RoundTripAndBadStateNamesTheField) {
   auto cap = beckmann_capture();
-  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0).max_iterations(1));
+  auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).seed(0).max_iterations(1));
   auto state = fit->state();
   auto loaded = den::load_dsc(state);
   EXPECT_EQ(loaded->method(), "dsc");
-  EXPECT_TRUE(torch::equal(loaded->render(cap.obs), fit->render(cap.obs)));
+  EXPECT_TRUE(torch::equal(loaded->render(den::test::prepared(cap.obs)), fit->render(den::test::prepared(cap.obs))));
   EXPECT_TRUE(torch::equal(loaded->weights(), fit->weights()));
   EXPECT_EQ(loaded->parameters(), fit->parameters());
 
@@ -241,7 +243,7 @@ TEST(DscState, RoundTripAndBadStateNamesTheField) {
   // Rendering other points than the fitted ones is an error naming obs.I.
   den::Observations few{cap.obs.I.narrow(0, 0, 10), cap.obs.P.narrow(0, 0, 10), cap.obs.L.narrow(0, 0, 10),
                         cap.obs.M.narrow(0, 0, 10)};
-  EXPECT_THROW(loaded->render(few), c10::Error);
+  EXPECT_THROW(loaded->render(den::test::prepared(few)), c10::Error);
 }
 
 TEST(DscModel, FusedLobeMomentsMatchTheTensorForm) {
@@ -354,16 +356,16 @@ TEST(DscModel, FiniteAtExtremeGeometry) {
   }
   // A fitted model rendered at such geometry: finite everywhere, zero where masked or i.n <= 0.
   auto cap = beckmann_capture();
-  auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0).max_iterations(1));
+  auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).seed(0).max_iterations(1));
   const int64_t n_p = cap.obs.n_p(), m = 7;
   auto P = c.view({1, m, 1}).expand({n_p, m, 4}).contiguous();
   den::Observations ext{torch::zeros({n_p, m, 3}, kF64), P, torch::ones({n_p, m, 3}, kF64),
                         torch::ones({n_p, m}, torch::kBool)};
-  auto I = fit->render(ext);
+  auto I = fit->render(den::test::prepared(ext));
   EXPECT_TRUE(torch::isfinite(I).all().item<bool>());
   EXPECT_TRUE((I.select(1, 0) == 0).all().item<bool>());  // i.n = 0: no irradiance
   den::Observations colocated{ext.I, P.narrow(2, 0, 1).contiguous(), ext.L, ext.M};
-  EXPECT_TRUE(torch::isfinite(fit->render(colocated)).all().item<bool>());
+  EXPECT_TRUE(torch::isfinite(fit->render(den::test::prepared(colocated))).all().item<bool>());
 }
 
 TEST(DscFit, FitsFresnelWhereTheRigShowsIt) {
@@ -381,7 +383,7 @@ TEST(DscFit, FitsFresnelWhereTheRigShowsIt) {
                                                .max_light_angle(88.0)
                                                .dtype(torch::kFloat64));
     // Start F0 far from the truth: the fit has to move it.
-    auto fit = den::fit_dsc(cap.obs, den::BaselineOptions().n_c(3).seed(0).f0(0.5));
+    auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).seed(0).f0(0.5));
     auto fitted = fit->state().at("f0");
     ASSERT_EQ(fitted.sizes(), (std::vector<int64_t>{3}));
     const double rel = (fitted / f0 - 1.0).abs().max().item<double>();

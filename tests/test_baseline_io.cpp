@@ -1,15 +1,18 @@
 // The IO baseline (Nam et al. 2018 alternation on den's tabulated model) on the built-in synthetic capture.
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
+#include <den/brdf/microfacet.h>
 #include <den/data/synthetic.h>
-#include <train/baseline_io.h>
-#include <train/capture.h>
-#include <train/tabulated_fit.h>
+#include <den/train/baselines/io.h>
+#include <den/train/app/capture.h>
+#include <den/train/tabulated_fit.h>
 
 namespace {
 double psnr_of(const den::FittedSvbrdf& fit, const den::Observations& obs) {
-  auto prep = den::prepare(obs, den::BrdfOptions());
-  auto r = fit.render(obs).to(torch::kFloat64);
+  auto prep = den::test::prepared(obs);
+  auto r = fit.render(prep).to(torch::kFloat64);
   const double mse = (r - prep.target.to(torch::kFloat64)).pow(2).sum().item<double>() / prep.n_values();
   return -10 * std::log10(mse);
 }
@@ -20,7 +23,7 @@ TEST(IoBaseline, LowersTheLossMonotonicallyAndFitsTheCapture) {
   auto cap = den::load_capture("", den::CaptureOptions());
   auto train = den::select_images(cap.obs, den::other_images(cap.obs.m(), den::held_out_images(cap.obs.m(), 8)));
   auto test = den::select_images(cap.obs, den::held_out_images(cap.obs.m(), 8));
-  auto fit = den::fit_io(train, den::BaselineOptions().n_c(3).max_iterations(8).f0(cap.f0).brdf(cap.brdf));
+  auto fit = den::fit_io(den::test::prepared(train, cap.brdf), den::BaselineOptions().n_c(3).max_iterations(8).f0(cap.f0));
   ASSERT_GE(fit->trace.size(), 3u);
   const double start = fit->trace.front().mse, end = fit->trace.back().mse;
   // Measured (8 alternations): 1.17e-3 at the k-means start to 5.3e-5 (42.8 dB train, 41.0 dB held out; DEN
@@ -43,8 +46,9 @@ TEST(IoBaseline, FromTheTruthStaysThereAndFromPerturbedTablesReturns) {
   at::set_num_threads(2);
   auto cap = den::load_capture("", den::CaptureOptions());
   auto B = cap.B_true.to(torch::kFloat64), z = cap.z_true.to(torch::kFloat64);
-  auto opts = den::BaselineOptions().max_iterations(2).f0(cap.f0).brdf(cap.brdf);
-  auto fit = den::fit_io_from(cap.obs, B, z, opts, den::IoOptions().smoothness(0));
+  auto opts = den::BaselineOptions().max_iterations(2).f0(cap.f0);
+  const auto train = den::test::prepared(cap.obs, cap.brdf);
+  auto fit = den::fit_io_from(train, B, z, opts, den::IoOptions().smoothness(0));
   // Measured: 7.5e-16 at the start, 2.1e-16 after two alternations (float32 pixels rendered in float64).
   EXPECT_LT(fit->trace.back().mse, 1e-14);
   // Tables 30 % too high and albedos 20 % too low: three alternations bring the loss down 1000-fold
@@ -52,16 +56,16 @@ TEST(IoBaseline, FromTheTruthStaysThereAndFromPerturbedTablesReturns) {
   auto B2 = B.clone();
   B2.narrow(0, 0, cap.brdf.n_s()).mul_(1.3);
   B2[cap.brdf.n_s()].mul_(0.8);
-  fit = den::fit_io_from(cap.obs, B2, z, opts.max_iterations(3), den::IoOptions().smoothness(0));
+  fit = den::fit_io_from(train, B2, z, opts.max_iterations(3), den::IoOptions().smoothness(0));
   EXPECT_LT(fit->trace.back().mse, 1e-3 * fit->trace.front().mse);
 }
 
 TEST(IoBaseline, StateRoundTripRendersIdentically) {
   at::set_num_threads(2);
   auto cap = den::load_capture("", den::CaptureOptions());
-  auto fit = den::fit_io(cap.obs, den::BaselineOptions().n_c(2).max_iterations(1).f0(cap.f0).brdf(cap.brdf));
+  auto fit = den::fit_io(den::test::prepared(cap.obs, cap.brdf), den::BaselineOptions().n_c(2).max_iterations(1).f0(cap.f0));
   auto again = den::load_tabulated_fit("io", fit->state());
-  EXPECT_TRUE(torch::equal(fit->render(cap.obs), again->render(cap.obs)));
+  EXPECT_TRUE(torch::equal(fit->render(den::test::prepared(cap.obs)), again->render(den::test::prepared(cap.obs))));
   auto state = fit->state();
   state.erase("z");
   EXPECT_THROW(
@@ -106,10 +110,9 @@ TEST(CaptureExpandColocated, GeneralModelRendersTheSameAsTheSimplification) {
   ASSERT_FALSE(general.brdf.colocated());
   ASSERT_EQ(general.obs.P.size(2), 4);
   auto B = cap.B_true.to(torch::kFloat64);
-  auto f0 = torch::full({B.size(1)}, cap.f0, torch::kFloat64);
-  auto tables = den::make_brdf_tables(cap.brdf.n_s(), cap.brdf.n_t(), torch::kFloat64);
-  auto a = den::eval_bases(B, f0, den::make_observation_terms(cap.obs.P.to(torch::kFloat64), cap.brdf), tables, true);
-  auto b = den::eval_bases(B, f0, den::make_observation_terms(general.obs.P.to(torch::kFloat64), general.brdf), tables,
-                           true);
+  auto a = den::eval_bases(den::TabulatedSvbrdf(B, cap.f0, cap.brdf),
+                           den::make_observation_terms(cap.obs.P.to(torch::kFloat64), cap.brdf));
+  auto b = den::eval_bases(den::TabulatedSvbrdf(B, cap.f0, general.brdf),
+                           den::make_observation_terms(general.obs.P.to(torch::kFloat64), general.brdf));
   EXPECT_LT(((a - b).abs() / (a.abs() + 1e-12)).max().item<double>(), 1e-9);
 }

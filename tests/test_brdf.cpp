@@ -7,8 +7,11 @@
 #include <den/brdf/shadowing.h>
 #include <den/data/geometry.h>
 #include <den/data/observations.h>
-#include <modules/kernels.h>
-#include <modules/layer_cases.h>
+#include <den/modules/detail/basis_kernel.h>
+#include <den/modules/detail/kernels.h>
+#include <den/modules/distance_measure_function.h>
+#include <den/modules/reprojection_function.h>
+#include <den/modules/layer_cases.h>
 
 #include <cmath>
 #include <cstdio>
@@ -211,9 +214,9 @@ TEST(BrdfReciprocity, SwappingLightAndViewLeavesRhoUnchanged) {
     for (bool fresnel : {true, false}) {
       SCOPED_TRACE(std::string("shadowing ") + (shadowing ? "on" : "off") + " fresnel " + (fresnel ? "on" : "off"));
       auto opt = den::BrdfOptions().shadowing(shadowing).fresnel(fresnel);
-      auto tables = den::make_brdf_tables(opt.n_s(), opt.n_t(), torch::kFloat64);
-      auto rho_io = den::eval_bases(base.B, f0, den::make_observation_terms(P_io, opt), tables, true);
-      auto rho_oi = den::eval_bases(base.B, f0, den::make_observation_terms(P_oi, opt), tables, true);
+      const den::TabulatedSvbrdf model(base.B, f0, opt);
+      auto rho_io = den::eval_bases(model, den::make_observation_terms(P_io, opt));
+      auto rho_oi = den::eval_bases(model, den::make_observation_terms(P_oi, opt));
       ASSERT_GT(rho_io.abs().min().item<double>(), 0.0);
       const double rel = ((rho_io - rho_oi).abs() / rho_io.abs()).max().item<double>();
       worst = std::max(worst, rel);
@@ -236,13 +239,11 @@ struct Outputs {
 // Forward of RP and DM through the kernels (S from the detached table).
 Outputs kernel_forward(const den::LayerCase& c) {
   auto obs = den::prepare(c.obs, c.brdf, c.name);
-  const auto dtype = c.B.scalar_type();
-  auto tables = den::make_brdf_tables(c.brdf.n_s(), c.brdf.n_t(), dtype);
-  den::ShadowTables st;
-  if (c.brdf.shadowing()) st = den::shadow_tables(c.B.narrow(0, 0, c.brdf.n_s()).detach(), tables);
+  const den::TabulatedSvbrdf model(c.B, c.f0, c.brdf);
+  const auto& st = model.shadow();
   Outputs o;
-  o.rp = den::reprojection_forward(c.z, c.B, c.f0, obs.terms, st, obs.radiance);
-  o.dm = den::distance_measure_forward(c.B, c.f0, obs.terms, st, obs.rho_obs, obs.dm_weight);
+  o.rp = den::reprojection_forward(c.z, c.B, model.f0(), obs.terms, st, obs.radiance);
+  o.dm = den::distance_measure_forward(c.B, model.f0(), obs.terms, st, obs.rho_obs, obs.dm_weight);
   return o;
 }
 
@@ -253,8 +254,7 @@ TEST(BrdfKernels, MatchThePlainTensorReference) {
   for (const auto& c : all_cases(torch::kFloat64)) {
     SCOPED_TRACE(c.name);
     auto obs = den::prepare(c.obs, c.brdf, c.name);
-    auto tables = den::make_brdf_tables(c.brdf.n_s(), c.brdf.n_t(), torch::kFloat64);
-    auto rho_c = den::eval_bases(c.B, c.f0, obs.terms, tables, /*detach_shadowing=*/true);
+    auto rho_c = den::eval_bases(den::TabulatedSvbrdf(c.B, c.f0, c.brdf), obs.terms);
     auto rp_ref = den::render(c.z, rho_c, obs.radiance);
     auto dm_ref = den::distance_measure(rho_c, obs.rho_obs, obs.dm_weight);
     auto k = kernel_forward(c);
@@ -266,6 +266,40 @@ TEST(BrdfKernels, MatchThePlainTensorReference) {
     EXPECT_LE(e_dm, 1e-12);
   }
   std::printf("[ measured ] kernel vs reference max: RP %.3g DM %.3g\n", worst_rp, worst_dm);
+}
+
+TEST(BrdfKernels, MatchTheReferenceAtATrainingBatchOfSixtyFourBlocks) {
+  // The small cases above have at most 15 points: one reduction block of the backward kernels. A training
+  // batch (1024 points) is split into all 64 blocks, each summing into its own buffer; forward and both
+  // gradients against autograd through the reference, float64, every model variant, relative to max |reference|.
+  ASSERT_EQ(den::detail::reduction_blocks(1024), 64);
+  for (const auto& brdf : {den::BrdfOptions(), den::BrdfOptions().shadowing(false), den::BrdfOptions().fresnel(false),
+                           den::BrdfOptions().colocated(true).fresnel(false)}) {
+    SCOPED_TRACE(den::describe(brdf));
+    auto c = den::random_layer_case(1024, 12, 9, 3, brdf, torch::kFloat64, 11);
+    auto obs = den::prepare(c.obs, c.brdf, "batch");
+    auto B = c.B.clone().requires_grad_(true), z = c.z.clone().requires_grad_(true);
+    const den::TabulatedSvbrdf model(B, c.f0, c.brdf);
+    auto R = torch::randn({1024, 12, 3}, torch::kFloat64);
+    auto probe = torch::randn({1024, 9}, torch::kFloat64);
+    auto rp_ref = den::render(z, den::eval_bases(model, obs.terms), obs.radiance);
+    auto dm_ref = den::distance_measure(den::eval_bases(model, obs.terms), obs.rho_obs, obs.dm_weight);
+    auto g_ref = torch::autograd::grad({(rp_ref * R).sum()}, {z, B});
+    auto gd_ref = torch::autograd::grad({(dm_ref * probe).sum()}, {B});
+    auto rp = den::reprojection(z, model, obs);
+    auto dm = den::distance_measure_layer(model, obs);
+    auto g = torch::autograd::grad({(rp * R).sum()}, {z, B});
+    auto gd = torch::autograd::grad({(dm * probe).sum()}, {B});
+    // Measured: forward <= 4e-16, gradients <= 1e-14 (summation order). Asserted: 1e-12.
+    EXPECT_LE(rel_to_max(rp, rp_ref), 1e-12);
+    EXPECT_LE(rel_to_max(dm, dm_ref), 1e-12);
+    EXPECT_LE(rel_to_max(g[0], g_ref[0]), 1e-12);
+    EXPECT_LE(rel_to_max(g[1], g_ref[1]), 1e-12);
+    EXPECT_LE(rel_to_max(gd[0], gd_ref[0]), 1e-12);
+    std::printf("[ measured ] batch 1024 (%s): RP %.3g DM %.3g dz %.3g dB %.3g dB(DM) %.3g\n",
+                den::describe(brdf).c_str(), rel_to_max(rp, rp_ref), rel_to_max(dm, dm_ref),
+                rel_to_max(g[0], g_ref[0]), rel_to_max(g[1], g_ref[1]), rel_to_max(gd[0], gd_ref[0]));
+  }
 }
 
 den::LayerCase to_float32(const den::LayerCase& c) {

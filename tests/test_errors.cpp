@@ -6,10 +6,11 @@
 #include <den/brdf/ndf_table.h>
 #include <den/brdf/shadowing.h>
 #include <den/data/observations.h>
-#include <modules/den.h>
-#include <modules/distance_measure_function.h>
-#include <modules/layer_cases.h>
-#include <modules/reprojection_function.h>
+#include <den/model/tabulated_svbrdf.h>
+#include <den/modules/den.h>
+#include <den/modules/distance_measure_function.h>
+#include <den/modules/layer_cases.h>
+#include <den/modules/reprojection_function.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -177,24 +178,22 @@ TEST(ErrorTableSize, NsBelowTwo) {
 struct Layer {
   den::LayerCase c = good_case();
   den::PreparedObservations obs = den::prepare(c.obs, kSmall);
-  den::BrdfTables tables = den::make_brdf_tables(kSmall.n_s(), kSmall.n_t(), torch::kFloat64);
+  den::TabulatedSvbrdf model = den::TabulatedSvbrdf(c.B, c.f0, kSmall);
 };
 
 TEST(ErrorLayers, GoodInputIsAccepted) {
   Layer l;
-  EXPECT_NO_THROW(den::reprojection(l.c.z, l.c.B, l.c.f0, l.obs.radiance, l.obs.terms, l.tables));
-  EXPECT_NO_THROW(
-      den::distance_measure_layer(l.c.B, l.c.f0, l.obs.rho_obs, l.obs.dm_weight, l.obs.terms, l.tables));
+  EXPECT_NO_THROW(den::reprojection(l.c.z, l.model, l.obs));
+  EXPECT_NO_THROW(den::distance_measure_layer(l.model, l.obs));
 }
 
 TEST(ErrorLayers, BWrongFirstDimension) {
   Layer l;
   auto B = l.c.B.narrow(0, 0, kSmall.n_s());  // n_s rows instead of n_s + 1
-  EXPECT_DEN_ERROR(den::reprojection(l.c.z, B, l.c.f0, l.obs.radiance, l.obs.terms, l.tables), "B",
-                   "[n_s + 1, n_c, C]", "17");
-  EXPECT_DEN_ERROR(den::distance_measure_layer(B, l.c.f0, l.obs.rho_obs, l.obs.dm_weight, l.obs.terms, l.tables),
-                   "B", "[n_s + 1, n_c, C]", "17");
-  EXPECT_DEN_ERROR(den::eval_bases(B, l.c.f0, l.obs.terms, l.tables, true), "B", "[n_s + 1, n_c, C]", "17");
+  EXPECT_DEN_ERROR(den::TabulatedSvbrdf(B, l.c.f0, kSmall), "B", "[n_s + 1, n_c, C]", "17");
+  EXPECT_DEN_ERROR(den::reprojection(l.c.z, B, l.model, l.obs), "B", "[n_s + 1, n_c, C]", "17");
+  EXPECT_DEN_ERROR(den::distance_measure_layer(B, l.model, l.obs), "B", "[n_s + 1, n_c, C]", "17");
+  EXPECT_DEN_ERROR(den::eval_bases(B, l.model, l.obs.terms), "B", "[n_s + 1, n_c, C]", "17");
   den::ReProjection rp(den::ReProjectionOptions(3).brdf(kSmall));
   EXPECT_DEN_ERROR(rp->set_basis(B), "B", "[n_s + 1, n_c, C]");
   den::DistanceMeasure dm(den::DistanceMeasureOptions(3).brdf(kSmall));
@@ -213,8 +212,7 @@ TEST(ErrorLayers, BNotFiniteInSetBasis) {
 TEST(ErrorLayers, ZWrongNc) {
   Layer l;
   auto z = l.c.z.narrow(1, 0, 2);
-  EXPECT_DEN_ERROR(den::reprojection(z, l.c.B, l.c.f0, l.obs.radiance, l.obs.terms, l.tables), "z",
-                   "[n_p, n_c]", "[6, 2]");
+  EXPECT_DEN_ERROR(den::reprojection(z, l.model, l.obs), "z", "[n_p, n_c]", "[6, 2]");
   den::ReProjection rp(den::ReProjectionOptions(3).brdf(kSmall));
   rp->to(torch::kFloat64);
   EXPECT_DEN_ERROR(rp->forward(z, l.obs), "z", "[n_p, n_c]");
@@ -223,31 +221,43 @@ TEST(ErrorLayers, ZWrongNc) {
 
 TEST(ErrorLayers, ZWrongDtype) {
   Layer l;
-  EXPECT_DEN_ERROR(
-      den::reprojection(l.c.z.to(torch::kFloat32), l.c.B, l.c.f0, l.obs.radiance, l.obs.terms, l.tables), "z",
-      "same dtype");
+  EXPECT_DEN_ERROR(den::reprojection(l.c.z.to(torch::kFloat32), l.model, l.obs), "z", "same dtype");
 }
 
 TEST(ErrorLayers, RadianceWrongShape) {
   Layer l;
-  EXPECT_DEN_ERROR(
-      den::reprojection(l.c.z, l.c.B, l.c.f0, l.obs.radiance.narrow(2, 0, 1), l.obs.terms, l.tables), "radiance",
-      "[n_p, m, C]");
+  auto obs = l.obs;
+  obs.radiance = obs.radiance.narrow(2, 0, 1);
+  EXPECT_DEN_ERROR(den::reprojection(l.c.z, l.model, obs), "radiance", "[n_p, m, C]");
 }
 
 TEST(ErrorLayers, F0WrongLength) {
   Layer l;
+  // F0 travels inside the model, which is validated once: the layers never see a wrong one.
   auto f0 = l.c.f0.narrow(0, 0, 2);
-  EXPECT_DEN_ERROR(den::reprojection(l.c.z, l.c.B, f0, l.obs.radiance, l.obs.terms, l.tables), "F0", "[n_c]",
-                   "[3]");
-  EXPECT_DEN_ERROR(den::distance_measure_layer(l.c.B, f0, l.obs.rho_obs, l.obs.dm_weight, l.obs.terms, l.tables),
-                   "F0", "[n_c]", "[3]");
-  EXPECT_DEN_ERROR(den::eval_bases(l.c.B, f0, l.obs.terms, l.tables, true), "F0", "[n_c]", "[3]");
+  EXPECT_DEN_ERROR(den::TabulatedSvbrdf(l.c.B, f0, kSmall), "F0", "[n_c]", "[3]");
+  EXPECT_DEN_ERROR(den::check_basis(l.c.B, f0, kSmall), "F0", "[n_c]", "[3]");
+}
+
+TEST(ErrorLayers, ObservationsPreparedForOtherOptions) {
+  // A lookup built for one grid indexing a table of another would read past its end: refused, naming the
+  // options on both sides.
+  Layer l;
+  const den::TabulatedSvbrdf finer(l.c.B, l.c.f0, den::BrdfOptions(kSmall).n_t(16));
+  EXPECT_DEN_ERROR(den::reprojection(l.c.z, finer, l.obs), "n_t", "prepared for", "n_t 8", "n_t 16");
+  EXPECT_DEN_ERROR(den::distance_measure_layer(finer, l.obs), "n_t", "prepared for", "n_t 8", "n_t 16");
+  EXPECT_DEN_ERROR(den::eval_bases(finer, l.obs.terms), "n_t", "n_t 8", "n_t 16");
+  const den::TabulatedSvbrdf unshadowed(l.c.B, l.c.f0, den::BrdfOptions(kSmall).shadowing(false));
+  EXPECT_DEN_ERROR(den::reprojection(l.c.z, unshadowed, l.obs), "shadowing", "shadowing on", "shadowing off");
+  den::ReProjection rp(den::ReProjectionOptions(3).brdf(den::BrdfOptions(kSmall).n_t(16)));
+  rp->to(torch::kFloat64);
+  EXPECT_DEN_ERROR(rp->forward(l.c.z, l.obs), "n_t", "prepared for");
 }
 
 TEST(ErrorLayers, ShadowTableOfWrongSize) {
   Layer l;
-  EXPECT_DEN_ERROR(den::shadowing(torch::ones({4}, torch::kFloat64), l.c.B, l.tables), "D", "[n_s, n_c, C]");
+  EXPECT_DEN_ERROR(den::shadowing(torch::ones({4}, torch::kFloat64), l.c.B,
+                                  den::make_brdf_tables(kSmall.n_s(), kSmall.n_t(), torch::kFloat64)), "D", "[n_s, n_c, C]");
 }
 
 TEST(ErrorColocated, OneColumnPWithoutColocated) {
@@ -265,7 +275,7 @@ namespace {
 TEST(ErrorLayers, NanInBOrZIsRefusedByTheLayers) {
   auto c = den::random_layer_case(4, 3, 2, 3, den::BrdfOptions().n_s(8).n_t(4), torch::kFloat64, 1);
   auto obs = den::prepare(c.obs, c.brdf);
-  auto tables = den::make_brdf_tables(8, 4, torch::kFloat64);
+  const den::TabulatedSvbrdf model(c.B, c.f0, c.brdf);
   auto B = c.B.clone();
   B[0][0][0] = std::numeric_limits<double>::quiet_NaN();
   auto expect_names = [](const std::function<void()>& f, const std::string& name) {
@@ -276,10 +286,16 @@ TEST(ErrorLayers, NanInBOrZIsRefusedByTheLayers) {
       EXPECT_NE(std::string(e.what_without_backtrace()).find(name + " "), std::string::npos) << e.what();
     }
   };
-  expect_names([&] { den::reprojection(c.z, B, c.f0, obs.radiance, obs.terms, tables); }, "B");
-  expect_names([&] { den::distance_measure_layer(B, c.f0, obs.rho_obs, obs.dm_weight, obs.terms, tables); }, "B");
+  expect_names([&] { den::TabulatedSvbrdf(B, c.f0, c.brdf); }, "B");
+  expect_names([&] { den::reprojection(c.z, B, model, obs); }, "B");
+  expect_names([&] { den::distance_measure_layer(B, model, obs); }, "B");
+  // A model whose table became NaN in place (a diverged optimiser step) refuses at its next use.
+  auto B_live = c.B.clone();
+  const den::TabulatedSvbrdf live(B_live, c.f0, c.brdf);
+  B_live[0][0][0] = std::numeric_limits<double>::quiet_NaN();
+  expect_names([&] { den::reprojection(c.z, live, obs); }, "B");
   auto z = c.z.clone();
   z[0][0] = std::numeric_limits<double>::infinity();
-  expect_names([&] { den::reprojection(z, c.B, c.f0, obs.radiance, obs.terms, tables); }, "z");
+  expect_names([&] { den::reprojection(z, model, obs); }, "z");
 }
 }  // namespace

@@ -2,8 +2,8 @@
 // and gradients stay finite, masked observations render 0 and pass no gradient.
 #include <gtest/gtest.h>
 
-#include <modules/den.h>
-#include <modules/layer_cases.h>
+#include <den/modules/den.h>
+#include <den/modules/layer_cases.h>
 
 #include <cctype>
 #include <string>

@@ -2,7 +2,7 @@
 // identifiable, unlike the bases themselves: see den::compare_svbrdf).
 #include <gtest/gtest.h>
 
-#include <train/run.h>
+#include <den/train/app/run.h>
 
 #include <cmath>
 #include <filesystem>
@@ -11,7 +11,7 @@
 TEST(FitSynthetic, RecoversTheKnownSvbrdf) {
   at::set_num_threads(2);
   auto j = den::run_fit(den::RunOptions().n_c(3).progress(false).trainer(
-      den::TrainerOptions().epochs(120).batch_size(256).seed(0)));
+      den::TrainerOptions().epochs(120).batch_size(256).seed(0).light_holdout(0)));
   const auto& gt = j.at("ground_truth");
   // Measured (seed 0, 120 epochs): train 65.6 dB, held out 63.0 dB, k_d per point 3.7 %, NDF per point 23 %
   // (theta_h <= 20 degrees, dominated by the few samples near theta_h = 0 that only mirror-like observations
@@ -28,7 +28,7 @@ TEST(FitSynthetic, EvalRecomputesTheFitMetrics) {
   at::set_num_threads(2);
   const auto out = std::filesystem::temp_directory_path() / ("den_eval_" + std::to_string(::getpid()));
   auto fitted = den::run_fit(den::RunOptions().n_c(3).out(out.string()).progress(false).trainer(
-      den::TrainerOptions().epochs(3).seed(1)));
+      den::TrainerOptions().epochs(3).seed(1).light_holdout(0)));
   auto evaluated = den::run_eval(out.string(), "");
   EXPECT_DOUBLE_EQ(fitted.at("psnr_db").get<double>(), evaluated.at("psnr_db").get<double>());
   EXPECT_DOUBLE_EQ(fitted.at("psnr_test_db").get<double>(), evaluated.at("psnr_test_db").get<double>());

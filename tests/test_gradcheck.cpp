@@ -2,7 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <den/util/finite_difference.h>
-#include <modules/gradcheck.h>
+#include <den/modules/gradcheck.h>
 
 namespace {
 

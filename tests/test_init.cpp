@@ -2,7 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <den/data/synthetic.h>
-#include <train/init.h>
+#include <den/train/init.h>
 
 TEST(InitKmeans, SeparatesClearClustersDeterministically) {
   auto gen = at::detail::createCPUGenerator(3);
@@ -38,7 +38,7 @@ TEST(InitBasis, KMeansStartIsCloseToTheTruth) {
                            {Mat::Lobe::Beckmann, 0.2, 3.0, {{0.2, 0.3, 0.7}}}};
   auto cap = den::make_synthetic_capture(den::SyntheticOptions().n_c(3).materials(mats));
   auto prep = den::prepare(cap.obs, cap.brdf);
-  auto init = den::initialise_basis(cap.obs, prep, 3, 0.04, den::InitOptions());
+  auto init = den::initialise_basis(prep, 3, 0.04, den::InitOptions());
   const int64_t n_s = cap.brdf.n_s();
   EXPECT_TRUE(torch::isfinite(init.B).all().item<bool>());
   EXPECT_TRUE((init.B >= 0).all().item<bool>());

@@ -4,8 +4,8 @@
 
 #include <den/util/blas.h>
 
-#include <train/checkpoint.h>
-#include <train/run.h>
+#include <den/train/checkpoint.h>
+#include <den/train/app/run.h>
 
 #include <signal.h>
 #include <spawn.h>

@@ -2,8 +2,8 @@
 // reproduces a baseline's metrics from its saved parameters.
 #include <gtest/gtest.h>
 
-#include <train/nc_select.h>
-#include <train/run.h>
+#include <den/train/app/nc_select.h>
+#include <den/train/app/run.h>
 
 #include "test_support.h"
 
@@ -58,7 +58,7 @@ TEST(NcSweep, PicksTheSmallestNcWithinTheToleranceOfTheBestHeldOutError) {
   at::set_num_threads(2);
   den::test::TempDir dir("den_ncsweep");
   auto r = den::sweep_nc(den::RunOptions().out(dir.path.string()).progress(false).trainer(
-                             den::TrainerOptions().epochs(60).batch_size(256).seed(0)),
+                             den::TrainerOptions().epochs(60).batch_size(256).seed(0).light_holdout(0)),
                          den::NcSweepOptions().candidates({1, 2, 3, 4}).tolerance(0.01));
   ASSERT_EQ(r.rows.size(), 4u);
   double best = 1e9;

@@ -2,6 +2,8 @@
 // Helpers shared by the test files.
 #include <gtest/gtest.h>
 
+#include <den/data/observations.h>
+
 #include <atomic>
 #include <filesystem>
 #include <fstream>
@@ -32,6 +34,13 @@ struct TempDir {
   TempDir& operator=(const TempDir&) = delete;
   std::string file(const std::string& name) const { return (path / name).string(); }
 };
+
+/// Observations prepared once, as den fit prepares a capture's split: under `options` (co-located without
+/// Fresnel when P has one column).
+inline den::PreparedObservations prepared(const den::Observations& obs, den::BrdfOptions options = den::BrdfOptions()) {
+  if (obs.P.size(2) == 1) options.colocated(true).fresnel(false);
+  return den::prepare(obs, options, "test");
+}
 
 inline void write_text(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);

@@ -2,6 +2,7 @@
 // answer (B_true, z_true) is exact for the reference model.
 #include <gtest/gtest.h>
 
+#include <den/brdf/microfacet.h>
 #include <den/data/synthetic.h>
 
 #include <cmath>
@@ -39,8 +40,7 @@ void expect_identical(const SyntheticCapture& a, const SyntheticCapture& b) {
 // Re-render I from the known answer through den::prepare, as a fitting pipeline would.
 torch::Tensor rerender(const SyntheticCapture& cap) {
   auto p = den::prepare(cap.obs, cap.brdf, "rerender");
-  auto tables = den::make_brdf_tables(cap.brdf.n_s(), cap.brdf.n_t(), cap.obs.I.scalar_type());
-  auto rho = den::eval_bases(cap.B_true, cap.f0, p.terms, tables, true);
+  auto rho = den::eval_bases(den::TabulatedSvbrdf(cap.B_true, cap.f0, cap.brdf), p.terms);
   return den::render(cap.z_true, rho, p.radiance);
 }
 }  // namespace

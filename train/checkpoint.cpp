@@ -1,4 +1,4 @@
-#include <train/checkpoint.h>
+#include <den/train/checkpoint.h>
 
 #include <fcntl.h>
 #include <unistd.h>

@@ -2,7 +2,7 @@
 // Checkpoints of a training run: model, optimiser state, RNG state, epoch, history and a fingerprint of the
 // data and options. Written atomically (a temporary file, then rename), so a crash or SIGKILL at any moment
 // leaves either the previous checkpoint or the new one, never a half-written file.
-#include <modules/den.h>
+#include <den/modules/den.h>
 
 #include <map>
 #include <string>

@@ -1,4 +1,4 @@
-#include <train/init.h>
+#include <den/train/init.h>
 
 #include <den/util/checks.h>
 
@@ -49,7 +49,7 @@ std::pair<torch::Tensor, torch::Tensor> kmeans(const torch::Tensor& x_in, int64_
   return {labels, centres};
 }
 
-InitResult initialise_basis(const Observations& obs, const PreparedObservations& prep, int64_t n_c, double f0,
+InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, double f0,
                             const InitOptions& options) {
   TORCH_CHECK(n_c >= 1, "initialise_basis: n_c must be >= 1, got ", n_c);
   const auto& bo = prep.terms.options;
@@ -85,7 +85,7 @@ InitResult initialise_basis(const Observations& obs, const PreparedObservations&
   B[n_s].copy_(km.second.clamp_min(0.0));
 
   // Specular samples with S = 1: D = 4 (i.n)(o.n) (rho~ - k_d / pi) / F, binned by the NDF lookup.
-  auto P = obs.P.to(torch::kFloat64).clamp(0.0, 1.0);
+  auto P = prep.cosines.to(torch::kFloat64);
   auto cos_i = P.select(2, 0);
   auto cos_o = bo.colocated() ? cos_i : P.select(2, 1);
   auto use = valid & (cos_i >= options.min_cosine()) & (cos_o >= options.min_cosine());

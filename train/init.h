@@ -25,10 +25,10 @@ struct InitResult {
   torch::Tensor diffuse;  ///< [n_p, C]: the per-point k_d estimate
 };
 
-/// Initial B* for n_c bases from the observations (cosines P are needed for theta_h, i.n and o.n: the raw
-/// Observations, not the prepared ones). f0 is the model's Schlick F0, divided out of the initial tables.
-InitResult initialise_basis(const Observations& obs, const PreparedObservations& prepared, int64_t n_c,
-                            double f0, const InitOptions& options);
+/// Initial B* for n_c bases from the prepared observations (their reflectance, cosines and NDF lookups). f0 is
+/// the model's Schlick F0, divided out of the initial tables.
+InitResult initialise_basis(const PreparedObservations& prepared, int64_t n_c, double f0,
+                            const InitOptions& options);
 
 /// k-means++ seeding then Lloyd iterations on x [n, d]; deterministic under the generator; a cluster that
 /// empties is re-seeded at the point farthest from its centre. Returns labels [n] and centres [k, d].

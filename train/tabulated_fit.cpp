@@ -1,76 +1,54 @@
-#include <train/tabulated_fit.h>
+#include <den/train/tabulated_fit.h>
 
 #include <den/util/checks.h>
-#include <modules/reprojection.h>
+#include <den/modules/reprojection_function.h>
+#include <den/train/baselines/baseline.h>
 
 #include <sstream>
 
 namespace den {
 namespace {
 
-constexpr int64_t kChunk = 4096;  // points per rendering chunk: bounds the [p, m, n_c, C] temporaries
-
 torch::Tensor scalar(double v) { return torch::tensor(v, torch::kFloat64); }
 
 class TabulatedFit final : public FittedSvbrdf {
  public:
-  TabulatedFit(std::string method, torch::Tensor z, torch::Tensor B, double f0, BrdfOptions brdf)
-      : method_(std::move(method)), z_(std::move(z)), B_(std::move(B)), f0_(f0), brdf_(std::move(brdf)), rp_(nullptr) {
-    TORCH_CHECK(B_.dim() == 3 && B_.size(0) == brdf_.n_s() + 1, method_, ": B has shape ", shape_string(B_),
-                "; expected [n_s + 1, n_c, C] with n_s = ", brdf_.n_s());
-    TORCH_CHECK(z_.dim() == 2 && z_.size(1) == B_.size(1), method_, ": z has shape ", shape_string(z_),
-                "; expected [n_p, n_c] with n_c = ", B_.size(1));
-    check_finite(B_, "B");
+  TabulatedFit(std::string method, torch::Tensor z, TabulatedSvbrdf model)
+      : method_(std::move(method)), z_(std::move(z)), model_(std::move(model)) {
+    TORCH_CHECK(z_.dim() == 2 && z_.size(1) == model_.n_c(), method_, ": z has shape ", shape_string(z_),
+                "; expected [n_p, n_c] with n_c = ", model_.n_c());
     check_finite(z_, "z");
-    // Rendering goes through RP's kernel, not the reference eval_bases: it is many times faster on a whole
-    // capture and never materialises the [n_p, m, n_c, C] per-basis values.
-    rp_ = ReProjection(ReProjectionOptions(B_.size(1), B_.size(2)).brdf(brdf_).f0(f0_));
-    rp_->to(B_.scalar_type());
-    rp_->set_basis(B_);
   }
   std::string method() const override { return method_; }
-  int64_t n_c() const override { return B_.size(1); }
+  int64_t n_c() const override { return model_.n_c(); }
   torch::Tensor weights() const override { return z_; }
 
-  torch::Tensor render(const Observations& obs) const override {
+  torch::Tensor render(const PreparedObservations& obs) const override {
     TORCH_CHECK(obs.n_p() == z_.size(0), method_, ": render got ", obs.n_p(), " points; the fit has ",
                 z_.size(0));
-    TORCH_CHECK(obs.channels() == B_.size(2), method_, ": render got ", obs.channels(),
-                " channels; the fit has ", B_.size(2));
-    torch::NoGradGuard no_grad;
-    const auto dtype = B_.scalar_type();
-    auto z = z_.to(dtype);
-    std::vector<torch::Tensor> parts;
-    for (int64_t s = 0; s < obs.n_p(); s += kChunk) {
-      // Prepared chunk by chunk: the whole capture's terms in the fit's dtype would be gigabytes.
-      auto idx = torch::arange(s, std::min(obs.n_p(), s + kChunk), torch::kInt64);
-      auto L = obs.L.dim() == 3 && obs.L.size(0) == obs.n_p() ? obs.L.index_select(0, idx) : obs.L;
-      Observations chunk{obs.I.index_select(0, idx).to(dtype), obs.P.index_select(0, idx).to(dtype), L.to(dtype),
-                         obs.M.index_select(0, idx)};
-      parts.push_back(rp_->forward(z.index_select(0, idx), prepare(chunk, brdf_, method_ + " render")));
-    }
-    return torch::cat(parts).to(obs.I.scalar_type());
+    TORCH_CHECK(obs.channels() == model_.channels(), method_, ": render got ", obs.channels(),
+                " channels; the fit has ", model_.channels());
+    return render_svbrdf(z_, model_, obs);
   }
 
-  nlohmann::json parameters() const override { return tabulated_basis_json(B_, f0_); }
+  nlohmann::json parameters() const override { return tabulated_basis_json(model_); }
 
   std::map<std::string, torch::Tensor> state() const override {
-    return {{"B", B_},
+    const auto& o = model_.options();
+    return {{"B", model_.basis()},
             {"z", z_},
-            {"f0", scalar(f0_)},
-            {"n_s", scalar(static_cast<double>(brdf_.n_s()))},
-            {"n_t", scalar(static_cast<double>(brdf_.n_t()))},
-            {"shadowing", scalar(brdf_.shadowing())},
-            {"fresnel", scalar(brdf_.fresnel())},
-            {"colocated", scalar(brdf_.colocated())}};
+            {"f0", model_.f0().to(torch::kFloat64)},
+            {"n_s", scalar(static_cast<double>(o.n_s()))},
+            {"n_t", scalar(static_cast<double>(o.n_t()))},
+            {"shadowing", scalar(o.shadowing())},
+            {"fresnel", scalar(o.fresnel())},
+            {"colocated", scalar(o.colocated())}};
   }
 
  private:
   std::string method_;
-  torch::Tensor z_, B_;
-  double f0_;
-  BrdfOptions brdf_;
-  mutable ReProjection rp_;  // forward() is not const; rendering does not change it
+  torch::Tensor z_;
+  TabulatedSvbrdf model_;
 };
 
 double scalar_entry(const std::map<std::string, torch::Tensor>& state, const std::string& key,
@@ -83,9 +61,8 @@ double scalar_entry(const std::map<std::string, torch::Tensor>& state, const std
 }  // namespace
 
 std::unique_ptr<FittedSvbrdf> make_tabulated_fit(const std::string& method, const torch::Tensor& z,
-                                                 const torch::Tensor& B, double f0, const BrdfOptions& brdf) {
-  return std::make_unique<TabulatedFit>(method, z.detach().to(B.scalar_type()).contiguous(),
-                                        B.detach().contiguous(), f0, brdf);
+                                                 const TabulatedSvbrdf& model) {
+  return std::make_unique<TabulatedFit>(method, z.detach().to(model.dtype()).contiguous(), model.snapshot());
 }
 
 std::unique_ptr<FittedSvbrdf> load_tabulated_fit(const std::string& method,
@@ -96,12 +73,15 @@ std::unique_ptr<FittedSvbrdf> load_tabulated_fit(const std::string& method,
                   .shadowing(scalar_entry(state, "shadowing", method) != 0)
                   .fresnel(scalar_entry(state, "fresnel", method) != 0)
                   .colocated(scalar_entry(state, "colocated", method) != 0);
-  return make_tabulated_fit(method, state_entry(state, "z", method), state_entry(state, "B", method),
-                            scalar_entry(state, "f0", method), brdf);
+  const auto& f0 = state_entry(state, "f0", method);
+  const auto& B = state_entry(state, "B", method);
+  return make_tabulated_fit(method, state_entry(state, "z", method),
+                            TabulatedSvbrdf(B, f0.to(B.scalar_type()), brdf, method + " state: B"));
 }
 
-nlohmann::json tabulated_basis_json(const torch::Tensor& B_in, double f0) {
-  auto B = B_in.detach().to(torch::kFloat64).contiguous();
+nlohmann::json tabulated_basis_json(const TabulatedSvbrdf& model) {
+  auto B = model.basis().detach().to(torch::kFloat64).contiguous();
+  auto f0 = model.f0().to(torch::kFloat64).contiguous();
   const int64_t n_s = B.size(0) - 1, n_c = B.size(1), C = B.size(2);
   auto theta = ndf_sample_angles(n_s);
   auto q = specular_weights(n_s).view({n_s, 1, 1});
@@ -111,7 +91,8 @@ nlohmann::json tabulated_basis_json(const torch::Tensor& B_in, double f0) {
   j["n_s"] = n_s;
   j["n_c"] = n_c;
   j["channels"] = C;
-  j["f0"] = f0;
+  j["f0"] = f0[0].item<double>();  // one value for every basis in den's fits (DenOptions::f0)
+  j["f0_per_basis"] = std::vector<double>(f0.data_ptr<double>(), f0.data_ptr<double>() + n_c);
   j["theta_h"] = std::vector<double>(theta.data_ptr<double>(), theta.data_ptr<double>() + n_s);
   j["note"] = "ndf[c][channel][k] at theta_h[k] = (pi/2)(k/n_s)^2, linear in sqrt(theta_h/(pi/2)) between samples; "
               "k_s = integral of (h.n) D dw; rho = k_d/pi + D S(i) S(o) F / (4 (i.n)(o.n))";

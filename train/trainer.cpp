@@ -1,4 +1,4 @@
-#include <train/trainer.h>
+#include <den/train/trainer.h>
 
 #include <chrono>
 #include <cmath>
@@ -21,11 +21,12 @@ Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data,
   const auto& m = model->options;
   f["n_c"] = std::to_string(m.n_c());
   f["channels"] = std::to_string(m.channels());
-  f["n_s"] = std::to_string(m.brdf().n_s());
-  f["n_t"] = std::to_string(m.brdf().n_t());
-  f["shadowing"] = std::to_string(m.brdf().shadowing());
-  f["fresnel"] = std::to_string(m.brdf().fresnel());
-  f["colocated"] = std::to_string(m.brdf().colocated());
+  const auto& b = model->svbrdf().options();
+  f["n_s"] = std::to_string(b.n_s());
+  f["n_t"] = std::to_string(b.n_t());
+  f["shadowing"] = std::to_string(b.shadowing());
+  f["fresnel"] = std::to_string(b.fresnel());
+  f["colocated"] = std::to_string(b.colocated());
   f["f0"] = str(m.f0());
   f["trainable_dm"] = std::to_string(m.trainable_dm());
   f["exact_shadowing"] = std::to_string(m.exact_shadowing());
@@ -40,10 +41,6 @@ Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data,
 }
 }  // namespace
 
-double psnr_from_mse(double mse) {
-  return mse > 0 ? -10.0 * std::log10(mse) : std::numeric_limits<double>::infinity();
-}
-
 double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size) {
   torch::NoGradGuard no_grad;
   double sse = 0;
@@ -51,46 +48,117 @@ double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_
   for (int64_t start = 0; start < n_p; start += batch_size) {
     auto idx = torch::arange(start, std::min(n_p, start + batch_size), torch::kInt64);
     auto batch = data.select(idx);
-    auto out = model->forward(batch);
-    sse += (out.rendered - batch.target).pow(2).sum().item<double>();
+    sse += squared_error(model->forward(batch).rendered, batch).sse.item<double>();
   }
   return sse / static_cast<double>(std::max<int64_t>(1, data.n_values()));
 }
 
-FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions& options,
-              const std::function<void(const EpochLog&)>& on_epoch) {
+namespace {
+void check_options(const TrainerOptions& options) {
   TORCH_CHECK(options.batch_size() >= 1, "fit: batch_size must be >= 1, got ", options.batch_size());
   TORCH_CHECK(options.epochs() >= 0, "fit: epochs must be >= 0, got ", options.epochs());
   TORCH_CHECK(options.light_holdout() >= 0.0 && options.light_holdout() < 1.0,
               "fit: light_holdout must be in [0, 1), got ", options.light_holdout());
   TORCH_CHECK(!options.resume() || !options.checkpoint().empty(), "fit: resume needs a checkpoint path");
-  auto gen = at::detail::createCPUGenerator(options.seed());
-  const int64_t n_s = model->options.brdf().n_s();
-  const double table_scale = std::max(1e-6, model->rp->B.detach().narrow(0, 0, n_s).mean().item<double>());
-  CheckpointMeta meta;
-  meta.basis_lr = options.lr_basis() * table_scale;
+}
+
+/// Adam over the encoder (rate lr) and B* (rate `basis_lr`).
+std::unique_ptr<torch::optim::Adam> make_optimiser(Den& model, const TrainerOptions& options, double basis_lr) {
   std::vector<torch::optim::OptimizerParamGroup> groups;
   groups.emplace_back(model->encoder->parameters(), std::make_unique<torch::optim::AdamOptions>(options.lr()));
-  groups.emplace_back(std::vector<torch::Tensor>{model->rp->B},
-                      std::make_unique<torch::optim::AdamOptions>(meta.basis_lr));
-  torch::optim::Adam optimiser(groups, torch::optim::AdamOptions(options.lr()));
-  meta.fingerprint = full_fingerprint(model, data, options);
+  groups.emplace_back(std::vector<torch::Tensor>{model->rp->B}, std::make_unique<torch::optim::AdamOptions>(basis_lr));
+  return std::make_unique<torch::optim::Adam>(groups, torch::optim::AdamOptions(options.lr()));
+}
 
-  FitResult result;
-  if (options.resume() && std::ifstream(options.checkpoint()).good()) {
-    meta = load_checkpoint(options.checkpoint(), model, optimiser, gen, meta.fingerprint);
-    // The rate of B* was fixed by the table at the start of the run, not by the table now.
-    static_cast<torch::optim::AdamOptions&>(optimiser.param_groups()[1].options()).lr(meta.basis_lr);
-    result.resumed_from = meta.epoch;
-    for (size_t k = 0; k < meta.loss_history.size(); ++k) {
-      EpochLog l;
-      l.epoch = static_cast<int64_t>(k) + 1;
-      l.loss = meta.loss_history[k];
-      l.psnr_db = psnr_from_mse(l.loss);
-      l.seconds = meta.seconds_history[k];
-      result.history.push_back(l);
-    }
+/// The run so far, from a checkpoint: model, optimiser, generator, history.
+void resume_run(const TrainerOptions& options, Den& model, torch::optim::Adam& optimiser, at::Generator& gen,
+                CheckpointMeta& meta, FitResult& result) {
+  meta = load_checkpoint(options.checkpoint(), model, optimiser, gen, meta.fingerprint);
+  // The rate of B* was fixed by the table at the start of the run, not by the table now.
+  static_cast<torch::optim::AdamOptions&>(optimiser.param_groups()[1].options()).lr(meta.basis_lr);
+  result.resumed_from = meta.epoch;
+  for (size_t k = 0; k < meta.loss_history.size(); ++k) {
+    EpochLog l;
+    l.epoch = static_cast<int64_t>(k) + 1;
+    l.loss = meta.loss_history[k];
+    l.psnr_db = psnr_from_mse(l.loss);
+    l.seconds = meta.seconds_history[k];
+    result.history.push_back(l);
   }
+}
+
+/// lambda * mean((second difference of D along u)^2) / mean(D^2) (TrainerOptions::smoothness).
+torch::Tensor smoothness_prior(Den& model, double weight) {
+  const int64_t n_s = model->svbrdf().n_s();
+  auto D = model->rp->B.narrow(0, 0, n_s);
+  auto d2 = D.narrow(0, 2, n_s - 2) - 2 * D.narrow(0, 1, n_s - 2) + D.narrow(0, 0, n_s - 2);
+  return weight * d2.pow(2).mean() / D.detach().pow(2).mean().clamp_min(1e-12);
+}
+
+/// One optimiser step on `batch`; returns the batch's loss (Eq. 10, over the hidden observations with the
+/// light hold-out) with the count of values it averages (0: nothing to fit, no step taken).
+SquaredError train_batch(Den& model, const PreparedObservations& batch, const TrainerOptions& options,
+                         torch::optim::Adam& optimiser, at::Generator& gen) {
+  SquaredError error;
+  if (batch.n_values() == 0) return error;  // nothing to fit in an all-masked batch
+  if (options.light_holdout() > 0) {
+    // z must predict the observations hidden from DM from the others.
+    auto hidden = torch::rand({batch.n_p(), batch.m()}, gen, batch.target.options()) < options.light_holdout();
+    PreparedObservations seen = batch;
+    seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
+    error = squared_error(model->forward(seen, batch).rendered, batch, hidden);
+  } else {
+    error = squared_error(model->forward(batch).rendered, batch);
+  }
+  if (error.n_values == 0) return error;
+  auto loss = error.mse();
+  auto objective = options.smoothness() > 0 ? loss + smoothness_prior(model, options.smoothness()) : loss;
+  optimiser.zero_grad();
+  objective.backward();
+  optimiser.step();
+  model->project();  // D >= 0, k_d >= 0, and DM's copy of B* refreshed
+  error.sse = loss.detach();  // from here on: the batch's MSE, as logged
+  return error;
+}
+
+/// One pass over the points in a random order: the batches' MSE as each was trained on.
+double train_epoch(Den& model, const PreparedObservations& data, const TrainerOptions& options,
+                   torch::optim::Adam& optimiser, at::Generator& gen) {
+  const int64_t n_p = data.n_p();
+  auto order = torch::randperm(n_p, gen, torch::kInt64);
+  double sse = 0;
+  int64_t values = 0;
+  for (int64_t s = 0; s < n_p; s += options.batch_size()) {
+    auto batch = data.select(order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
+    auto e = train_batch(model, batch, options, optimiser, gen);
+    if (e.n_values == 0) continue;
+    sse += e.sse.item<double>() * static_cast<double>(e.n_values);
+    values += e.n_values;
+  }
+  return sse / static_cast<double>(std::max<int64_t>(1, values));
+}
+
+bool on_plateau(const FitResult& result, const TrainerOptions& options) {
+  const int64_t pe = options.plateau_epochs();
+  if (pe <= 0 || static_cast<int64_t>(result.history.size()) <= pe) return false;
+  const double before = result.history[result.history.size() - 1 - pe].psnr_db;
+  return result.history.back().psnr_db - before < options.plateau_min_db();
+}
+}  // namespace
+
+FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions& options,
+              const std::function<void(const EpochLog&)>& on_epoch) {
+  check_options(options);
+  auto gen = at::detail::createCPUGenerator(options.seed());
+  const double table_scale = std::max(1e-6, model->svbrdf().ndf().detach().mean().item<double>());
+  CheckpointMeta meta;
+  meta.basis_lr = options.lr_basis() * table_scale;
+  auto optimiser = make_optimiser(model, options, meta.basis_lr);
+  meta.fingerprint = full_fingerprint(model, data, options);
+  FitResult result;
+  if (options.resume() && std::ifstream(options.checkpoint()).good())
+    resume_run(options, model, *optimiser, gen, meta, result);
+
   const auto start = std::chrono::steady_clock::now();
   const double seconds_before = meta.seconds;
   auto elapsed = [&] {
@@ -100,11 +168,10 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
   auto write_checkpoint = [&] {
     if (options.checkpoint().empty()) return;
     meta.seconds = elapsed();
-    save_checkpoint(options.checkpoint(), model, optimiser, gen, meta);
+    save_checkpoint(options.checkpoint(), model, *optimiser, gen, meta);
     last_checkpoint_time = meta.seconds;
   };
 
-  const int64_t n_p = data.n_p();
   model->sync_dm();
   result.stop_reason = "epochs";
   for (int64_t epoch = meta.epoch + 1; epoch <= options.epochs(); ++epoch) {
@@ -112,46 +179,11 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
       result.stop_reason = "seconds";
       break;
     }
-    auto order = torch::randperm(n_p, gen, torch::kInt64);
-    double sse = 0;
-    int64_t values = 0;
-    for (int64_t s = 0; s < n_p; s += options.batch_size()) {
-      auto batch = data.select(order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
-      int64_t n = batch.n_values();
-      if (n == 0) continue;  // nothing to fit in an all-masked batch
-      torch::Tensor loss;
-      DenOutput out;
-      if (options.light_holdout() > 0) {
-        auto hidden = torch::rand({batch.n_p(), batch.m()}, gen, batch.target.options()) < options.light_holdout();
-        PreparedObservations seen = batch;
-        seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
-        out = model->forward(seen, batch);
-        auto scored = (hidden & batch.mask).unsqueeze(-1).to(out.rendered.scalar_type());
-        n = static_cast<int64_t>(scored.sum().item<double>()) * batch.channels();
-        if (n == 0) continue;
-        loss = ((out.rendered - batch.target) * scored).pow(2).sum() / static_cast<double>(n);
-      } else {
-        out = model->forward(batch);
-        loss = reconstruction_loss(out.rendered, batch);
-      }
-      auto objective = loss;
-      if (options.smoothness() > 0) {
-        auto D = model->rp->B.narrow(0, 0, n_s);
-        auto d2 = D.narrow(0, 2, n_s - 2) - 2 * D.narrow(0, 1, n_s - 2) + D.narrow(0, 0, n_s - 2);
-        objective = loss + options.smoothness() * d2.pow(2).mean() / D.detach().pow(2).mean().clamp_min(1e-12);
-      }
-      optimiser.zero_grad();
-      objective.backward();
-      optimiser.step();
-      model->project();  // D >= 0, k_d >= 0, and DM's copy of B* refreshed
-      sse += loss.item<double>() * static_cast<double>(n);
-      values += n;
-    }
     EpochLog log;
     log.epoch = epoch;
     // The epoch's loss: the batches' losses as they were trained on (a full pass afterwards would cost another
     // forward over all points; the final metrics are evaluated separately).
-    log.loss = sse / static_cast<double>(std::max<int64_t>(1, values));
+    log.loss = train_epoch(model, data, options, *optimiser, gen);
     TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
                 "; the last checkpoint (if any) is left as it was");
     log.psnr_db = psnr_from_mse(log.loss);
@@ -164,13 +196,9 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
     const bool by_count = options.checkpoint_epochs() > 0 && epoch % options.checkpoint_epochs() == 0;
     const bool by_time = options.checkpoint_seconds() > 0 && log.seconds - last_checkpoint_time >= options.checkpoint_seconds();
     if (by_count || by_time) write_checkpoint();
-    const int64_t pe = options.plateau_epochs();
-    if (pe > 0 && static_cast<int64_t>(result.history.size()) > pe) {
-      const double before = result.history[result.history.size() - 1 - pe].psnr_db;
-      if (log.psnr_db - before < options.plateau_min_db()) {
-        result.stop_reason = "plateau";
-        break;
-      }
+    if (on_plateau(result, options)) {
+      result.stop_reason = "plateau";
+      break;
     }
   }
   write_checkpoint();

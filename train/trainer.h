@@ -2,8 +2,8 @@
 // Training the DEN (paper Sec. 4, DESIGN.md 5): Adam over mini-batches of points, DM's copy of B* refreshed from
 // RP after every batch, D >= 0 and k_d >= 0 projected after every step; stopping by epochs, a time budget or a
 // plateau; checkpoints with exact resume. Deterministic under a seed and a thread count.
-#include <modules/den.h>
-#include <train/checkpoint.h>
+#include <den/modules/den.h>
+#include <den/train/checkpoint.h>
 
 #include <functional>
 #include <vector>
@@ -12,10 +12,12 @@ namespace den {
 
 struct TrainerOptions {
   TrainerOptions() = default;
+  // The defaults are den fit's (examples/cli reads them from here): a DiLiGenT object fits within 2 minutes on
+  // 2 cores, the budget stopping the larger ones first.
   /// Total epochs of the run (a resumed run continues up to this count).
-  TORCH_ARG(int64_t, epochs) = 30;
+  TORCH_ARG(int64_t, epochs) = 200;
   /// Wall-clock budget of training in seconds, over all resumed parts (0: none); checked after each epoch.
-  TORCH_ARG(double, seconds) = 0.0;
+  TORCH_ARG(double, seconds) = 100.0;
   /// Stop when the training PSNR has not improved by plateau_min_db over this many epochs (0: never).
   TORCH_ARG(int64_t, plateau_epochs) = 0;
   TORCH_ARG(double, plateau_min_db) = 0.01;
@@ -34,8 +36,9 @@ struct TrainerOptions {
   TORCH_ARG(double, smoothness) = 0.0;
   /// Light hold-out: in every batch each observation is hidden from DM with this probability, and the loss is
   /// taken over the hidden ones only, so z must predict lights it did not see (0: off, the paper's loss).
-  /// Against over-fitting where per-point weights can fit each training light's own errors (the ball).
-  TORCH_ARG(double, light_holdout) = 0.0;
+  /// Against over-fitting where per-point weights can fit each training light's own errors (the balls of
+  /// DiLiGenT gain 1.2-2.7 dB held out; README, "Light hold-out").
+  TORCH_ARG(double, light_holdout) = 0.5;
   /// Checkpoint file ("" : none), written every checkpoint_epochs epochs (0: not by count), every
   /// checkpoint_seconds seconds (0: not by time), and at the end.
   TORCH_ARG(std::string, checkpoint) = "";
@@ -66,9 +69,6 @@ struct FitResult {
 
 /// MSE (Eq. 10) of the model over all of `data`, evaluated in batches without gradients.
 double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size = 4096);
-
-/// PSNR in dB for values in [0, 1]: -10 log10(mse).
-double psnr_from_mse(double mse);
 
 /// Train `model` on `data`; `on_epoch` (optional) sees each epoch's log as it ends.
 FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions& options,

@@ -1,5 +1,5 @@
 #pragma once
-// The parametric Cook-Torrance model of den's DSC baseline (train/baseline_dsc.h): the normalised Beckmann NDF of
+// The parametric Cook-Torrance model of den's DSC baseline (train/baselines/dsc.h): the normalised Beckmann NDF of
 // den::beckmann_ndf, its exact Smith masking G1 (the erf form) and Schlick's Fresnel, in terms of the cosines
 // den's observation tensor P carries.
 #include <torch/torch.h>

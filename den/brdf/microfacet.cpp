@@ -3,54 +3,6 @@
 #include <den/util/checks.h>
 
 namespace den {
-namespace {
-TableLookup select_lookup(const TableLookup& l, const torch::Tensor& points) {
-  if (!l.index.defined()) return {};
-  return {l.index.index_select(0, points), l.weight.index_select(0, points)};
-}
-torch::Tensor select_or_undefined(const torch::Tensor& t, const torch::Tensor& points) {
-  return t.defined() ? t.index_select(0, points) : torch::Tensor();
-}
-}  // namespace
-
-ObservationTerms ObservationTerms::select(const torch::Tensor& points) const {
-  ObservationTerms out;
-  out.options = options;
-  out.h = select_lookup(h, points);
-  out.i = select_lookup(i, points);
-  out.o = select_lookup(o, points);
-  out.schlick = select_or_undefined(schlick, points);
-  out.inv_cos = select_or_undefined(inv_cos, points);
-  out.cos_h = select_or_undefined(cos_h, points);
-  return out;
-}
-
-ObservationTerms make_observation_terms(const torch::Tensor& P, const BrdfOptions& options) {
-  check_finite(P, "P");
-  TORCH_CHECK(P.dim() == 3 && (P.size(2) == 4 || P.size(2) == 1), "P has shape ", shape_string(P),
-              "; expected [n_p, m, 4] (i.n, o.n, h.n, i.h) or [n_p, m, 1] (i.n, co-located)");
-  TORCH_CHECK(P.size(2) == 4 || options.colocated(), "P has shape ", shape_string(P),
-              ": one cosine per observation describes a co-located capture; set BrdfOptions::colocated");
-  check_table_size(options.n_s(), "n_s");
-  check_table_size(options.n_t(), "n_t");
-  // Cosines of directions in the upper hemisphere: clamp rounding and back-facing values into [0, 1].
-  auto P01 = P.clamp(0.0, 1.0);
-  auto cos_i = P01.select(2, 0);
-  ObservationTerms t;
-  t.options = options;
-  // Co-located: h = i = o, so theta_h = theta_i and i.h = 1.
-  auto cos_o = options.colocated() ? cos_i : P01.select(2, 1);
-  t.cos_h = options.colocated() ? cos_i : P01.select(2, 2);
-  t.h = ndf_lookup(t.cos_h, options.n_s());
-  if (options.shadowing()) {
-    t.i = shadow_lookup(cos_i, options.n_t());
-    if (!options.colocated()) t.o = shadow_lookup(cos_o, options.n_t());
-  } else {
-    t.inv_cos = 0.25 / (cos_i.clamp_min(kMinCosine) * cos_o.clamp_min(kMinCosine));
-  }
-  if (options.fresnel() && !options.colocated()) t.schlick = (1.0 - P01.select(2, 3)).pow(5);
-  return t;
-}
 
 int64_t check_basis(const torch::Tensor& B, const torch::Tensor& f0, const BrdfOptions& options) {
   TORCH_CHECK(B.defined() && B.dim() == 3 && B.size(0) == options.n_s() + 1 && (B.size(2) == 1 || B.size(2) == 3),
@@ -64,38 +16,37 @@ int64_t check_basis(const torch::Tensor& B, const torch::Tensor& f0, const BrdfO
   return n_c;
 }
 
-torch::Tensor eval_bases(const torch::Tensor& B, const torch::Tensor& f0, const ObservationTerms& terms,
-                         const BrdfTables& tables, bool detach_shadowing) {
-  ShadowTables st;
-  if (terms.options.shadowing()) {
-    check_basis(B, f0, terms.options);
-    auto D = B.narrow(0, 0, terms.options.n_s());
-    st = shadow_tables(detach_shadowing ? D.detach() : D, tables);
-  }
-  return eval_bases_with_shadow(B, f0, terms, st);
+torch::Tensor eval_bases(const TabulatedSvbrdf& model, const ObservationTerms& terms, ShadowMode mode) {
+  return eval_bases(model.basis(), model, terms, mode);
 }
 
-torch::Tensor eval_bases_with_shadow(const torch::Tensor& B, const torch::Tensor& f0, const ObservationTerms& terms,
-                                     const ShadowTables& st) {
-  const auto& opt = terms.options;
+torch::Tensor eval_bases(const torch::Tensor& B, const TabulatedSvbrdf& model, const ObservationTerms& terms,
+                         ShadowMode mode) {
+  const auto& opt = model.options();
+  const auto f0 = model.f0().to(B.scalar_type());
   check_basis(B, f0, opt);
+  TORCH_CHECK(B.sizes() == model.basis().sizes(), "B has shape ", shape_string(B), "; expected the model's ",
+              shape_string(model.basis()));
+  model.check_terms(terms, "eval_bases");
   const int64_t n_s = opt.n_s();
   auto D = B.narrow(0, 0, n_s);     // [n_s, n_c, C]
   auto k_d = B.select(0, n_s);      // [n_c, C]
   auto D_h = interpolate_table(D, terms.h);  // [n_p, m, n_c, C]
   torch::Tensor specular;
   if (opt.shadowing()) {
-    TORCH_CHECK(st.ks.defined() && st.lambda.defined(), "eval_bases_with_shadow: shadowing is on but no shadow tables given");
+    const ShadowTables st = mode == ShadowMode::Exact ? shadow_tables(D, make_brdf_tables(n_s, opt.n_t(), B.scalar_type()))
+                                                      : model.shadow();
     // S(k) / (k.n) = k_s / Lambda(k): the (i.n)(o.n) of Eq. 7 cancel analytically (DESIGN.md 3).
-    auto r_i = st.ks / interpolate_table(st.lambda, terms.i);
-    auto r_o = opt.colocated() ? r_i : st.ks / interpolate_table(st.lambda, terms.o);
+    auto ks = st.ks.to(B.scalar_type());
+    auto lambda = st.lambda.to(B.scalar_type());
+    auto r_i = ks / interpolate_table(lambda, terms.i);
+    auto r_o = opt.colocated() ? r_i : ks / interpolate_table(lambda, terms.o);
     specular = D_h * (0.25 * r_i * r_o);
   } else {
     specular = D_h * terms.inv_cos.to(B.scalar_type()).unsqueeze(-1).unsqueeze(-1);
   }
   if (terms.schlick.defined()) {
-    auto f0b = f0.to(B.scalar_type());
-    auto F = f0b + (1.0 - f0b) * terms.schlick.to(B.scalar_type()).unsqueeze(-1);  // [n_p, m, n_c]
+    auto F = f0 + (1.0 - f0) * terms.schlick.to(B.scalar_type()).unsqueeze(-1);  // [n_p, m, n_c]
     specular = specular * F.unsqueeze(-1);
   }
   return k_d / M_PI + specular;

@@ -36,6 +36,7 @@ int64_t PreparedObservations::n_values() const { return mask.sum().item<int64_t>
 PreparedObservations PreparedObservations::select(const torch::Tensor& points) const {
   PreparedObservations out;
   out.terms = terms.select(points);
+  out.cosines = cosines.index_select(0, points);
   out.target = target.index_select(0, points);
   out.radiance = radiance.index_select(0, points);
   out.rho_obs = rho_obs.index_select(0, points);
@@ -44,11 +45,41 @@ PreparedObservations PreparedObservations::select(const torch::Tensor& points) c
   return out;
 }
 
+PreparedObservations PreparedObservations::select_images(const std::vector<int64_t>& images) const {
+  for (int64_t j : images)
+    TORCH_CHECK(j >= 0 && j < m(), "select_images: image ", j, " is outside [0, ", m(), ")");
+  const auto idx = torch::tensor(images, torch::kInt64);
+  auto pick = [&](const torch::Tensor& t) { return t.index_select(1, idx).contiguous(); };
+  PreparedObservations out;
+  out.terms = terms.select_images(idx);
+  out.cosines = pick(cosines);
+  out.target = pick(target);
+  out.radiance = pick(radiance);
+  out.rho_obs = pick(rho_obs);
+  out.dm_weight = pick(dm_weight);
+  out.mask = pick(mask);
+  return out;
+}
+
+PreparedObservations PreparedObservations::to(torch::ScalarType dtype) const {
+  if (dtype == this->dtype()) return *this;
+  PreparedObservations out;
+  out.terms = terms.to(dtype);
+  out.cosines = cosines.to(dtype);
+  out.target = target.to(dtype);
+  out.radiance = radiance.to(dtype);
+  out.rho_obs = rho_obs.to(dtype);
+  out.dm_weight = dm_weight.to(dtype);
+  out.mask = mask;
+  return out;
+}
+
 PreparedObservations prepare(const Observations& obs, const BrdfOptions& options, const std::string& source) {
   validate(obs, source);
   PreparedObservations p;
   p.terms = make_observation_terms(obs.P, options);
   p.mask = obs.M;
+  p.cosines = obs.P.clamp(0.0, 1.0).contiguous();
   auto Mf = obs.M.to(obs.I.scalar_type()).unsqueeze(-1);
   auto cos_i = obs.P.select(2, 0).clamp(0.0, 1.0).unsqueeze(-1);
   auto L = obs.L.expand_as(obs.I);

@@ -2,9 +2,10 @@
 // The one interface between capture loaders and the model (DESIGN.md 2): the observation tensors I, P, L, M.
 // A loader (DiLiGenT, the synthetic generator, a multi-view mesh capture) fills an Observations; the model
 // only ever sees a PreparedObservations built from it.
-#include <den/brdf/microfacet.h>
+#include <den/brdf/observation_terms.h>
 
 #include <string>
+#include <vector>
 
 namespace den {
 
@@ -22,9 +23,11 @@ struct Observations {
 /// Check shapes, dtypes and finiteness; `source` names where the data came from in every message.
 void validate(const Observations& obs, const std::string& source = "observations");
 
-/// What the layers consume, derived once from Observations (all [n_p, m, ...], dtype of I).
+/// What the layers, the baselines and the metrics consume, derived once from Observations (all [n_p, m, ...],
+/// dtype of I). terms.options records the model options it was prepared for; the layers refuse another model.
 struct PreparedObservations {
   ObservationTerms terms;
+  torch::Tensor cosines;    ///< [n_p, m, 4] or [n_p, m, 1]: P clamped to [0, 1] (the parametric baselines' input)
   torch::Tensor target;     ///< [n_p, m, C]: I, zero where masked
   torch::Tensor radiance;   ///< [n_p, m, C]: L (i.n) M, the factor from reflectance to pixel
   torch::Tensor rho_obs;    ///< [n_p, m, C]: observed reflectance I / (L (i.n)), zero where dm_weight is 0
@@ -38,6 +41,11 @@ struct PreparedObservations {
   int64_t n_values() const;
   /// The rows of the points in `points` (int64 [k]).
   PreparedObservations select(const torch::Tensor& points) const;
+  /// The observations of the images in `images` (0-based, along dim 1), e.g. a training or held-out split.
+  PreparedObservations select_images(const std::vector<int64_t>& images) const;
+  /// The same observations in another floating dtype (masks and lookup indices unchanged).
+  PreparedObservations to(torch::ScalarType dtype) const;
+  torch::ScalarType dtype() const { return target.scalar_type(); }
 };
 
 /// Below this i.n, DM leaves an observation out: I / (L (i.n)) there amplifies pixel noise more than 1000-fold.

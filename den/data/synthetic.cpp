@@ -1,5 +1,6 @@
 #include <den/data/synthetic.h>
 
+#include <den/brdf/microfacet.h>
 #include <den/data/geometry.h>
 #include <den/util/checks.h>
 
@@ -242,8 +243,7 @@ SyntheticCapture make_synthetic_capture(const SyntheticOptions& options) {
   // radiance is built as den::prepare builds it: L (i.n) M, with i.n clamped to [0, 1] as the model clamps
   // every cosine (masked observations have i.n <= 0, and M zeroes them anyway).
   auto terms = make_observation_terms(obs.P, cap.brdf);
-  auto tables = make_brdf_tables(n_s, cap.brdf.n_t(), dtype);
-  auto rho_c = eval_bases(cap.B_true, cap.f0, terms, tables, true);
+  auto rho_c = eval_bases(TabulatedSvbrdf(cap.B_true, cap.f0, cap.brdf, "synthetic B_true"), terms);
   auto mask = obs.M.unsqueeze(-1);
   auto radiance = obs.L * obs.P.select(2, 0).clamp(0.0, 1.0).unsqueeze(-1) * mask.to(dtype);
   auto I = render(cap.z_true, rho_c, radiance);

@@ -108,7 +108,7 @@ struct SyntheticCapture {
   std::vector<SyntheticMaterial> materials;  ///< the n_c materials of the bases, in basis order
 };
 
-/// Render a synthetic capture. Ground truth: I = render(z_true, eval_bases(B_true, f0, terms(P, brdf), tables,
+/// Render a synthetic capture. Ground truth: I = render(z_true, eval_bases(TabulatedSvbrdf(B_true, f0, brdf), terms(P, brdf),
 /// true), L (i.n) M), then noise (masked values reset to 0), then quantisation. M is false where the point
 /// does not see the light or the camera (i.n <= 0 or o.n <= 0); I = 0 there. Deterministic given the options.
 SyntheticCapture make_synthetic_capture(const SyntheticOptions& options);

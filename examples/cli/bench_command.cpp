@@ -7,11 +7,12 @@
 // tensor storage above the level before the run (den::MemoryTracker; storage only, see den/util/memory.h).
 #include "commands.h"
 
+#include <den/brdf/microfacet.h>
 #include <den/brdf/ndf_table.h>
 #include <den/data/observations.h>
 #include <den/util/memory.h>
-#include <modules/distance_measure_function.h>
-#include <modules/reprojection_function.h>
+#include <den/modules/distance_measure_function.h>
+#include <den/modules/reprojection_function.h>
 
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
@@ -45,8 +46,8 @@ struct BackwardBenchOptions {
 /// rho_obs and the RP target have realistic magnitudes.
 struct BenchInputs {
   PreparedObservations prep;
-  BrdfTables tables;
   torch::Tensor B;      ///< [n_s + 1, n_c, 3], requires grad
+  TabulatedSvbrdf model;  ///< over B
   torch::Tensor z;      ///< [n_p, n_c], requires grad
   torch::Tensor f0;     ///< [n_c]
   torch::Tensor probe;  ///< [n_p, n_c]: the DM loss is sum(d * probe)
@@ -97,7 +98,6 @@ BenchInputs make_inputs(int64_t n_p, int64_t m, int64_t n_c, torch::ScalarType d
   obs.I = torch::zeros({n_p, m, C}, dtype);
 
   BenchInputs in;
-  in.tables = make_brdf_tables(options.n_s(), options.n_t(), dtype);
   in.f0 = (0.02 + 0.08 * torch::rand({n_c}, f64)).to(dtype);
   {
     // Pixels: a different random SVBRDF rendered through the reference, with 2 % noise.
@@ -105,11 +105,12 @@ BenchInputs make_inputs(int64_t n_p, int64_t m, int64_t n_c, torch::ScalarType d
     auto geometry = prepare(obs, options, "bench");
     auto B_true = random_basis(options.n_s(), n_c, C).to(dtype);
     auto z_true = torch::softmax(3.0 * torch::randn({n_p, n_c}, f64), 1).to(dtype);
-    auto I = render(z_true, eval_bases(B_true, in.f0, geometry.terms, in.tables, true), geometry.radiance);
+    auto I = render(z_true, eval_bases(TabulatedSvbrdf(B_true, in.f0, options), geometry.terms), geometry.radiance);
     obs.I = (I * (1.0 + 0.02 * torch::randn_like(I))).clamp_min(0.0).contiguous();
   }
   in.prep = prepare(obs, options, "bench");
   in.B = random_basis(options.n_s(), n_c, C).to(dtype).requires_grad_(true);
+  in.model = TabulatedSvbrdf(in.B, in.f0, options);
   in.z = torch::softmax(torch::randn({n_p, n_c}, f64), 1).to(dtype).requires_grad_(true);
   in.probe = torch::rand({n_p, n_c}, f64).to(dtype);
   return in;
@@ -225,22 +226,21 @@ void run_backward_bench(const BackwardBenchOptions& opt, const GlobalOptions& gl
     auto in = make_inputs(n_p, opt.images, opt.n_c, dtype, 1000 + static_cast<uint64_t>(n_p));
     const auto& p = in.prep;
     Step rp_manual = [&] {
-      auto out = reprojection(in.z, in.B, in.f0, p.radiance, p.terms, in.tables);
+      auto out = reprojection(in.z, in.model, p);
       auto loss = (out - p.target).pow(2).mean();
       return torch::autograd::grad({loss}, {in.z, in.B});
     };
     Step rp_autograd = [&] {
-      auto out = render(in.z, eval_bases(in.B, in.f0, p.terms, in.tables, /*detach_shadowing=*/true), p.radiance);
+      auto out = render(in.z, eval_bases(in.model, p.terms, ShadowMode::Held), p.radiance);
       auto loss = (out - p.target).pow(2).mean();
       return torch::autograd::grad({loss}, {in.z, in.B});
     };
     Step dm_manual = [&] {
-      auto d = distance_measure_layer(in.B, in.f0, p.rho_obs, p.dm_weight, p.terms, in.tables);
+      auto d = distance_measure_layer(in.model, p);
       return torch::autograd::grad({(d * in.probe).sum()}, {in.B});
     };
     Step dm_autograd = [&] {
-      auto d = distance_measure(eval_bases(in.B, in.f0, p.terms, in.tables, /*detach_shadowing=*/true), p.rho_obs,
-                                p.dm_weight);
+      auto d = distance_measure(eval_bases(in.model, p.terms, ShadowMode::Held), p.rho_obs, p.dm_weight);
       return torch::autograd::grad({(d * in.probe).sum()}, {in.B});
     };
     rows.push_back(compare("reprojection", n_p, rp_manual, rp_autograd, opt.repeats, tracker));

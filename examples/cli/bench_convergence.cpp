@@ -8,7 +8,7 @@
 #include "commands.h"
 
 #include <den/io/plot.h>
-#include <train/run.h>
+#include <den/train/app/run.h>
 
 #include <filesystem>
 #include <fstream>
@@ -42,7 +42,7 @@ void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
                          .data(a.data)
                          .method(method)
                          .n_c(a.n_c)
-                         .trainer(TrainerOptions().epochs(1000000).seconds(a.seconds).seed(a.seed))
+                         .trainer(TrainerOptions().epochs(1000000).seconds(a.seconds).seed(a.seed).light_holdout(0))  // the paper's loss
                          .progress(false));
     runs[method] = j;
     std::cerr << "  " << method << ": " << j.at("psnr_db").get<double>() << " dB train, "

@@ -4,7 +4,7 @@
 #include "commands.h"
 
 #include <den/io/plot.h>
-#include <train/run.h>
+#include <den/train/app/run.h>
 
 #include <filesystem>
 #include <fstream>
@@ -37,7 +37,7 @@ void run_normal_noise(const NoiseArgs& a, const GlobalOptions& global) {
                          .data(a.data)
                          .n_c(a.n_c)
                          .normal_noise_deg(amp)
-                         .trainer(TrainerOptions().epochs(1000000).seconds(a.seconds).seed(a.seed))
+                         .trainer(TrainerOptions().epochs(1000000).seconds(a.seconds).seed(a.seed).light_holdout(0))  // the paper's loss
                          .progress(false));
     name = j.at("data");
     csv << amp << "," << j.at("rmse").get<double>() << "," << j.value("rmse_test", 0.0) << ","

@@ -1,7 +1,7 @@
 // `den eval`: recompute the metrics of a saved model (a `den fit --out` folder) and print them as JSON.
 #include "commands.h"
 
-#include <train/run.h>
+#include <den/train/app/run.h>
 
 #include <iostream>
 

@@ -1,29 +1,97 @@
 // `den fit`: fit the DEN to a capture (a DiLiGenT folder, or the built-in synthetic sphere) and print metrics.
 #include "commands.h"
 
-#include <train/nc_select.h>
-#include <train/run.h>
+#include <den/train/app/nc_select.h>
+#include <den/train/app/run.h>
 
 #include <iostream>
 
 namespace den::cli {
 namespace {
+// Every default is the library's (RunOptions, TrainerOptions, BrdfOptions, NcSweepOptions): one source.
+const RunOptions kRun;
+const TrainerOptions& kTrain = kRun.trainer();
+const BrdfOptions& kBrdf = kRun.brdf();
+
 struct FitArgs {
-  std::string data, out, init = "kmeans", method = "den", n_c = "default", dtype = "float32";
-  // Defaults: a DiLiGenT object fits within 2 minutes on 2 cores (the budget stops it first).
-  int64_t n_s = 90, epochs = 200, batch_size = 1024, test_stride = 8, drop_first = 0, plateau = 0;
-  double seconds = 100, lr = 1e-2, lr_basis = 1e-2, smoothness = 0, light_holdout = 0.5, normal_noise = 0, nc_tolerance = 0.01;
-  uint64_t seed = 0;
-  bool resume = false, json = false, no_progress = false, no_shadowing = false, no_fresnel = false,
-       exact_shadowing = false, general_model = false;
-  int64_t checkpoint_epochs = 1;
-  double checkpoint_seconds = 0;
+  std::string data = kRun.data(), out = kRun.out(), method = kRun.method(), n_c = "default";
+  std::string init = kRun.init() == InitMethod::Random ? "random" : "kmeans";
+  std::string dtype = kRun.dtype() == torch::kFloat64 ? "float64" : "float32";
+  int64_t n_s = kBrdf.n_s(), epochs = kTrain.epochs(), batch_size = kTrain.batch_size();
+  int64_t test_stride = kRun.test_stride(), drop_first = kRun.drop_first(), plateau = kTrain.plateau_epochs();
+  double seconds = kTrain.seconds(), lr = kTrain.lr(), lr_basis = kTrain.lr_basis();
+  double smoothness = kTrain.smoothness(), light_holdout = kTrain.light_holdout();
+  double normal_noise = kRun.normal_noise_deg(), nc_tolerance = NcSweepOptions().tolerance();
+  uint64_t seed = kTrain.seed();
+  bool resume = kRun.resume(), json = false, no_progress = !kRun.progress(), no_shadowing = !kBrdf.shadowing(),
+       no_fresnel = !kBrdf.fresnel(), exact_shadowing = kRun.exact_shadowing(), general_model = kRun.general_model();
+  int64_t checkpoint_epochs = kTrain.checkpoint_epochs();
+  double checkpoint_seconds = kTrain.checkpoint_seconds();
 };
+int64_t parse_nc(const std::string& text) {
+  if (text == "default" || text == "auto") return 0;
+  int64_t n_c = 0;
+  try {
+    size_t used = 0;
+    n_c = std::stoll(text, &used);
+    TORCH_CHECK(used == text.size() && n_c >= 1, "");
+  } catch (const std::exception&) {
+    TORCH_CHECK(false, "den fit: --nc must be a positive integer or auto, got '", text, "'");
+  }
+  return n_c;
+}
+
+void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
+  const FitArgs* a = &args;
+  apply_threads(global);
+  TORCH_CHECK(!a->resume || !a->out.empty(), "den fit: --resume needs --out (the folder holding the checkpoint)");
+  auto trainer = TrainerOptions(kTrain)
+                     .epochs(a->epochs)
+                     .seconds(a->seconds)
+                     .plateau_epochs(a->plateau)
+                     .batch_size(a->batch_size)
+                     .lr(a->lr)
+                     .lr_basis(a->lr_basis)
+                     .smoothness(a->smoothness)
+                     .light_holdout(a->light_holdout)
+                     .seed(a->seed)
+                     .checkpoint_epochs(a->checkpoint_epochs)
+                     .checkpoint_seconds(a->checkpoint_seconds);
+  const bool automatic = a->n_c == "auto";
+  const int64_t n_c = parse_nc(a->n_c);
+  auto options = RunOptions(kRun)
+                     .data(a->data)
+                     .out(a->out)
+                     .method(a->method)
+                     .n_c(n_c)
+                     .init(a->init == "random" ? InitMethod::Random : InitMethod::KMeans)
+                     .test_stride(a->test_stride)
+                     .drop_first(a->drop_first)
+                     .brdf(BrdfOptions(kBrdf).n_s(a->n_s).shadowing(!a->no_shadowing).fresnel(!a->no_fresnel))
+                     .exact_shadowing(a->exact_shadowing)
+                     .dtype(a->dtype == "float64" ? torch::kFloat64 : torch::kFloat32)
+                     .normal_noise_deg(a->normal_noise)
+                     .general_model(a->general_model)
+                     .trainer(trainer)
+                     .resume(a->resume)
+                     .progress(!a->no_progress);
+  nlohmann::json j;
+  if (automatic) {
+    TORCH_CHECK(!a->resume, "den fit: --resume does not apply to --nc auto");
+    j = sweep_nc(options, NcSweepOptions().tolerance(a->nc_tolerance)).chosen_metrics;
+  } else {
+    j = run_fit(options);
+  }
+  j.erase("trace");
+  j.erase("per_image");  // in metrics.json: one entry per image is too long for a line
+  std::cout << (a->json ? j.dump() : j.dump(2)) << std::endl;
+}
 }  // namespace
 
 void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   auto a = std::make_shared<FitArgs>();
   auto* cmd = app.add_subcommand("fit", "Fit the DEN (or a baseline) to a capture (default: the built-in synthetic sphere)");
+  cmd->option_defaults()->always_capture_default();  // --help shows the library's defaults
   cmd->add_option("--method", a->method, "den, rden (random start), or a baseline: io, dsc, acls")
       ->check(CLI::IsMember(fit_methods()));
   cmd->add_option("--data", a->data,
@@ -50,8 +118,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--light-holdout", a->light_holdout,
                   "DEN: hide each observation from the encoder with this probability per batch and score only the "
                   "hidden ones, so the weights must predict lights they did not see (0: the paper's loss)")
-      ->check(CLI::Range(0.0, 0.95))
-      ->capture_default_str();
+      ->check(CLI::Range(0.0, 0.95));
   cmd->add_option("--smoothness", a->smoothness, "weight of the NDF smoothness prior (0: off)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--n-s", a->n_s, "NDF samples per basis table")->check(CLI::Range(2, 100000));
@@ -69,59 +136,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_flag("--resume", a->resume, "continue from the checkpoint in --out");
   cmd->add_flag("--json", a->json, "print the metrics as one JSON line");
   cmd->add_flag("--no-progress", a->no_progress, "no progress output");
-  cmd->callback([a, &global] {
-    apply_threads(global);
-    TORCH_CHECK(!a->resume || !a->out.empty(), "den fit: --resume needs --out (the folder holding the checkpoint)");
-    auto trainer = TrainerOptions()
-                       .epochs(a->epochs)
-                       .seconds(a->seconds)
-                       .plateau_epochs(a->plateau)
-                       .batch_size(a->batch_size)
-                       .lr(a->lr)
-                       .lr_basis(a->lr_basis)
-                       .smoothness(a->smoothness)
-                       .light_holdout(a->light_holdout)
-                       .seed(a->seed)
-                       .checkpoint_epochs(a->checkpoint_epochs)
-                       .checkpoint_seconds(a->checkpoint_seconds);
-    const bool automatic = a->n_c == "auto";
-    int64_t n_c = 0;
-    if (!automatic && a->n_c != "default") {
-      try {
-        size_t used = 0;
-        n_c = std::stoll(a->n_c, &used);
-        TORCH_CHECK(used == a->n_c.size() && n_c >= 1, "");
-      } catch (const std::exception&) {
-        TORCH_CHECK(false, "den fit: --nc must be a positive integer or auto, got '", a->n_c, "'");
-      }
-    }
-    auto options = RunOptions()
-                       .data(a->data)
-                       .out(a->out)
-                       .method(a->method)
-                       .n_c(n_c)
-                       .init(a->init == "random" ? InitMethod::Random : InitMethod::KMeans)
-                       .test_stride(a->test_stride)
-                       .drop_first(a->drop_first)
-                       .brdf(BrdfOptions().n_s(a->n_s).shadowing(!a->no_shadowing).fresnel(!a->no_fresnel))
-                       .exact_shadowing(a->exact_shadowing)
-                       .dtype(a->dtype == "float64" ? torch::kFloat64 : torch::kFloat32)
-                       .normal_noise_deg(a->normal_noise)
-                       .general_model(a->general_model)
-                       .trainer(trainer)
-                       .resume(a->resume)
-                       .progress(!a->no_progress);
-    nlohmann::json j;
-    if (automatic) {
-      TORCH_CHECK(!a->resume, "den fit: --resume does not apply to --nc auto");
-      j = sweep_nc(options, NcSweepOptions().tolerance(a->nc_tolerance)).chosen_metrics;
-    } else {
-      j = run_fit(options);
-    }
-    j.erase("trace");
-    j.erase("per_image");  // in metrics.json: one entry per image is too long for a line
-    std::cout << (a->json ? j.dump() : j.dump(2)) << std::endl;
-  });
+  cmd->callback([a, &global] { run_fit_command(*a, global); });
 }
 
 }  // namespace den::cli

@@ -1,7 +1,7 @@
 // `den gradcheck`: the explicit backward passes of RP and DM against autograd and finite differences (float64).
 #include "commands.h"
 
-#include <modules/gradcheck.h>
+#include <den/modules/gradcheck.h>
 
 #include <nlohmann/json.hpp>
 

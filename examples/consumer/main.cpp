@@ -1,6 +1,6 @@
 // A torch pipeline that embeds den: render a basis BRDF through the Re-Projection layer and take a gradient.
 #include <den/data/synthetic.h>
-#include <modules/den.h>
+#include <den/modules/den.h>
 
 #include <iostream>
 

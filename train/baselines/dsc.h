@@ -14,20 +14,16 @@
 // searches in log alpha and log F0. Then (Lensch's reassignment) every point moves to the cluster whose BRDF
 // explains its observations best and the clusters are refitted, until no label changes.
 #include <den/brdf/cook_torrance.h>
-#include <train/baseline.h>
+#include <den/train/baselines/baseline.h>
+#include <den/train/baselines/dsc_model.h>
 
 namespace den {
 
-/// Fit DSC to the training observations (any C in {1, 3}, float32 or float64; computed in float64).
+/// Fit DSC to the prepared training observations (any C in {1, 3}, float32 or float64; computed in float64).
 /// options: n_c clusters, seed (k-means++), f0 (the Schlick F0 each cluster starts from, and
 /// holds in a co-located rig, where i.h = 1 hides F0 in k_s), max_iterations
 /// (1: the k-means clusters only, no reassignment), seconds, on_iteration. The trace has one point at the
 /// k-means start (each cluster's mean diffuse colour, no specular) and one after each fit-and-reassign pass.
-std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineOptions& options);
-
-/// Rebuild a DSC fit from FittedSvbrdf::state(): "labels" int64 [n_p] in [0, n_c), "kd" [n_c, C] and "ks"
-/// [n_c, C] (>= 0), "alpha" [n_c] (> 0), "f0" [n_c]; C = 1 or 3. Throws naming the field that is missing or
-/// has the wrong shape.
-std::unique_ptr<FittedSvbrdf> load_dsc(const std::map<std::string, torch::Tensor>& state);
+std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const BaselineOptions& options);
 
 }  // namespace den

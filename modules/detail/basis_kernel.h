@@ -87,6 +87,12 @@ BasisView<scalar_t> make_basis_view(const torch::Tensor& B, const torch::Tensor&
     keep.push_back(t.to(type).contiguous());
     return keep.back().data_ptr();
   };
+  // The lookups index tables of the terms' sizes: the tables handed in must be of those sizes.
+  TORCH_CHECK(B.size(0) == terms.options.n_s() + 1, "B has ", B.size(0), " rows; the observation terms index n_s + 1 = ",
+              terms.options.n_s() + 1);
+  TORCH_CHECK(!terms.options.shadowing() || (st.lambda.defined() && st.lambda.size(0) == terms.options.n_t()),
+              "the shadow tables have ", st.lambda.defined() ? st.lambda.size(0) : 0,
+              " nodes; the observation terms index n_t = ", terms.options.n_t());
   BasisView<scalar_t> v{};
   v.n_s = terms.options.n_s();
   v.n_t = terms.options.n_t();

@@ -1,4 +1,4 @@
-#include <train/ground_truth.h>
+#include <den/train/app/ground_truth.h>
 
 #include <den/brdf/ndf_table.h>
 

@@ -1,4 +1,4 @@
-#include <train/progress.h>
+#include <den/train/app/progress.h>
 
 #include <unistd.h>
 

@@ -9,7 +9,7 @@
 //     smoothness term on the tables keeps barely observed NDF bins from fitting noise (IoOptions);
 // until the relative loss change over an alternation falls under options.tolerance(), max_iterations or the
 // time budget.
-#include <train/baseline.h>
+#include <den/train/baselines/baseline.h>
 
 namespace den {
 
@@ -20,14 +20,14 @@ struct IoOptions {
   TORCH_ARG(double, smoothness) = 1e-4;
 };
 
-/// Fit IO to the training observations (float32 or float64; solved in float64). The result renders with
-/// den's tabulated model (train/tabulated_fit.h).
-std::unique_ptr<FittedSvbrdf> fit_io(const Observations& train, const BaselineOptions& options,
+/// Fit IO to the prepared training observations (float32 or float64; solved in float64) under the options they
+/// were prepared with. The result renders with den's tabulated model (train/tabulated_fit.h).
+std::unique_ptr<FittedSvbrdf> fit_io(const PreparedObservations& train, const BaselineOptions& options,
                                      const IoOptions& io = IoOptions());
 
 /// IO from a given start: B0 [n_s + 1, n_c, C], z0 [n_p, n_c] (rows on the simplex); options.n_c() is
 /// ignored. fit_io calls it after the k-means initialisation.
-std::unique_ptr<FittedSvbrdf> fit_io_from(const Observations& train, const torch::Tensor& B0,
+std::unique_ptr<FittedSvbrdf> fit_io_from(const PreparedObservations& train, const torch::Tensor& B0,
                                           const torch::Tensor& z0, const BaselineOptions& options,
                                           const IoOptions& io = IoOptions());
 

@@ -1,4 +1,4 @@
-#include <train/nc_select.h>
+#include <den/train/app/nc_select.h>
 
 #include <den/io/plot.h>
 
@@ -15,12 +15,13 @@ NcSweepResult sweep_nc(const RunOptions& options, const NcSweepOptions& sweep) {
   TORCH_CHECK(!sweep.candidates().empty(), "sweep_nc: no candidate n_c");
   NcSweepResult r;
   std::vector<nlohmann::json> results;
+  const auto capture = load_prepared_capture(options);  // loaded and prepared once for every candidate
   for (int64_t n_c : sweep.candidates()) {
     TORCH_CHECK(n_c >= 1, "sweep_nc: candidate n_c must be >= 1, got ", n_c);
     auto o = options;
     o.n_c(n_c).resume(false);
     if (!options.out().empty()) o.out((fs::path(options.out()) / "nc_sweep" / ("nc" + std::to_string(n_c))).string());
-    auto j = run_fit(o);
+    auto j = run_fit(o, capture);
     j.erase("trace");
     NcSweepRow row;
     row.n_c = n_c;

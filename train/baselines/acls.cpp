@@ -1,9 +1,9 @@
 // ACLS baseline (Alldrin et al. 2008 style, DESIGN.md 7): bivariate tabulated bases, alternating exact NNLS.
-#include <train/baseline_acls.h>
+#include <den/train/baselines/acls.h>
 
 #include <den/solve/nonnegative_qp.h>
 #include <den/util/checks.h>
-#include <train/init.h>
+#include <den/train/init.h>
 
 #include <algorithm>
 #include <chrono>
@@ -14,91 +14,27 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
-// Observations per chunk of the accumulations: the table step's outer products are (4 n_c)^2 values per
-// observation and channel, so 2^14 observations bound a chunk to ~60 MB at n_c = 3, C = 3.
-constexpr int64_t kChunkObservations = int64_t{1} << 14;
-
-// The bilinear lookup of every observation into the (theta_h, theta_d) grid: 4 cell indices a * n_d + b and
-// their weights, [n_p, m, 4] each.
-struct Lookup {
-  torch::Tensor cell;    // int64
-  torch::Tensor weight;  // float64, sums to 1 over the last dimension
-};
-
-Lookup grid_lookup(const torch::Tensor& P, int64_t n_h, int64_t n_d) {
-  // Cosines clamped to [0, 1]: below the horizon the observation is masked anyway, and the clamp keeps every
-  // lookup inside the table (acos of a rounding excess over 1 would be NaN).
-  torch::Tensor cos_h, cos_d;
-  if (P.size(2) == 1) {  // co-located: h = i, so h.n = i.n, and i.h = 1
-    cos_h = P.select(2, 0).clamp(0.0, 1.0);
-    cos_d = torch::ones_like(cos_h);
-  } else {
-    cos_h = P.select(2, 2).clamp(0.0, 1.0);
-    cos_d = P.select(2, 3).clamp(0.0, 1.0);
-  }
-  auto theta_h = torch::acos(cos_h), theta_d = torch::acos(cos_d);
-  // Continuous grid coordinates: u = sqrt(theta_h / (pi/2)) (n_h - 1), v = theta_d / (pi/2) (n_d - 1).
-  auto u = torch::sqrt(theta_h / (M_PI / 2)).clamp(0.0, 1.0) * static_cast<double>(n_h - 1);
-  auto v = (theta_d / (M_PI / 2)).clamp(0.0, 1.0) * static_cast<double>(n_d - 1);
-  // The lower corner stops at n - 2 so that the upper one exists; the weight is then 1 at the last sample.
-  auto a0 = u.floor().clamp(0, static_cast<double>(n_h - 2));
-  auto b0 = v.floor().clamp(0, static_cast<double>(n_d - 2));
-  auto tu = (u - a0).clamp(0.0, 1.0), tv = (v - b0).clamp(0.0, 1.0);
-  auto a = a0.to(torch::kInt64), b = b0.to(torch::kInt64);
-  Lookup l;
-  l.cell = torch::stack({a * n_d + b, (a + 1) * n_d + b, a * n_d + b + 1, (a + 1) * n_d + b + 1}, 2);
-  l.weight = torch::stack({(1 - tu) * (1 - tv), tu * (1 - tv), (1 - tu) * tv, tu * tv}, 2);
-  return l;
-}
 
 // The training (or rendering) data in float64.
 struct Data {
   torch::Tensor Y;  // [n_p, m, C] target, zero where masked
   torch::Tensor R;  // [n_p, m, C] radiance L (i.n) M: the factor from reflectance to pixel
   torch::Tensor M;  // [n_p, m] bool
-  Lookup lookup;
+  BivariateLookup lookup;
 };
 
-Data make_data(const Observations& obs, int64_t n_h, int64_t n_d) {
+Data make_data(const PreparedObservations& obs, int64_t n_h, int64_t n_d) {
   Data d;
-  d.M = obs.M;
-  auto Mf = obs.M.to(torch::kFloat64).unsqueeze(-1);
-  auto I = obs.I.to(torch::kFloat64);
-  auto P = obs.P.to(torch::kFloat64);
-  auto cos_i = P.select(2, 0).clamp(0.0, 1.0).unsqueeze(-1);
-  d.Y = (I * Mf).contiguous();
-  d.R = (obs.L.to(torch::kFloat64).expand_as(I) * cos_i * Mf).contiguous();
-  d.lookup = grid_lookup(P, n_h, n_d);
+  d.M = obs.mask;
+  d.Y = obs.target.to(torch::kFloat64).contiguous();
+  d.R = obs.radiance.to(torch::kFloat64).contiguous();
+  d.lookup = grid_lookup(obs.cosines.to(torch::kFloat64), n_h, n_d);
   return d;
-}
-
-// Point ranges [begin, end) of about kChunkObservations observations each.
-std::vector<std::pair<int64_t, int64_t>> point_chunks(int64_t n_p, int64_t m) {
-  const int64_t step = std::max<int64_t>(1, kChunkObservations / std::max<int64_t>(m, 1));
-  std::vector<std::pair<int64_t, int64_t>> out;
-  for (int64_t p = 0; p < n_p; p += step) out.emplace_back(p, std::min(n_p, p + step));
-  return out;
-}
-
-// The bases' values at the observations of points [p0, p1): [p1 - p0, m, C, n_c]. tables [n_c, C, n_h, n_d].
-torch::Tensor basis_values(const torch::Tensor& tables, const Lookup& l, int64_t p0, int64_t p1) {
-  const int64_t n_c = tables.size(0), C = tables.size(1);
-  auto flat = tables.reshape({n_c * C, -1});  // [n_c C, cells]
-  auto cell = l.cell.narrow(0, p0, p1 - p0), weight = l.weight.narrow(0, p0, p1 - p0);  // [np, m, 4]
-  auto vals = flat.index_select(1, cell.reshape({-1})).view({n_c, C, cell.size(0), cell.size(1), 4});
-  auto f = (vals * weight.unsqueeze(0).unsqueeze(0)).sum(-1);  // [n_c, C, np, m]
-  return f.permute({2, 3, 1, 0});
 }
 
 // Rendered pixels [n_p, m, C] of weights w [n_p, n_c] and tables.
 torch::Tensor render_data(const Data& d, const torch::Tensor& w, const torch::Tensor& tables) {
-  auto out = torch::zeros_like(d.R);
-  for (auto [p0, p1] : point_chunks(d.R.size(0), d.R.size(1))) {
-    auto f = basis_values(tables, d.lookup, p0, p1);                       // [np, m, C, n_c]
-    auto rho = (f * w.narrow(0, p0, p1 - p0).view({p1 - p0, 1, 1, -1})).sum(-1);
-    out.narrow(0, p0, p1 - p0).copy_(rho * d.R.narrow(0, p0, p1 - p0));
-  }
-  return out;
+  return render_bivariate(d.lookup, d.R, w, tables);
 }
 
 // Training MSE: squared error over valid values / (valid observations x C).
@@ -197,69 +133,9 @@ void normalise(torch::Tensor& w, torch::Tensor& tables) {
   tables = tables * scale.view({-1, 1, 1, 1});
 }
 
-std::vector<double> to_vector(const torch::Tensor& t) {
-  auto c = t.to(torch::kFloat64).contiguous();
-  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
-}
-
-class AclsSvbrdf : public FittedSvbrdf {
- public:
-  AclsSvbrdf(torch::Tensor w, torch::Tensor tables) : w_(std::move(w)), tables_(std::move(tables)) {}
-  std::string method() const override { return "acls"; }
-  int64_t n_c() const override { return w_.size(1); }
-
-  torch::Tensor render(const Observations& obs) const override {
-    const int64_t C = tables_.size(1);
-    TORCH_CHECK(obs.I.defined() && obs.I.dim() == 3 && obs.n_p() == w_.size(0) && obs.channels() == C,
-                "ACLS render: obs.I must be [n_p, m, C] = [", w_.size(0), ", m, ", C,
-                "] (the fitted points and channels), got ", shape_string(obs.I));
-    TORCH_CHECK(obs.P.defined() && obs.P.dim() == 3 && obs.P.size(0) == obs.n_p() && obs.P.size(1) == obs.m() &&
-                    (obs.P.size(2) == 4 || obs.P.size(2) == 1),
-                "ACLS render: obs.P must be [n_p, m, 4] or [n_p, m, 1], got ", shape_string(obs.P));
-    torch::NoGradGuard no_grad;
-    Data d = make_data(obs, tables_.size(2), tables_.size(3));
-    return render_data(d, w_, tables_).to(obs.I.scalar_type());
-  }
-
-  torch::Tensor weights() const override { return w_; }
-
-  nlohmann::json parameters() const override {
-    const int64_t n_h = tables_.size(2), n_d = tables_.size(3), C = tables_.size(1);
-    nlohmann::json j;
-    j["method"] = "acls";
-    j["model"] = "bivariate_tabulated_bilinear";
-    j["n_c"] = n_c();
-    j["channels"] = C;
-    auto u = torch::linspace(0.0, 1.0, n_h, kF64);
-    j["grid"] = {{"theta_h", to_vector(u * u * (M_PI / 2))},
-                 {"theta_h_mapping", "theta_h = (pi/2) (a / (n_theta_h - 1))^2"},
-                 {"theta_d", to_vector(torch::linspace(0.0, M_PI / 2, n_d, kF64))},
-                 {"theta_d_mapping", "theta_d = (pi/2) b / (n_theta_d - 1)"}};
-    j["bases"] = nlohmann::json::array();
-    auto mean_w = w_.mean(0);
-    for (int64_t c = 0; c < n_c(); ++c) {
-      nlohmann::json per_channel = nlohmann::json::array();
-      for (int64_t k = 0; k < C; ++k) {
-        nlohmann::json rows = nlohmann::json::array();
-        for (int64_t a = 0; a < n_h; ++a) rows.push_back(to_vector(tables_[c][k][a]));
-        per_channel.push_back(rows);
-      }
-      j["bases"].push_back({{"table", per_channel},  // [C][n_theta_h][n_theta_d]
-                            {"mean_weight", mean_w[c].item<double>()}});
-    }
-    return j;
-  }
-
-  std::map<std::string, torch::Tensor> state() const override { return {{"weights", w_}, {"tables", tables_}}; }
-
- private:
-  torch::Tensor w_;       // [n_p, n_c] float64
-  torch::Tensor tables_;  // [n_c, C, n_h, n_d] float64
-};
-
 }  // namespace
 
-std::unique_ptr<FittedSvbrdf> fit_acls(const Observations& train, const BaselineOptions& options,
+std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const BaselineOptions& options,
                                        const AclsOptions& acls) {
   const auto start = Clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
@@ -268,13 +144,12 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const Observations& train, const Baseline
   check_table_size(acls.n_theta_d(), "fit_acls: acls.n_theta_d");
   TORCH_CHECK(acls.smoothness() >= 0 && std::isfinite(acls.smoothness()),
               "fit_acls: acls.smoothness must be finite and >= 0, got ", acls.smoothness());
-  validate(train, "fit_acls: train");
   torch::NoGradGuard no_grad;
   const int64_t n_c = options.n_c(), C = train.channels(), n_p = train.n_p();
   const int64_t n_h = acls.n_theta_h(), n_d = acls.n_theta_d();
 
   // The k-means start shared with DEN and DSC: a low quantile of each point's reflectance, k-means++ on it.
-  auto init = kmeans_start(train, options, "fit_acls");
+  auto init = kmeans_start(train, options);
   Data d = make_data(train, n_h, n_d);
   auto S = smoothness_matrix(n_c, n_h, n_d);
 
@@ -310,28 +185,11 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const Observations& train, const Baseline
     if (std::abs(previous - trace.back().mse) <= options.tolerance() * std::max(previous, 1e-300)) break;
   }
   TORCH_CHECK(w.size(0) == n_p, "fit_acls: internal error, weights lost points");
-  auto fitted = std::make_unique<AclsSvbrdf>(w.contiguous(), tables.contiguous());
+  auto fitted = make_acls_fit(w.contiguous(), tables.contiguous());
   fitted->trace = std::move(trace);
   fitted->stop_reason = stop_reason;
   fitted->iterations = iterations;
   return fitted;
-}
-
-std::unique_ptr<FittedSvbrdf> load_acls(const std::map<std::string, torch::Tensor>& state) {
-  auto get = [&](const char* name) { return state_entry(state, name, "load_acls"); };
-  auto w = get("weights"), tables = get("tables");
-  check_finite(tables, "load_acls: field 'tables'");
-  check_finite(w, "load_acls: field 'weights'");
-  TORCH_CHECK(tables.dim() == 4 && tables.size(0) >= 1 && (tables.size(1) == 1 || tables.size(1) == 3) &&
-                  tables.size(2) >= 2 && tables.size(3) >= 2,
-              "load_acls: field 'tables' must be [n_c, C, n_theta_h, n_theta_d] with C = 1 or 3 and both grid "
-              "sizes >= 2, got ", shape_string(tables));
-  const int64_t n_c = tables.size(0);
-  TORCH_CHECK(w.dim() == 2 && w.size(1) == n_c, "load_acls: field 'weights' must be [n_p, ", n_c,
-              "] (n_c of 'tables'), got ", shape_string(w));
-  TORCH_CHECK((w >= 0).all().item<bool>(), "load_acls: field 'weights' must be >= 0");
-  TORCH_CHECK((tables >= 0).all().item<bool>(), "load_acls: field 'tables' must be >= 0");
-  return std::make_unique<AclsSvbrdf>(w.to(torch::kFloat64).contiguous(), tables.to(torch::kFloat64).contiguous());
 }
 
 }  // namespace den

@@ -1,9 +1,9 @@
 #pragma once
 // den fit and den eval as library calls: load a capture, hold out images, fit it with DEN (initialise, train
-// with checkpoints) or a baseline (IO, DSC, ACLS: train/baseline.h), evaluate, and write the outputs.
-#include <train/capture.h>
-#include <train/init.h>
-#include <train/trainer.h>
+// with checkpoints) or a baseline (IO, DSC, ACLS: train/baselines/baseline.h), evaluate, and write the outputs.
+#include <den/train/app/split.h>
+#include <den/train/init.h>
+#include <den/train/trainer.h>
 
 #include <nlohmann/json.hpp>
 
@@ -24,7 +24,8 @@ struct RunOptions {
   TORCH_ARG(int64_t, test_stride) = 8;   ///< every test_stride-th image held out (0: none)
   TORCH_ARG(int64_t, drop_first) = 0;
   TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
-  /// DEN's training; for a baseline, epochs() caps its iterations and seconds() its time.
+  /// DEN's training (its defaults are den fit's); for a baseline, epochs() caps its iterations and seconds()
+  /// its time.
   TORCH_ARG(TrainerOptions, trainer) = TrainerOptions();
   /// DEN's exact forward (autograd through S) instead of the Eq. 11 backward: slower, the trade table's row.
   TORCH_ARG(bool, exact_shadowing) = false;
@@ -42,9 +43,21 @@ struct RunOptions {
 /// The methods run_fit knows.
 const std::vector<std::string>& fit_methods();
 
+/// A capture loaded as `options` say (data, drop_first, brdf, dtype, normal noise, general model, seed) and split
+/// into prepared training and held-out images (test_stride): what run_fit fits, prepared once.
+struct PreparedCapture {
+  Capture capture;
+  CaptureSplit split;
+};
+PreparedCapture load_prepared_capture(const RunOptions& options);
+
 /// Everything den fit writes to metrics.json, and "trace": [[seconds, training mse], ...] (DEN: each epoch's
 /// running batch loss; a baseline: its loss after each half-step).
 nlohmann::json run_fit(const RunOptions& options);
+
+/// The same on a capture loaded already (by load_prepared_capture with the same capture options): the n_c
+/// sweep fits one prepared capture many times.
+nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& capture);
 
 /// Recompute the metrics of a saved model (an output folder of run_fit) on `data` ("" = the data it was fitted
 /// to, from its model.json).

@@ -1,7 +1,7 @@
 // DSC baseline (Lensch et al. 2003 style, DESIGN.md 7): hard clusters, one Cook-Torrance (Beckmann) BRDF each.
-#include <train/baseline_dsc.h>
+#include <den/train/baselines/dsc.h>
 
-#include <train/init.h>
+#include <den/train/init.h>
 #include <den/util/checks.h>
 
 #include <algorithm>
@@ -39,14 +39,12 @@ struct Data {
   std::array<torch::Tensor, 4> cos;  // (i.n, o.n, h.n, i.h), each [n_p, m]
 };
 
-Data make_data(const Observations& obs) {
+Data make_data(const PreparedObservations& obs) {
   Data d;
-  d.M = obs.M;
-  auto Mf = obs.M.to(torch::kFloat64).unsqueeze(-1);
-  auto I = obs.I.to(torch::kFloat64);
-  d.cos = dsc_cosines(obs.P.to(torch::kFloat64));
-  d.Y = (I * Mf).contiguous();
-  d.R = (obs.L.to(torch::kFloat64).expand_as(I) * d.cos[0].unsqueeze(-1) * Mf).contiguous();
+  d.M = obs.mask;
+  d.cos = dsc_cosines(obs.cosines.to(torch::kFloat64));
+  d.Y = obs.target.to(torch::kFloat64).contiguous();
+  d.R = obs.radiance.to(torch::kFloat64).contiguous();
   return d;
 }
 
@@ -244,27 +242,10 @@ ClusterFit fit_cluster(const ClusterData& c, double f0_fixed, int64_t C) {
   return out;
 }
 
-struct Params {
-  torch::Tensor kd, ks;     // [n_c, C] float64
-  torch::Tensor alpha, f0;  // [n_c] float64
-  int64_t n_c() const { return alpha.size(0); }
-};
-
-// Rendered pixels [n_p, m, C] (float64) of cluster parameters gathered per point by `labels` [n_p].
-torch::Tensor render_labels(const torch::Tensor& labels, const Params& p, const std::array<torch::Tensor, 4>& cos,
-                            const torch::Tensor& R) {
-  auto alpha = p.alpha.index_select(0, labels).unsqueeze(1);  // [n_p, 1]
-  auto f0 = p.f0.index_select(0, labels).unsqueeze(1);
-  auto spec = cook_torrance_specular(cos[0], cos[1], cos[2], cos[3], alpha, f0);  // [n_p, m]
-  auto rho = p.kd.index_select(0, labels).unsqueeze(1) / M_PI +
-             p.ks.index_select(0, labels).unsqueeze(1) * spec.unsqueeze(-1);
-  return rho * R;
-}
-
 // Each point's squared error under every cluster's BRDF, [n_c, n_p]. Fused (den/brdf/cook_torrance.h): the tensor
 // form rendered [n_p, m, C] per cluster with ~25 temporaries each, about 35 s for all clusters on pot1. One
 // evaluation per pass serves both the pass's training MSE (the current labels' entries) and the reassignment.
-torch::Tensor point_errors(const Data& d, const Params& p) {
+torch::Tensor point_errors(const Data& d, const CookTorranceClusters& p) {
   return cook_torrance_point_sse(d.cos, d.R, d.Y, p.kd, p.ks, p.alpha, p.f0);
 }
 
@@ -283,73 +264,21 @@ torch::Tensor reassign(const torch::Tensor& E, const torch::Tensor& labels) {
   return torch::where(std::get<0>(best) < current, std::get<1>(best), labels);
 }
 
-class DscSvbrdf : public FittedSvbrdf {
- public:
-  DscSvbrdf(torch::Tensor labels, Params params) : labels_(std::move(labels)), p_(std::move(params)) {}
-  std::string method() const override { return "dsc"; }
-  int64_t n_c() const override { return p_.n_c(); }
-
-  torch::Tensor render(const Observations& obs) const override {
-    TORCH_CHECK(obs.I.defined() && obs.I.dim() == 3 && obs.n_p() == labels_.size(0) &&
-                    obs.channels() == p_.kd.size(1),
-                "DSC render: obs.I must be [n_p, m, C] = [", labels_.size(0), ", m, ", p_.kd.size(1),
-                "] (the fitted points and channels), got ", shape_string(obs.I));
-    TORCH_CHECK(obs.P.defined() && obs.P.dim() == 3 && obs.P.size(0) == obs.n_p() && obs.P.size(1) == obs.m() &&
-                    (obs.P.size(2) == 4 || obs.P.size(2) == 1),
-                "DSC render: obs.P must be [n_p, m, 4] or [n_p, m, 1], got ", shape_string(obs.P));
-    torch::NoGradGuard no_grad;
-    Data d = make_data(obs);
-    return render_labels(labels_, p_, d.cos, d.R).to(obs.I.scalar_type());
-  }
-
-  torch::Tensor weights() const override { return torch::one_hot(labels_, n_c()).to(torch::kFloat64); }
-
-  nlohmann::json parameters() const override {
-    nlohmann::json j;
-    j["method"] = "dsc";
-    j["model"] = "cook_torrance_beckmann_smith_schlick";
-    j["n_c"] = n_c();
-    auto counts = torch::bincount(labels_, {}, n_c());
-    auto to_vec = [](const torch::Tensor& t) {
-      auto c = t.contiguous();
-      return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
-    };
-    j["clusters"] = nlohmann::json::array();
-    for (int64_t c = 0; c < n_c(); ++c) {
-      j["clusters"].push_back({{"k_d", to_vec(p_.kd[c])},
-                               {"k_s", to_vec(p_.ks[c])},
-                               {"alpha", p_.alpha[c].item<double>()},
-                               {"f0", p_.f0[c].item<double>()},
-                               {"points", counts[c].item<int64_t>()}});
-    }
-    return j;
-  }
-
-  std::map<std::string, torch::Tensor> state() const override {
-    return {{"labels", labels_}, {"kd", p_.kd}, {"ks", p_.ks}, {"alpha", p_.alpha}, {"f0", p_.f0}};
-  }
-
- private:
-  torch::Tensor labels_;  // [n_p] int64
-  Params p_;
-};
-
 using Clock = std::chrono::steady_clock;
 
 }  // namespace
 
-std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineOptions& options) {
+std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const BaselineOptions& options) {
   const auto start = Clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
   TORCH_CHECK(options.n_c() >= 1, "fit_dsc: options.n_c (clusters) must be >= 1, got ", options.n_c());
   TORCH_CHECK(options.f0() >= 0.0 && options.f0() <= 1.0, "fit_dsc: options.f0 must be in [0, 1], got ",
               options.f0());
-  validate(train, "fit_dsc: train");
   torch::NoGradGuard no_grad;
   const int64_t n_c = options.n_c(), C = train.channels();
 
   // The k-means start shared with DEN: a low quantile of each point's reflectance, k-means++ on it in RGB.
-  auto init = kmeans_start(train, options, "fit_dsc");
+  auto init = kmeans_start(train, options);
   torch::Tensor labels = init.labels.to(torch::kInt64);
   Data d = make_data(train);
 
@@ -357,7 +286,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
   // half angles of a photometric-stereo rig (i.h > 0.85 when lights are within ~60 degrees of the view), so it is
   // weakly identified there: k_s F0 is what the data pin down. options.f0() is the start and the value held in a
   // co-located rig (i.h = 1), where F0 cannot be told from the scale of k_s at all.
-  Params p;
+  CookTorranceClusters p;
   p.f0 = torch::full({n_c}, options.f0(), kF64);
   p.alpha = torch::full({n_c}, std::sqrt(kAlphaMin * kAlphaMax), kF64);
   p.ks = torch::zeros({n_c, C}, kF64);
@@ -372,10 +301,10 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
   std::string stop_reason = "converged";
   int64_t iterations = 0;
   double previous = trace.back().mse;
-  Params best_p = p;
+  CookTorranceClusters best_p = p;
   torch::Tensor best_labels = labels;
   while (true) {
-    Params q = p;
+    CookTorranceClusters q = p;
     q.kd = p.kd.clone();
     q.ks = p.ks.clone();
     q.alpha = p.alpha.clone();
@@ -417,45 +346,11 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const Observations& train, const BaselineO
     labels = next;
   }
 
-  auto fitted = std::make_unique<DscSvbrdf>(best_labels, best_p);
+  auto fitted = make_dsc_fit(best_labels, best_p);
   fitted->trace = std::move(trace);
   fitted->stop_reason = stop_reason;
   fitted->iterations = iterations;
   return fitted;
-}
-
-std::unique_ptr<FittedSvbrdf> load_dsc(const std::map<std::string, torch::Tensor>& state) {
-  auto get = [&](const char* name) { return state_entry(state, name, "load_dsc"); };
-  auto labels = get("labels"), kd = get("kd"), ks = get("ks"), alpha = get("alpha"), f0 = get("f0");
-  TORCH_CHECK(kd.dim() == 2 && kd.size(0) >= 1 && (kd.size(1) == 1 || kd.size(1) == 3),
-              "load_dsc: field 'kd' must be [n_c, C] with C = 1 or 3, got ", shape_string(kd));
-  const int64_t n_c = kd.size(0), C = kd.size(1);
-  const std::string expected_nc = "[" + std::to_string(n_c) + "]";
-  const std::string expected_kd = "[" + std::to_string(n_c) + ", " + std::to_string(C) + "]";
-  TORCH_CHECK(ks.dim() == 2 && ks.size(0) == n_c && ks.size(1) == C, "load_dsc: field 'ks' must be ",
-              expected_kd, " (as 'kd'), got ", shape_string(ks));
-  TORCH_CHECK(alpha.dim() == 1 && alpha.size(0) == n_c, "load_dsc: field 'alpha' must be ", expected_nc,
-              " (n_c of 'kd'), got ", shape_string(alpha));
-  TORCH_CHECK(f0.dim() == 1 && f0.size(0) == n_c, "load_dsc: field 'f0' must be ", expected_nc,
-              " (n_c of 'kd'), got ", shape_string(f0));
-  TORCH_CHECK(labels.dim() == 1 && !labels.is_floating_point() && labels.scalar_type() != torch::kBool,
-              "load_dsc: field 'labels' must be integer [n_p], got ", shape_string(labels), " ",
-              labels.scalar_type());
-  for (const auto& [name, t] : {std::pair<const char*, torch::Tensor>{"kd", kd}, {"ks", ks}, {"alpha", alpha},
-                                {"f0", f0}})
-    check_finite(t, (std::string("load_dsc: field '") + name + "'").c_str());
-  Params p;
-  p.kd = kd.to(torch::kFloat64).contiguous();
-  p.ks = ks.to(torch::kFloat64).contiguous();
-  p.alpha = alpha.to(torch::kFloat64).contiguous();
-  p.f0 = f0.to(torch::kFloat64).contiguous();
-  auto l = labels.to(torch::kInt64).contiguous();
-  TORCH_CHECK(l.numel() == 0 || (l.min().item<int64_t>() >= 0 && l.max().item<int64_t>() < n_c),
-              "load_dsc: field 'labels' must lie in [0, ", n_c, ")");
-  TORCH_CHECK((p.kd >= 0).all().item<bool>() && (p.ks >= 0).all().item<bool>(),
-              "load_dsc: fields 'kd' and 'ks' must be >= 0");
-  TORCH_CHECK((p.alpha > 0).all().item<bool>(), "load_dsc: field 'alpha' must be > 0");
-  return std::make_unique<DscSvbrdf>(l, p);
 }
 
 }  // namespace den

@@ -25,7 +25,8 @@
 // Co-located captures (P [n_p, m, 1], i = o = h): theta_h = acos(i.n) still varies, theta_d = 0 for every
 // observation; they are handled as such (only the theta_d = 0 column is observed and the model is univariate in
 // theta_h, the other columns follow by smoothness and are never read by such a capture).
-#include <train/baseline.h>
+#include <den/train/baselines/acls_model.h>
+#include <den/train/baselines/baseline.h>
 
 namespace den {
 
@@ -47,12 +48,7 @@ struct AclsOptions {
 /// max_iterations, seconds, on_iteration (brdf and f0 only shape the k-means diffuse estimate). Start: k-means on
 /// the per-point diffuse estimate (train/init.h), w one-hot from the labels, then a table step. One iteration =
 /// w step + table step. The trace has the training MSE after the start and after every iteration.
-std::unique_ptr<FittedSvbrdf> fit_acls(const Observations& train, const BaselineOptions& options,
+std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const BaselineOptions& options,
                                        const AclsOptions& acls = AclsOptions());
-
-/// Rebuild an ACLS fit from FittedSvbrdf::state(): "weights" [n_p, n_c] and "tables"
-/// [n_c, C, n_theta_h, n_theta_d] (C = 1 or 3, n_theta_h, n_theta_d >= 2), both floating, finite and >= 0.
-/// Throws naming the field that is missing or wrong and the shape expected.
-std::unique_ptr<FittedSvbrdf> load_acls(const std::map<std::string, torch::Tensor>& state);
 
 }  // namespace den

@@ -1,7 +1,7 @@
 #pragma once
 // Training progress on stderr: a one-line bar on a terminal (epoch, loss, PSNR, rate, ETA), plain log lines
 // otherwise (CI, pipes, files).
-#include <train/trainer.h>
+#include <den/train/trainer.h>
 
 #include <string>
 

@@ -2,7 +2,7 @@
 // n_c selection (paper Sec. 5.6): fit each candidate n_c, score it on the held-out images, and pick the
 // smallest n_c whose held-out RMSE is within a stated tolerance of the best. The paper picks n_c the same way
 // (brute force); holding images out makes the choice one that generalises to new lights.
-#include <train/run.h>
+#include <den/train/app/run.h>
 
 #include <vector>
 

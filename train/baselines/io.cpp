@@ -1,8 +1,10 @@
-#include <train/baseline_io.h>
+#include <den/train/baselines/io.h>
 
+#include <den/brdf/microfacet.h>
+#include <den/modules/loss.h>
 #include <den/solve/nonnegative_qp.h>
-#include <train/init.h>
-#include <train/tabulated_fit.h>
+#include <den/train/init.h>
+#include <den/train/tabulated_fit.h>
 
 #include <chrono>
 
@@ -12,10 +14,12 @@ constexpr int64_t kChunk = 1024;  // points per chunk: bounds the [p, m, n_c, C,
 
 struct IoProblem {
   PreparedObservations prep;  // float64
-  BrdfTables tables;
+  BrdfOptions brdf;           // the options prep was made with: every model of the alternation has them
   torch::Tensor f0;           // [n_c]
   int64_t n_s = 0, n_c = 0, C = 0;
   double n_values = 1;        // the MSE's denominator
+
+  TabulatedSvbrdf model(const torch::Tensor& B) const { return TabulatedSvbrdf(B, f0, brdf, "io: B"); }
 };
 
 std::vector<torch::Tensor> chunks(int64_t n_p) {
@@ -26,11 +30,12 @@ std::vector<torch::Tensor> chunks(int64_t n_p) {
 
 /// Training MSE of (B, z).
 double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z) {
+  const auto model = pb.model(B);
   double sse = 0;
   for (const auto& idx : chunks(pb.prep.n_p())) {
-    auto rho = eval_bases(B, pb.f0, pb.prep.terms.select(idx), pb.tables, true);
-    auto rendered = render(z.index_select(0, idx), rho, pb.prep.radiance.index_select(0, idx));
-    sse += (rendered - pb.prep.target.index_select(0, idx)).pow(2).sum().item<double>();
+    auto chunk = pb.prep.select(idx);
+    auto rendered = render(z.index_select(0, idx), eval_bases(model, chunk.terms), chunk.radiance);
+    sse += squared_error(rendered, chunk).sse.item<double>();
   }
   return sse / pb.n_values;
 }
@@ -38,10 +43,11 @@ double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor&
 /// The z step: per point min ||R z - I||^2 over the simplex, R [m C, n_c] the bases' renderings. Returns z and
 /// the MSE it reaches (from the normal equations: ||R z - I||^2 = z^T H z - 2 g^T z + I^T I, no extra pass).
 std::pair<torch::Tensor, double> z_step(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z_prev) {
+  const auto model = pb.model(B);
   std::vector<torch::Tensor> parts;
   double sse = 0;
   for (const auto& idx : chunks(pb.prep.n_p())) {
-    auto rho = eval_bases(B, pb.f0, pb.prep.terms.select(idx), pb.tables, true);      // [p, m, n_c, C]
+    auto rho = eval_bases(model, pb.prep.terms.select(idx));                          // [p, m, n_c, C]
     auto R = rho * pb.prep.radiance.index_select(0, idx).unsqueeze(2);              // zero where masked
     auto target = pb.prep.target.index_select(0, idx);                               // [p, m, C]
     auto H = torch::einsum("pmcx,pmdx->pcd", {R, R});
@@ -58,8 +64,7 @@ std::pair<torch::Tensor, double> z_step(const IoProblem& pb, const torch::Tensor
 /// entries of B* (each observation reads two NDF samples and k_d of every basis). Returns the minimiser.
 torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z, double smoothness) {
   const int64_t n_s = pb.n_s, n_c = pb.n_c, C = pb.C, K3 = 3 * n_c, K = (n_s + 1) * n_c;
-  ShadowTables st;
-  if (pb.prep.terms.options.shadowing()) st = shadow_tables(B.narrow(0, 0, n_s), pb.tables);
+  const auto model = pb.model(B);  // S and F held at B's
   // The rendering per unit NDF value: S, F and the cosines of each observation, with D = 1 and k_d = 0.
   auto B_unit = torch::zeros_like(B);
   B_unit.narrow(0, 0, n_s).fill_(1.0);
@@ -68,7 +73,7 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
   auto gb = torch::zeros({n_s, C, K3}, torch::kFloat64);
   for (const auto& idx : chunks(pb.prep.n_p())) {
     auto terms = pb.prep.terms.select(idx);
-    auto G = eval_bases_with_shadow(B_unit, pb.f0, terms, st);                       // [p, m, n_c, C]
+    auto G = eval_bases(B_unit, model, terms, ShadowMode::Held);                     // [p, m, n_c, C]
     auto base = z.index_select(0, idx).unsqueeze(1).unsqueeze(-1) *
                 pb.prep.radiance.index_select(0, idx).unsqueeze(2);                   // [p, m, n_c, C]
     auto w = terms.h.weight.unsqueeze(-1).unsqueeze(-1);
@@ -145,51 +150,45 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
 }  // namespace
 
 namespace {
-Observations to_float64(const Observations& obs) {
-  return {obs.I.to(torch::kFloat64), obs.P.to(torch::kFloat64), obs.L.to(torch::kFloat64), obs.M};
-}
-
-/// The alternation on float64 observations `train` and their prepared form (computed once by the caller).
-std::unique_ptr<FittedSvbrdf> run_io(const Observations& train, PreparedObservations prep, const torch::Tensor& B0,
-                                     const torch::Tensor& z0, const BaselineOptions& o, const IoOptions& io);
+/// The alternation on float64 prepared observations.
+std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Tensor& B0, const torch::Tensor& z0,
+                                     const BaselineOptions& o, const IoOptions& io);
 }  // namespace
 
-std::unique_ptr<FittedSvbrdf> fit_io(const Observations& train_in, const BaselineOptions& o, const IoOptions& io) {
+std::unique_ptr<FittedSvbrdf> fit_io(const PreparedObservations& train, const BaselineOptions& o,
+                                     const IoOptions& io) {
   TORCH_CHECK(o.n_c() >= 1, "fit_io: n_c must be >= 1, got ", o.n_c());
   torch::NoGradGuard no_grad;
-  auto train = to_float64(train_in);
-  auto prep = prepare(train, o.brdf(), "io");
+  auto prep = train.to(torch::kFloat64);
   // The same start as DEN: k-means clusters of the diffuse colour, each with its initial table.
-  auto init = kmeans_start(train, prep, o);
+  auto init = kmeans_start(prep, o);
   auto z = torch::one_hot(init.labels.clamp_min(0), o.n_c()).to(torch::kFloat64);
-  return run_io(train, std::move(prep), init.B, z, o, io);
+  return run_io(std::move(prep), init.B, z, o, io);
 }
 
-std::unique_ptr<FittedSvbrdf> fit_io_from(const Observations& train_in, const torch::Tensor& B0,
+std::unique_ptr<FittedSvbrdf> fit_io_from(const PreparedObservations& train, const torch::Tensor& B0,
                                           const torch::Tensor& z0, const BaselineOptions& o, const IoOptions& io) {
   torch::NoGradGuard no_grad;
-  auto train = to_float64(train_in);
-  auto prep = prepare(train, o.brdf(), "io");
-  return run_io(train, std::move(prep), B0, z0, o, io);
+  return run_io(train.to(torch::kFloat64), B0, z0, o, io);
 }
 
 namespace {
-std::unique_ptr<FittedSvbrdf> run_io(const Observations& train, PreparedObservations prep, const torch::Tensor& B0,
-                                     const torch::Tensor& z0, const BaselineOptions& o, const IoOptions& io) {
+std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Tensor& B0, const torch::Tensor& z0,
+                                     const BaselineOptions& o, const IoOptions& io) {
   TORCH_CHECK(io.smoothness() >= 0, "fit_io: smoothness must be >= 0, got ", io.smoothness());
   // The clock starts here, as DEN's does after the same initialisation, so curves compare the fitting alone.
   const auto start = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
   IoProblem pb;
   pb.prep = std::move(prep);
-  pb.n_s = o.brdf().n_s();
+  pb.brdf = pb.prep.terms.options;
+  pb.n_s = pb.brdf.n_s();
   pb.n_c = B0.size(1);
-  pb.C = train.channels();
+  pb.C = pb.prep.channels();
   TORCH_CHECK(B0.dim() == 3 && B0.size(0) == pb.n_s + 1 && B0.size(2) == pb.C, "fit_io: B0 has shape ",
               B0.sizes(), "; expected [n_s + 1, n_c, C] = [", pb.n_s + 1, ", n_c, ", pb.C, "]");
-  TORCH_CHECK(z0.dim() == 2 && z0.size(0) == train.n_p() && z0.size(1) == pb.n_c, "fit_io: z0 has shape ",
-              z0.sizes(), "; expected [n_p, n_c] = [", train.n_p(), ", ", pb.n_c, "]");
-  pb.tables = make_brdf_tables(pb.n_s, o.brdf().n_t(), torch::kFloat64);
+  TORCH_CHECK(z0.dim() == 2 && z0.size(0) == pb.prep.n_p() && z0.size(1) == pb.n_c, "fit_io: z0 has shape ",
+              z0.sizes(), "; expected [n_p, n_c] = [", pb.prep.n_p(), ", ", pb.n_c, "]");
   pb.f0 = torch::full({pb.n_c}, o.f0(), torch::kFloat64);
   pb.n_values = static_cast<double>(std::max<int64_t>(1, pb.prep.n_values()));
   auto B = B0.to(torch::kFloat64);
@@ -237,7 +236,7 @@ std::unique_ptr<FittedSvbrdf> run_io(const Observations& train, PreparedObservat
       break;
     }
   }
-  auto result = make_tabulated_fit("io", z, B, o.f0(), o.brdf());
+  auto result = make_tabulated_fit("io", z, pb.model(B));
   result->trace = std::move(trace);
   result->stop_reason = stop;
   result->iterations = it;

@@ -1,4 +1,4 @@
-#include <train/capture.h>
+#include <den/train/app/capture.h>
 
 #include <den/data/diligent.h>
 #include <den/data/geometry.h>

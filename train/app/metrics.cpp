@@ -1,0 +1,78 @@
+#include <den/train/app/metrics.h>
+
+#include <den/modules/loss.h>
+#include <den/train/app/ground_truth.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace den {
+namespace {
+
+double mse_of(const torch::Tensor& rendered, const PreparedObservations& obs) {
+  return squared_error(rendered, obs).mse().item<double>();
+}
+
+/// One entry per image of `images` (capture indices, in obs's image order): which images the model fits worst.
+void add_per_image(nlohmann::json& out, const torch::Tensor& rendered, const PreparedObservations& obs,
+                   const std::vector<int64_t>& images, const char* split) {
+  auto [sse_t, n_t] = squared_error_per_image(rendered, obs);
+  auto sse = sse_t.contiguous(), n = n_t.contiguous();
+  for (size_t k = 0; k < images.size(); ++k) {
+    const double count = n[k].item<double>(), mse = count > 0 ? sse[k].item<double>() / count : 0.0;
+    out.push_back({{"image", images[k]}, {"split", split}, {"n_values", static_cast<int64_t>(count)},
+                   {"rmse", std::sqrt(mse)},
+                   {"psnr_db", count > 0 ? nlohmann::json(psnr_from_mse(mse)) : nlohmann::json()}});
+  }
+}
+
+nlohmann::json ground_truth_metrics(const FittedSvbrdf& fit, const Capture& c) {
+  auto state = fit.state();
+  if (!c.z_true.defined() || c.z_true.size(1) != fit.n_c() || !state.count("B")) return nullptr;
+  auto z = fit.weights();
+  auto m = match_bases(z, c.z_true, state.at("B"), c.B_true);
+  // theta_h <= 20 degrees: the part of the NDF that every point of the built-in capture observes.
+  auto sv = compare_svbrdf(z, state.at("B"), c.z_true, c.B_true, 20.0 * M_PI / 180.0);
+  return {{"basis_z_mae", m.z_mae},          {"basis_kd_rel_err", m.kd_rel_err},
+          {"basis_ks_rel_err", m.ks_rel_err}, {"point_kd_rel_err", sv.kd_rel_err},
+          {"point_ndf_rel_err", sv.ndf_rel_err}};
+}
+}  // namespace
+
+nlohmann::json error_breakdown(const torch::Tensor& rendered, const PreparedObservations& obs) {
+  auto lum_r = rendered.mean(-1), lum_i = obs.target.mean(-1);
+  auto dark = obs.mask & (lum_r > 0.02) & (lum_i < 0.25 * lum_r);
+  const auto all = squared_error(rendered, obs), shadow_like = squared_error(rendered, obs, dark);
+  const double total = all.sse.item<double>(), dark_sse = shadow_like.sse.item<double>();
+  const double n_valid = obs.mask.sum().item<double>(), n_dark = dark.sum().item<double>();
+  const double rest_mse = (total - dark_sse) / std::max(1.0, (n_valid - n_dark) * obs.channels());
+  return {{"shadow_like_fraction", n_dark / std::max(1.0, n_valid)},
+          {"shadow_like_sse_share", total > 0 ? dark_sse / total : 0.0},
+          {"psnr_without_shadow_like_db", psnr_from_mse(rest_mse)}};
+}
+
+nlohmann::json fit_metrics(const FittedSvbrdf& fit, const CaptureSplit& s, const Capture& c) {
+  auto rendered = fit.render(s.prep_train);
+  const double mse = mse_of(rendered, s.prep_train);
+  nlohmann::json j = {{"psnr_db", psnr_from_mse(mse)}, {"rmse", std::sqrt(mse)},
+                      {"error_breakdown", error_breakdown(rendered, s.prep_train)}};
+  nlohmann::json per_image = nlohmann::json::array();
+  add_per_image(per_image, rendered, s.prep_train, s.train, "train");
+  j["psnr_test_db"] = nullptr;
+  j["rmse_test"] = nullptr;
+  if (!s.test.empty()) {
+    auto rendered_test = fit.render(s.prep_test);
+    add_per_image(per_image, rendered_test, s.prep_test, s.test, "test");
+    const double mse_test = mse_of(rendered_test, s.prep_test);
+    j["psnr_test_db"] = psnr_from_mse(mse_test);
+    j["rmse_test"] = std::sqrt(mse_test);
+  }
+  std::sort(per_image.begin(), per_image.end(),
+            [](const nlohmann::json& a, const nlohmann::json& b) { return a.at("image") < b.at("image"); });
+  j["per_image"] = std::move(per_image);
+  auto truth = ground_truth_metrics(fit, c);
+  if (!truth.is_null()) j["ground_truth"] = truth;
+  return j;
+}
+
+}  // namespace den

@@ -1,0 +1,116 @@
+#include <den/train/app/outputs.h>
+
+#include <den/io/exr.h>
+#include <den/io/png.h>
+#include <den/modules/loss.h>
+#include <den/train/tabulated_fit.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace den {
+namespace fs = std::filesystem;
+namespace {
+
+void check_finite_output(const torch::Tensor& t, const std::string& what) {
+  TORCH_CHECK(torch::isfinite(t).all().item<bool>(), "refusing to write ", what, ": it holds NaN or Inf");
+}
+
+/// [n_p, K] per-point values to an [H, W, K] image (zero outside the points).
+torch::Tensor to_image(const Capture& c, const torch::Tensor& values) {
+  auto img = torch::zeros({c.height * c.width, values.size(1)}, torch::kFloat32);
+  img.index_copy_(0, c.pixel_index, values.to(torch::kFloat32));
+  return img.view({c.height, c.width, values.size(1)});
+}
+
+void write_weight_map(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c) {
+  auto z = fit.weights();
+  check_finite_output(z, "the blend weights");
+  std::vector<std::string> names;
+  for (int64_t k = 0; k < z.size(1); ++k) names.push_back("z" + std::to_string(k));
+  auto mask = torch::ones({z.size(0), 1});
+  names.push_back("mask");
+  write_exr((dir / "weights.exr").string(), to_image(c, torch::cat({z, mask}, 1)), names);
+}
+}  // namespace
+
+void write_text(const fs::path& path, const std::string& text) {
+  const auto tmp = path.string() + ".tmp";
+  {
+    std::ofstream f(tmp);
+    TORCH_CHECK(f.good(), "cannot write ", tmp);
+    f << text;
+    TORCH_CHECK(f.good(), "writing ", tmp, " failed");
+  }
+  fs::rename(tmp, path);
+}
+
+void write_basis(const fs::path& dir, const FittedSvbrdf& fit) {
+  auto state = fit.state();
+  for (const auto& [name, t] : state) check_finite_output(t, "the fit's " + name);
+  write_text(dir / "basis.json", fit.parameters().dump(1));
+  if (state.count("B")) write_text(dir / "basis.csv", tabulated_basis_csv(state.at("B")));
+}
+
+void write_state(const fs::path& path, const FittedSvbrdf& fit) {
+  torch::serialize::OutputArchive archive;
+  for (const auto& [name, t] : fit.state()) archive.write(name, t);
+  const auto tmp = path.string() + ".tmp";
+  archive.save_to(tmp);
+  fs::rename(tmp, path);
+}
+
+std::map<std::string, torch::Tensor> read_state(const fs::path& path) {
+  TORCH_CHECK(fs::exists(path), "den eval: ", path.string(), " is missing: the fit's parameters are not there");
+  torch::serialize::InputArchive archive;
+  archive.load_from(path.string());
+  std::map<std::string, torch::Tensor> state;
+  for (const auto& key : archive.keys()) {
+    torch::Tensor t;
+    archive.read(key, t);
+    state[key] = t;
+  }
+  return state;
+}
+
+void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c, const CaptureSplit& s) {
+  if (c.height == 0) return;
+  write_weight_map(dir, fit, c);
+  // A few images: the first held-out one, the first and the middle training ones.
+  std::vector<int64_t> pick;
+  if (!s.test.empty()) pick.push_back(s.test.front());
+  pick.push_back(s.train.front());
+  pick.push_back(s.train[s.train.size() / 2]);
+  fs::create_directories(dir / "images");
+  const std::vector<std::string> rgb = c.obs.channels() == 3 ? std::vector<std::string>{"R", "G", "B"}
+                                                              : std::vector<std::string>{"Y"};
+  for (int64_t j : pick) {
+    auto prep = s.image(j);
+    auto rendered = fit.render(prep).select(1, 0);   // [n_p, C]
+    auto photo = prep.target.select(1, 0);
+    check_finite_output(rendered, "a rendered image");
+    auto err = (rendered - photo).abs();
+    const std::string base = (s.held_out(j) ? "test_" : "train_") + c.image_names[static_cast<size_t>(j)];
+    const std::string stem = (dir / "images" / base.substr(0, base.find_last_of('.'))).string();
+    for (auto& [suffix, t] : std::vector<std::pair<std::string, torch::Tensor>>{
+             {"_photo", photo}, {"_render", rendered}, {"_error", err}}) {
+      auto img = to_image(c, t);
+      write_exr(stem + suffix + ".exr", img, rgb);
+      // PNG for a quick look: the error map stretched so its largest value is white.
+      auto shown = suffix == "_error" ? img / std::max(1e-12, img.max().item<double>()) : img;
+      write_png(stem + suffix + ".png", shown);
+    }
+  }
+}
+
+void write_trace(const fs::path& path, const FittedSvbrdf& fit) {
+  std::ostringstream trace;
+  trace << "seconds,mse,rmse,psnr_db\n";
+  trace.precision(9);
+  for (const auto& t : fit.trace)
+    trace << t.seconds << "," << t.mse << "," << std::sqrt(t.mse) << "," << psnr_from_mse(t.mse) << "\n";
+  write_text(path, trace.str());
+}
+
+}  // namespace den

@@ -1,0 +1,254 @@
+#include <den/train/app/run.h>
+
+#include <den/train/app/metrics.h>
+#include <den/train/app/outputs.h>
+#include <den/train/app/progress.h>
+#include <den/train/baselines/acls.h>
+#include <den/train/baselines/dsc.h>
+#include <den/train/baselines/io.h>
+#include <den/train/checkpoint.h>
+#include <den/train/tabulated_fit.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+
+namespace den {
+namespace fs = std::filesystem;
+namespace {
+
+bool is_den(const std::string& method) { return method == "den" || method == "rden"; }
+
+const char* dtype_name(torch::ScalarType t) { return t == torch::kFloat64 ? "float64" : "float32"; }
+
+/// The capture transformed as the options say (all but loading it).
+Capture adjust_capture(Capture capture, torch::ScalarType dtype, double noise_deg, bool general, uint64_t seed) {
+  TORCH_CHECK(dtype == torch::kFloat32 || dtype == torch::kFloat64, "den fit: dtype must be float32 or float64");
+  if (capture.obs.I.scalar_type() != dtype) capture = with_dtype(capture, dtype);
+  if (noise_deg > 0) capture = perturb_normals(capture, noise_deg, seed);
+  if (general) capture = expand_colocated(capture);
+  return capture;
+}
+
+nlohmann::json model_json(const RunOptions& o, const Capture& c, const std::string& method, int64_t n_c) {
+  const auto& b = c.brdf;
+  return {{"data", o.data()},      {"method", method},        {"n_c", n_c},
+          {"channels", c.obs.channels()},
+          {"n_s", b.n_s()},        {"n_t", b.n_t()},          {"shadowing", b.shadowing()},
+          {"fresnel", b.fresnel()}, {"colocated", b.colocated()}, {"f0", c.f0},
+          {"test_stride", o.test_stride()}, {"drop_first", o.drop_first()}, {"seed", o.trainer().seed()},
+          {"dtype", dtype_name(o.dtype())}, {"exact_shadowing", o.exact_shadowing()},
+          {"normal_noise_deg", o.normal_noise_deg()}, {"general_model", o.general_model()}};
+}
+
+Den make_model(int64_t n_c, const Capture& c, uint64_t seed, bool exact_shadowing, torch::ScalarType dtype) {
+  torch::manual_seed(seed);  // the encoder's Glorot initialisation
+  Den model(DenOptions(n_c, c.obs.channels()).brdf(c.brdf).f0(c.f0).exact_shadowing(exact_shadowing));
+  model->to(dtype);
+  return model;
+}
+
+/// z [n_p, n_c] of every point, from its training observations.
+torch::Tensor encode_all(Den& model, const PreparedObservations& train) {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> parts;
+  for (int64_t s = 0; s < train.n_p(); s += 4096) {
+    auto idx = torch::arange(s, std::min(train.n_p(), s + 4096), torch::kInt64);
+    parts.push_back(model->encode(train.select(idx)));
+  }
+  return torch::cat(parts);
+}
+
+/// DEN's result as a fit: z from the encoder on the training observations, over a snapshot of its model.
+std::unique_ptr<FittedSvbrdf> den_result(const std::string& method, Den& model, const CaptureSplit& s) {
+  return make_tabulated_fit(method, encode_all(model, s.prep_train), model->svbrdf());
+}
+
+struct Fitted {
+  std::unique_ptr<FittedSvbrdf> fit;
+  nlohmann::json run;  // how the fit went
+};
+
+Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& out) {
+  const auto& split = pc.split;
+  auto model = make_model(o.n_c(), pc.capture, o.trainer().seed(), o.exact_shadowing(), o.dtype());
+  auto init = initialise_basis(split.prep_train, o.n_c(), pc.capture.f0,
+                               InitOptions().method(o.init()).seed(o.trainer().seed()));
+  model->set_basis(init.B);
+  Fitted f;
+  f.run["psnr_init_db"] = psnr_from_mse(evaluate_mse(model, split.prep_train));
+  auto trainer = o.trainer();
+  if (!out.empty()) {
+    trainer.checkpoint((out / "checkpoint.pt").string()).resume(o.resume());
+    auto fp = trainer.fingerprint();
+    fp["init"] = o.init() == InitMethod::KMeans ? "kmeans" : "random";
+    fp["test_stride"] = std::to_string(o.test_stride());
+    fp["drop_first"] = std::to_string(o.drop_first());
+    trainer.fingerprint(fp);
+  }
+  Progress progress(trainer.epochs(), o.progress() ? -1 : 0);
+  auto r = fit(model, split.prep_train, trainer, [&](const EpochLog& l) { progress.update(l); });
+  progress.finish();
+  f.fit = den_result(o.method(), model, split);
+  for (const auto& l : r.history) f.fit->trace.push_back({l.seconds, l.loss});
+  f.run["epochs"] = r.epochs;
+  f.run["seconds"] = r.seconds;
+  f.run["stop_reason"] = r.stop_reason;
+  f.run["resumed_from"] = r.resumed_from;
+  f.run["light_holdout"] = o.trainer().light_holdout();
+  return f;
+}
+
+Fitted fit_baseline(const RunOptions& o, const PreparedCapture& pc) {
+  TORCH_CHECK(!o.resume(), "den fit: --resume applies to den and rden; ", o.method(), " refits in one go");
+  auto bo = BaselineOptions()
+                .n_c(o.n_c())
+                .seed(o.trainer().seed())
+                .seconds(o.trainer().seconds())
+                .max_iterations(o.trainer().epochs())
+                .f0(pc.capture.f0);
+  const auto start = std::chrono::steady_clock::now();
+  Fitted f;
+  const auto& train = pc.split.prep_train;
+  if (o.method() == "io") f.fit = fit_io(train, bo);
+  else if (o.method() == "dsc") f.fit = fit_dsc(train, bo);
+  else f.fit = fit_acls(train, bo);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!f.fit->trace.empty()) f.run["psnr_init_db"] = psnr_from_mse(f.fit->trace.front().mse);
+  f.run["epochs"] = f.fit->iterations;
+  f.run["seconds"] = seconds;
+  f.run["stop_reason"] = f.fit->stop_reason;
+  f.run["resumed_from"] = 0;
+  return f;
+}
+
+/// What every report says about the capture and the model, beside the metrics.
+void describe(nlohmann::json& j, const Capture& c, const CaptureSplit& s, const std::string& method, int64_t n_c) {
+  j["data"] = c.name;
+  j["source"] = c.source;
+  j["method"] = method;
+  j["n_c"] = n_c;
+  j["n_points"] = c.obs.n_p();
+  j["n_images"] = c.obs.m();
+  j["n_test_images"] = static_cast<int64_t>(s.test.size());
+}
+
+void write_outputs(const fs::path& out, const RunOptions& o, const PreparedCapture& pc, const FittedSvbrdf& fit,
+                   const nlohmann::json& metrics) {
+  write_text(out / "model.json", model_json(o, pc.capture, o.method(), o.n_c()).dump(1));
+  if (!is_den(o.method())) write_state(out / "fit.pt", fit);
+  write_basis(out, fit);
+  write_images(out, fit, pc.capture, pc.split);
+  write_trace(out / "trace.csv", fit);
+  write_text(out / "metrics.json", metrics.dump(1));
+}
+
+RunOptions resolved(const RunOptions& options, const Capture& capture) {
+  auto o = options;
+  TORCH_CHECK(std::find(fit_methods().begin(), fit_methods().end(), o.method()) != fit_methods().end(),
+              "den fit: unknown method '", o.method(), "'; expected den, rden, io, dsc or acls");
+  if (o.method() == "rden") o.init(InitMethod::Random);
+  if (o.method() == "den" && o.init() == InitMethod::Random) o.method("rden");
+  // ACLS: Alldrin et al.'s 3 bases (DiLiGenT's own ACLS fits); the others: the capture's known count, else 9.
+  if (o.n_c() <= 0) o.n_c(o.method() == "acls" ? 3 : capture.z_true.defined() ? capture.z_true.size(1) : 9);
+  return o;
+}
+}  // namespace
+
+const std::vector<std::string>& fit_methods() {
+  static const std::vector<std::string> m{"den", "rden", "io", "dsc", "acls"};
+  return m;
+}
+
+PreparedCapture load_prepared_capture(const RunOptions& o) {
+  auto loaded =
+      load_capture(o.data(), CaptureOptions().drop_first(o.drop_first()).brdf(o.brdf()).seed(o.trainer().seed()));
+  PreparedCapture pc;
+  pc.capture = adjust_capture(std::move(loaded), o.dtype(), o.normal_noise_deg(), o.general_model(),
+                              o.trainer().seed());
+  pc.split = split_capture(pc.capture, o.test_stride());
+  return pc;
+}
+
+nlohmann::json run_fit(const RunOptions& options) {
+  TORCH_CHECK(std::find(fit_methods().begin(), fit_methods().end(), options.method()) != fit_methods().end(),
+              "den fit: unknown method '", options.method(), "'; expected den, rden, io, dsc or acls");
+  return run_fit(options, load_prepared_capture(options));
+}
+
+nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
+  const auto o = resolved(options, pc.capture);
+  const fs::path out = o.out();
+  if (!o.out().empty()) fs::create_directories(out);
+  auto f = is_den(o.method()) ? fit_den(o, pc, out) : fit_baseline(o, pc);
+  auto j = fit_metrics(*f.fit, pc.split, pc.capture);
+  j.update(f.run);
+  describe(j, pc.capture, pc.split, o.method(), o.n_c());
+  j["threads"] = at::get_num_threads();
+  j["seed"] = o.trainer().seed();
+  j["dtype"] = dtype_name(o.dtype());
+  j["n_s"] = pc.capture.brdf.n_s();
+  j["shadowing"] = pc.capture.brdf.shadowing();
+  j["fresnel"] = pc.capture.brdf.fresnel();
+  j["exact_shadowing"] = o.exact_shadowing();
+  j["normal_noise_deg"] = o.normal_noise_deg();
+  if (!o.out().empty()) write_outputs(out, o, pc, *f.fit, j);
+  j["trace"] = nlohmann::json::array();
+  for (const auto& t : f.fit->trace) j["trace"].push_back({t.seconds, t.mse});
+  return j;
+}
+
+namespace {
+nlohmann::json read_model_json(const fs::path& dir) {
+  std::ifstream f(dir / "model.json");
+  TORCH_CHECK(f.good(), "den eval: ", (dir / "model.json").string(), " is missing: not a den fit output folder");
+  nlohmann::json m;
+  try {
+    f >> m;
+  } catch (const std::exception& e) {
+    TORCH_CHECK(false, "den eval: ", (dir / "model.json").string(), " is not valid JSON: ", e.what());
+  }
+  return m;
+}
+
+std::unique_ptr<FittedSvbrdf> load_fit(const fs::path& dir, const nlohmann::json& m, const PreparedCapture& pc) {
+  const std::string method = m.value("method", std::string("den"));
+  if (is_den(method)) {
+    const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
+    auto model = make_model(m.at("n_c"), pc.capture, 0, m.value("exact_shadowing", false), dtype);
+    load_model_state((dir / "checkpoint.pt").string(), model);
+    return den_result(method, model, pc.split);
+  }
+  auto state = read_state(dir / "fit.pt");
+  std::unique_ptr<FittedSvbrdf> fit;
+  if (method == "io") fit = load_tabulated_fit("io", state);
+  else if (method == "dsc") fit = load_dsc(state);
+  else if (method == "acls") fit = load_acls(state);
+  else TORCH_CHECK(false, "den eval: ", (dir / "model.json").string(), ": unknown method '", method, "'");
+  TORCH_CHECK(fit->weights().size(0) == pc.capture.obs.n_p(), "den eval: ", pc.capture.source, " has ",
+              pc.capture.obs.n_p(), " points; the fit in ", dir.string(), " has ", fit->weights().size(0));
+  return fit;
+}
+}  // namespace
+
+nlohmann::json run_eval(const std::string& model_dir, const std::string& data) {
+  const fs::path dir = model_dir;
+  const auto m = read_model_json(dir);
+  const auto brdf = BrdfOptions().n_s(m.at("n_s")).n_t(m.at("n_t")).shadowing(m.at("shadowing")).fresnel(m.at("fresnel"));
+  const std::string path = data.empty() ? m.at("data").get<std::string>() : data;
+  const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
+  PreparedCapture pc;
+  pc.capture = adjust_capture(
+      load_capture(path, CaptureOptions().drop_first(m.at("drop_first")).brdf(brdf).seed(m.at("seed"))), dtype,
+      m.value("normal_noise_deg", 0.0), m.value("general_model", false), m.at("seed"));
+  TORCH_CHECK(pc.capture.obs.channels() == m.at("channels").get<int64_t>(), "den eval: ", path, " has ",
+              pc.capture.obs.channels(), " channels; the model was fitted to ", m.at("channels").get<int64_t>());
+  pc.split = split_capture(pc.capture, m.at("test_stride"));
+  auto fit = load_fit(dir, m, pc);
+  auto j = fit_metrics(*fit, pc.split, pc.capture);
+  describe(j, pc.capture, pc.split, m.value("method", std::string("den")), m.at("n_c"));
+  return j;
+}
+
+}  // namespace den

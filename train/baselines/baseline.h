@@ -1,0 +1,38 @@
+#pragma once
+// What the baselines den compares against DEN share (paper Sec. 5, DESIGN.md 7): IO (Nam et al. 2018), DSC
+// (discrete spatial clustering, Cook-Torrance per cluster) and ACLS (Alldrin et al. 2008). Each fits the
+// prepared observations of a capture's training images and returns a FittedSvbrdf (train/fitted_svbrdf.h).
+#include <den/train/fitted_svbrdf.h>
+
+#include <functional>
+
+namespace den {
+
+struct BaselineOptions {
+  BaselineOptions() = default;
+  /// Number of bases (IO, ACLS) or clusters (DSC), >= 1.
+  TORCH_ARG(int64_t, n_c) = 3;
+  TORCH_ARG(uint64_t, seed) = 0;
+  /// Wall-clock budget of fitting in seconds (0: none), checked after each iteration.
+  TORCH_ARG(double, seconds) = 0.0;
+  /// Iteration cap (0: none).
+  TORCH_ARG(int64_t, max_iterations) = 100;
+  /// Stop when the relative change of the training loss over one iteration falls below this.
+  TORCH_ARG(double, tolerance) = 1e-4;
+  /// Schlick F0 of the capture (IO's fixed Fresnel; DSC's starting value).
+  TORCH_ARG(double, f0) = 0.04;
+  /// Called after each iteration with the newest trace point (optional: progress output).
+  TORCH_ARG(std::function<void(const TracePoint&)>, on_iteration) = nullptr;
+};
+
+struct InitResult;
+
+/// The k-means start every method shares (train/init.h, the same as DEN's): the per-point diffuse estimate,
+/// k-means++ on it, and the initial tables for options.n_c() bases, under the options `train` was prepared with.
+InitResult kmeans_start(const PreparedObservations& train, const BaselineOptions& options);
+
+/// state.at(key) for a loader, or an error "<who>: state has no field '<key>'" when it is missing or undefined.
+const torch::Tensor& state_entry(const std::map<std::string, torch::Tensor>& state, const std::string& key,
+                                 const std::string& who);
+
+}  // namespace den
