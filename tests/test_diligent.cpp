@@ -427,7 +427,10 @@ TEST(DiligentReal, Ball8BitCropMatches16Bit) {
   const int64_t best = d.argmin().item<int64_t>();
   const double gap = d[best].item<double>();
   std::cout << "[ ball ] crop centre normal found in the full map at distance " << gap << std::endl;
-  if (gap > 1e-6) GTEST_SKIP() << "the crop's normals are not an exact window of the full map: alignment skipped";
+  // The crop is documented as a window of the same data (DESIGN.md 8): its normals must be found exactly. A gap
+  // means the crop or the loader's orientation is wrong, which is what this test is for: fail, do not skip.
+  ASSERT_LE(gap, 1e-6) << "the crop's centre normal is not in the full normal map: the crop is not an exact window "
+                          "of the full map, or one of the two is loaded with another orientation";
   const int64_t pix_c = crop.pixel_index[pc].item<int64_t>(), pix_f = full.pixel_index[best].item<int64_t>();
   const int64_t dy = pix_f / full.width - pix_c / crop.width, dx = pix_f % full.width - pix_c % crop.width;
   std::cout << "[ ball ] crop offset in the full image: row " << dy << ", col " << dx << std::endl;

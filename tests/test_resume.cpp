@@ -1,5 +1,6 @@
 // Checkpoints: N epochs, stop, resume, N more gives the same tensors as 2N epochs uninterrupted, also after the
-// process was killed with SIGKILL mid-run; resuming with other options is refused with what differs.
+// process was killed with SIGKILL mid-run; resuming with other options is refused with what differs; a checkpoint
+// write that fails leaves the previous checkpoint intact.
 #include <gtest/gtest.h>
 
 #include <den/util/blas.h>
@@ -14,6 +15,9 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <iterator>
 #include <thread>
 
 extern char** environ;
@@ -40,6 +44,11 @@ std::vector<torch::Tensor> model_tensors(const fs::path& out) {
   for (const auto& p : model->named_parameters()) t.push_back(p.value().clone());
   for (const auto& b : model->named_buffers()) t.push_back(b.value().clone());
   return t;
+}
+
+std::string file_bytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
 void expect_identical(const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
@@ -125,12 +134,39 @@ TEST_F(Resume, RefusesOtherOptionsAndSaysWhatDiffers) {
 }
 
 TEST_F(Resume, CheckpointWriteIsAtomic) {
-  // A checkpoint is replaced by rename: no temporary file is left, and the previous one stays readable.
+  // save_checkpoint writes checkpoint.pt.tmp, syncs it and renames it over checkpoint.pt. Injected failure: the
+  // temporary path is made a directory, so the archive cannot be opened there (we may run as root: permissions
+  // would not stop the write, a directory does). The resumed run must fail at its first checkpoint and leave
+  // the previous checkpoint byte for byte as it was, and loadable.
   auto out = scratch("atomic");
   den::run_fit(options(out, 2));
-  EXPECT_TRUE(fs::exists(out / "checkpoint.pt"));
-  EXPECT_FALSE(fs::exists(out / "checkpoint.pt.tmp"));
-  EXPECT_NO_THROW(model_tensors(out));
+  const auto ckpt = out / "checkpoint.pt", tmp = out / "checkpoint.pt.tmp";
+  ASSERT_TRUE(fs::exists(ckpt));
+  EXPECT_FALSE(fs::exists(tmp)) << "a successful write leaves no temporary behind";
+  const std::string before = file_bytes(ckpt);
+  ASSERT_GT(before.size(), 0u);
+  const auto tensors_before = model_tensors(out);
+
+  ASSERT_TRUE(fs::create_directory(tmp));
+  try {
+    den::run_fit(options(out, 4).resume(true));
+    FAIL() << "the checkpoint write into a directory did not fail: nothing was interrupted";
+  } catch (const c10::Error& e) {
+    const std::string msg = e.what_without_backtrace();
+    std::cout << "[ injected ] " << msg << std::endl;
+    EXPECT_NE(msg.find("checkpoint.pt.tmp"), std::string::npos) << "failed, but not at the injected write: " << msg;
+  }
+  EXPECT_TRUE(fs::is_directory(tmp));
+  EXPECT_EQ(file_bytes(ckpt), before) << "the failed write touched the previous checkpoint";
+  expect_identical(model_tensors(out), tensors_before);
+
+  // The obstacle removed, the same resume goes through (from epoch 2: the checkpoint was intact) and replaces
+  // the checkpoint, leaving no temporary.
+  fs::remove(tmp);
+  auto resumed = den::run_fit(options(out, 4).resume(true));
+  EXPECT_EQ(resumed["resumed_from"], 2);
+  EXPECT_NE(file_bytes(ckpt), before);
+  EXPECT_FALSE(fs::exists(tmp));
   fs::remove_all(out);
 }
 

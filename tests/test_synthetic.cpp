@@ -1,10 +1,15 @@
 // The synthetic capture generator (den/data/synthetic.h): shapes, conventions, determinism, and that the known
-// answer (B_true, z_true) is exact for the reference model.
+// answer (B_true, z_true) reproduces the pixels under the literal model of DESIGN.md 3, evaluated independently
+// of den in plain double arithmetic (tests/reference_brdf.h).
 #include <gtest/gtest.h>
+
+#include "reference_brdf.h"
 
 #include <den/data/synthetic.h>
 
+#include <array>
 #include <cmath>
+#include <cstdio>
 
 namespace {
 using den::SyntheticCapture;
@@ -36,13 +41,31 @@ void expect_identical(const SyntheticCapture& a, const SyntheticCapture& b) {
   EXPECT_TRUE(torch::equal(a.light_dirs, b.light_dirs));
 }
 
-// Re-render I from the known answer through den::prepare, as a fitting pipeline would.
-torch::Tensor rerender(const SyntheticCapture& cap) {
-  auto p = den::prepare(cap.obs, cap.brdf, "rerender");
-  auto tables = den::make_brdf_tables(cap.brdf.n_s(), cap.brdf.n_t(), cap.obs.I.scalar_type());
-  auto rho = den::eval_bases(cap.B_true, cap.f0, p.terms, tables, true);
-  return den::render(cap.z_true, rho, p.radiance);
+double dot(const std::array<double, 3>& a, const std::array<double, 3>& b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
+
+std::array<double, 3> row3(const torch::Tensor& t, int64_t r) {
+  auto a = t.to(torch::kFloat64).contiguous();
+  return {a[r][0].item<double>(), a[r][1].item<double>(), a[r][2].item<double>()};
+}
+
+std::array<double, 3> normalised(std::array<double, 3> v) {
+  const double n = std::sqrt(dot(v, v));
+  return {v[0] / n, v[1] / n, v[2] / n};
+}
+
+// The material's analytic lobe at the n_s sample angles, times k_s and the folded F0: the table B_true must hold.
+std::vector<double> material_table(const SyntheticMaterial& mat, int n_s, double fold) {
+  const double alpha = mat.alpha;
+  auto lobe = [&](double theta) {
+    return mat.lobe == SyntheticMaterial::Lobe::GGX ? den_ref::ggx(theta, alpha) : den_ref::beckmann(theta, alpha);
+  };
+  return den_ref::tabulate(n_s, lobe, fold * mat.k_s);
+}
+
+// k_s of a table by the reference quadrature: Lambda at the normal (DESIGN.md 3, Eq. 3).
+double reference_ks(const std::vector<double>& D) { return den_ref::lambda_integral(D, 1.0); }
 }  // namespace
 
 TEST(Synthetic, DirectionalShapesAndConventions) {
@@ -126,9 +149,9 @@ TEST(Synthetic, ColocatedShapesAndConventions) {
   EXPECT_NEAR(frac, 1.0 / 3.0, 0.03);
 
   // i = o: F = F0 everywhere, folded into the table (the model has no Fresnel here).
-  auto q = den::specular_weights(90);
   for (int64_t c = 0; c < 3; ++c) {
-    const double ks = q.dot(cap.B_true.narrow(0, 0, 90).select(1, c).select(1, 0).to(torch::kFloat64)).item<double>();
+    auto col = cap.B_true.narrow(0, 0, 90).select(1, c).select(1, 0).to(torch::kFloat64).contiguous();
+    const double ks = reference_ks(std::vector<double>(col.data_ptr<double>(), col.data_ptr<double>() + 90));
     EXPECT_NEAR(ks / (0.04 * cap.materials[c].k_s), 1.0, 1.5e-3) << "basis " << c;
   }
 }
@@ -208,15 +231,112 @@ TEST(Synthetic, MaskedObservationsAreZero) {
   }
 }
 
-TEST(Synthetic, RerenderReproducesImages) {
-  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated})
-    for (auto dtype : {torch::kFloat32, torch::kFloat64})
-      for (auto layout : {SyntheticLayout::Regions, SyntheticLayout::Blend}) {
-        auto cap = den::make_synthetic_capture(small(rig).dtype(dtype).layout(layout));
-        auto I = rerender(cap);
-        EXPECT_EQ(I.scalar_type(), dtype);
-        EXPECT_LE(max_abs(I - cap.obs.I), 1e-6 * max_abs(cap.obs.I));
+// The literal model of DESIGN.md 3 for one observation, written out here from the geometry (normal, light and
+// view directions) and the materials, not through den::eval_bases / den::render:
+//   I = sum_c z_c [k_d,c / pi + D_c(theta_h) S_c(i) S_c(o) F(i.h) / (4 (i.n)(o.n))] L (i.n),
+// D_c the material's analytic lobe tabulated and interpolated here, S_c the reference quadrature's shadowing,
+// z from the documented Blend layout, F Schlick's (directional rig) or folded into the table (co-located rig).
+// Noise-free, unquantised float64 captures: the generator's only error is its quadrature's, measured here at
+// most 6e-9 relative per pixel (den's A at the rim kink: see test_shadow_regulariser.cpp). Asserted: 1e-7
+// relative to the pixel; a wrong term (a missing S, F or 1/4, a cosine too many) moves a highlight pixel by
+// tens of percent.
+TEST(Synthetic, PixelsFollowTheLiteralModel) {
+  constexpr int kNs = 90, kNt = 64;
+  for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated}) {
+    const bool colocated = rig == SyntheticRig::Colocated;
+    SCOPED_TRACE(colocated ? "co-located" : "directional");
+    const auto opt = small(rig).dtype(torch::kFloat64).layout(SyntheticLayout::Blend);
+    auto cap = den::make_synthetic_capture(opt);
+    ASSERT_EQ(cap.brdf.n_s(), kNs);
+    ASSERT_EQ(cap.brdf.n_t(), kNt);
+    const int64_t n_c = 3, n_p = cap.obs.n_p(), m = cap.obs.m();
+    const auto mats = den::default_synthetic_materials(n_c);
+    const double f0 = 0.04;  // SyntheticOptions' documented default
+    const double fold = colocated ? f0 : 1.0;  // i = o: F = F0, folded into the table
+
+    std::vector<std::vector<double>> tables;
+    std::vector<den_ref::Shadowing> shadow;
+    for (int64_t c = 0; c < n_c; ++c) {
+      tables.push_back(material_table(mats[c], kNs, fold));
+      shadow.emplace_back(tables.back(), kNt);
+      for (int64_t ch = 0; ch < 3; ++ch) {
+        for (int k = 0; k < kNs; ++k)
+          ASSERT_NEAR(cap.B_true[k][c][ch].item<double>(), tables[c][k], 1e-10 * std::abs(tables[c][k]))
+              << "basis " << c << " sample " << k;
+        EXPECT_EQ(cap.B_true[kNs][c][ch].item<double>(), mats[c].k_d[ch]);
       }
+    }
+    // The Blend layout: z = softmax_c(4 n . d_c), d_c at the centre of sector c of the azimuth.
+    auto z_of = [&](const std::array<double, 3>& n) {
+      std::array<double, 3> z{};
+      double sum = 0.0;
+      for (int64_t c = 0; c < n_c; ++c) {
+        const double centre = -M_PI + (c + 0.5) * 2.0 * M_PI / n_c;
+        z[c] = std::exp(4.0 * (n[0] * std::cos(centre) + n[1] * std::sin(centre)));
+        sum += z[c];
+      }
+      for (auto& v : z) v /= sum;
+      return z;
+    };
+
+    // Observations: the brightest pixel (a highlight) and a spread of others, valid ones only.
+    std::vector<std::pair<int64_t, int64_t>> picks;
+    {
+      auto flat = cap.obs.I.sum(-1).reshape({-1}).argmax().item<int64_t>();
+      picks.push_back({flat / m, flat % m});
+      for (int64_t k = 0; k < 12; ++k) {
+        const int64_t p = (k * 37 + 5) % n_p;
+        for (int64_t dj = 0; dj < m; ++dj) {
+          const int64_t j = (k * 5 + dj) % m;
+          if (cap.obs.M[p][j].item<bool>()) {
+            picks.push_back({p, j});
+            break;
+          }
+        }
+      }
+    }
+    ASSERT_GE(picks.size(), 10u);
+    double worst = 0.0, max_specular_share = 0.0;
+    for (auto [p, j] : picks) {
+      const auto n = row3(cap.normals, p), dir = row3(cap.light_dirs, j);
+      std::array<double, 3> i, o;
+      double L;
+      if (colocated) {  // camera and flash at 3 dir (camera_distance 3); I0 = (3 - 1)^2 for unit intensity
+        const std::array<double, 3> v = {3.0 * dir[0] - n[0], 3.0 * dir[1] - n[1], 3.0 * dir[2] - n[2]};
+        i = o = normalised(v);
+        L = 4.0 / dot(v, v);
+      } else {  // directional, unit irradiance, orthographic view down -z
+        i = dir;
+        o = {0.0, 0.0, 1.0};
+        L = 1.0;
+      }
+      const auto h = normalised({i[0] + o[0], i[1] + o[1], i[2] + o[2]});
+      const double cos_i = dot(n, i), cos_o = dot(n, o), theta_h = std::acos(std::min(dot(n, h), 1.0));
+      ASSERT_GT(cos_i, 0.0);
+      ASSERT_GT(cos_o, 0.0);
+      const double F = colocated ? 1.0 : f0 + (1.0 - f0) * std::pow(1.0 - dot(i, h), 5.0);
+      const auto z = z_of(n);
+      for (int64_t c = 0; c < n_c; ++c) ASSERT_NEAR(cap.z_true[p][c].item<double>(), z[c], 1e-12);
+      for (int64_t ch = 0; ch < 3; ++ch) {
+        double pixel = 0.0, specular = 0.0;
+        for (int64_t c = 0; c < n_c; ++c) {
+          const double spec = den_ref::ndf_at(tables[c], theta_h) * shadow[c].S(cos_i) * shadow[c].S(cos_o) * F /
+                              (4.0 * cos_i * cos_o);
+          pixel += z[c] * (mats[c].k_d[ch] / M_PI + spec) * L * cos_i;
+          specular += z[c] * spec * L * cos_i;
+        }
+        const double got = cap.obs.I[p][j][ch].item<double>();
+        ASSERT_GT(pixel, 0.0);
+        worst = std::max(worst, std::abs(got / pixel - 1.0));
+        max_specular_share = std::max(max_specular_share, specular / pixel);
+        EXPECT_NEAR(got, pixel, 1e-7 * pixel) << "point " << p << " image " << j << " channel " << ch;
+      }
+    }
+    std::printf("[ measured ] %s: max |I / literal - 1| = %.2g over %zu observations; largest specular share %.2f\n",
+                colocated ? "co-located" : "directional", worst, picks.size(), max_specular_share);
+    // The comparison covers the specular term, not only the diffuse one.
+    EXPECT_GT(max_specular_share, 0.5);
+  }
 }
 
 TEST(Synthetic, QuantisationOnGrid) {
@@ -241,28 +361,30 @@ TEST(Synthetic, QuantisationOnGrid) {
   }
 }
 
-// Measured |q . table / k_s - 1| at n_s = 90 (linear-in-u interpolant of the analytic lobe; it overestimates,
-// the error is positive and shrinks with alpha):
+// Measured |k_s(table) / k_s - 1| at n_s = 90, k_s(table) by the reference quadrature of the table's interpolant
+// (linear in u; it overestimates, the error is positive and shrinks with alpha):
 //   Beckmann alpha 0.05 3.4e-3, 0.10 1.7e-3, 0.15 1.10e-3, 0.2 8.0e-4, 0.3 4.8e-4, 0.5 2.0e-4, 0.8 3e-6;
 //   GGX      alpha 0.05 3.0e-3, 0.10 1.5e-3, 0.15 9.4e-4, 0.2 6.7e-4, 0.3 3.9e-4, 0.5 1.4e-4, 0.8 1.8e-5.
 // Tolerance for alpha >= 0.15: 1.5e-3.
 TEST(Synthetic, TabulatedSpecularScale) {
   constexpr double kTolerance = 1.5e-3;
-  auto q = den::specular_weights(90);
   using Lobe = SyntheticMaterial::Lobe;
   for (auto lobe : {Lobe::Beckmann, Lobe::GGX})
     for (double alpha : {0.15, 0.2, 0.3, 0.5, 0.8}) {
       SyntheticMaterial mat{lobe, alpha, 2.5, {{0.0, 0.0, 0.0}}};
-      const double ks = q.dot(den::tabulate_material(mat, 90)).item<double>();
+      auto table = den::tabulate_material(mat, 90).contiguous();
+      const double ks = reference_ks(std::vector<double>(table.data_ptr<double>(), table.data_ptr<double>() + 90));
       EXPECT_NEAR(ks / mat.k_s, 1.0, kTolerance) << "alpha " << alpha;
     }
   // The capture's B_true carries the same tables, in every colour.
   auto cap = den::make_synthetic_capture(small(SyntheticRig::Directional).dtype(torch::kFloat64).n_c(6));
   for (int64_t c = 0; c < 6; ++c) {
     const auto& mat = cap.materials[c];
-    auto ks = q.matmul(cap.B_true.narrow(0, 0, 90).select(1, c));  // [3]
-    if (mat.alpha >= 0.15) EXPECT_LT(max_abs(ks / mat.k_s - 1.0), kTolerance) << "basis " << c;
-    EXPECT_EQ(max_abs(ks - ks[0]), 0.0);
+    auto col = cap.B_true.narrow(0, 0, 90).select(1, c).contiguous();  // [90, 3]
+    auto D0 = col.select(1, 0).contiguous();
+    const double ks = reference_ks(std::vector<double>(D0.data_ptr<double>(), D0.data_ptr<double>() + 90));
+    if (mat.alpha >= 0.15) EXPECT_NEAR(ks / mat.k_s, 1.0, kTolerance) << "basis " << c;
+    EXPECT_TRUE(torch::equal(col, D0.unsqueeze(1).expand({90, 3}))) << "basis " << c << ": colours differ";
   }
 }
 

@@ -2,6 +2,7 @@
 
 #include <den/util/checks.h>
 
+#include <limits>
 #include <map>
 #include <mutex>
 #include <utility>
@@ -87,10 +88,26 @@ ShadowTables shadow_tables(const torch::Tensor& D, const BrdfTables& tables) {
   auto A = tables.A.to(dtype);
   auto flat = D.reshape({tables.n_s, -1});  // [n_s, n_c * C]
   auto lambda = torch::matmul(A, flat).reshape({tables.n_t, D.size(1), D.size(2)});
-  lambda = lambda + kShadowRegulariser * tables.A_unit.to(dtype).reshape({tables.n_t, 1, 1});
-  // k_s = Lambda(n): A's last row is q (mu = 1 is the last node). Taking it from the same product, instead of a
-  // separate q . D, makes S(n) = k_s / Lambda(n) = 1 to the bit whatever order the BLAS sums in (a 1 x n_s
-  // product and an n_t x n_s one can round differently).
+  // Degenerate columns. Every entry of A is > 0, so Lambda > 0 at every node for any non-negative, non-zero
+  // table, and S = mu k_s / Lambda is well defined and independent of the table's scale (S(cD) = S(D)). Only a
+  // column whose Lambda vanishes at some node (|Lambda| below the dtype's smallest normal number) has none: an
+  // all-zero (pure-diffuse) table gives 0 / 0, and a table so small that its products are denormal has lost
+  // their precision. Such a column takes the all-ones table's Lambda, the flat lobe's S. Every other column is
+  // A D untouched: no regulariser is added, so S of a non-zero table is the plain ratio to the last bit at any
+  // scale (an absolute floor, however small, moves S by ~floor / k_s: 1e-10 moved a delta lobe's S at
+  // 89.99 deg from 0.857 to 0.519). The magnitude is tested, not the sign: a finite-difference probe that
+  // pushes a sample below 0 (and a small Lambda negative) must see a continuous function, as before; and
+  // |NaN| < tiny is false, so a NaN table stays NaN instead of looking flat. The test is on the detached
+  // values; torch::where passes the gradient to the kept column, so the exact mode differentiates A D as
+  // before, and a flat column's S is constant in D (it jumps at D = 0 whatever is done there).
+  const double tiny = dtype == torch::kFloat64 ? std::numeric_limits<double>::min()
+                                               : static_cast<double>(std::numeric_limits<float>::min());
+  auto degenerate = (lambda.detach().abs() < tiny).any(0, /*keepdim=*/true);  // [1, n_c, C]
+  auto flat_lobe = tables.A_unit.to(dtype).reshape({tables.n_t, 1, 1}).expand_as(lambda);
+  lambda = torch::where(degenerate, flat_lobe, lambda);
+  // k_s = Lambda(n): A's last row is q (mu = 1 is the last node), and A_unit's last entry is q's sum. Taking it
+  // from the same tensor, instead of a separate q . D, makes S(n) = k_s / Lambda(n) = 1 to the bit whatever
+  // order the BLAS sums in (a 1 x n_s product and an n_t x n_s one can round differently).
   auto ks = lambda.select(0, tables.n_t - 1).clone();
   return {ks, lambda};
 }

@@ -31,16 +31,19 @@ TableLookup shadow_lookup(const torch::Tensor& cos_theta, int64_t n_t);
 
 /// Per basis and colour, the two quantities the stable form needs (DESIGN.md 3):
 ///   ks [n_c, C] and lambda [n_t, n_c, C], so that S(k) / (k.n) = ks / lambda(k).
-/// Both carry a relative regulariser kShadowRegulariser times the all-ones table's values: an all-zero
-/// (pure-diffuse) basis then gets the shadowing of a flat lobe instead of 0 / 0, while for any table with
-/// values of order 1e-6 or more the change is below float64 resolution of S.
+/// No regulariser is added: for a non-negative, non-zero column lambda is exactly A D (A > 0 entry by entry, so
+/// Lambda > 0), and S is the plain ratio at any scale of the table. Only a column whose A D vanishes at some
+/// node (magnitude below the dtype's smallest normal number: an all-zero, pure-diffuse basis, or a table so
+/// small that its products are denormal) has no shadowing of its own (0 / 0): it takes the all-ones table's
+/// lambda, the shadowing of a flat lobe (S does not depend on the table's scale). ks is lambda's last row
+/// either way, so S(n) = 1 exactly.
 struct ShadowTables {
   torch::Tensor ks;      ///< [n_c, C]
   torch::Tensor lambda;  ///< [n_t, n_c, C]
 };
-constexpr double kShadowRegulariser = 1e-10;
 
-/// ShadowTables of an NDF table D [n_s, n_c, C] (the first n_s rows of B*). Differentiable in D.
+/// ShadowTables of an NDF table D [n_s, n_c, C] (the first n_s rows of B*). Differentiable in D (a flat-lobe
+/// column is constant in D: its S jumps at D = 0, S(cD) = S(D) for every c > 0).
 ShadowTables shadow_tables(const torch::Tensor& D, const BrdfTables& tables);
 
 /// S(k) for cos(theta_k) [X] of the bases in D [n_s, n_c, C]: returns [X, n_c, C], 0 <= S <= 1,
