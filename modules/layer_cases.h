@@ -19,7 +19,7 @@ struct LayerCase {
   torch::Tensor z;   ///< [n_p, n_c]
   torch::Tensor f0;  ///< [n_c]
   /// false where finite differences cannot resolve the exact (non-linear through S) forward at any usable step:
-  /// an all-zero NDF, whose S is set by a regulariser acting at 1e-10, and 1e4 pixels, whose DM values of 1e12
+  /// an all-zero NDF, whose S is the flat lobe's (shadow_tables) and jumps at D = 0, and 1e4 pixels, whose DM values of 1e12
   /// drown the step in round-off. The Eq. 11 checks still run there (that forward is linear or quadratic).
   bool exact_fd_resolvable = true;
 };

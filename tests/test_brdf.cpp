@@ -101,7 +101,9 @@ TEST(BrdfShadowing, IsOneAtTheNormalAndWithinZeroOne) {
 TEST(BrdfShadowing, UnclampedRatioStaysBelowOne) {
   // den::shadowing clamps to [0, 1]; the bound must hold before the clamp too (DESIGN.md 3: Lambda >= (k.n) k_s
   // at the nodes and both sides linear in mu between them), up to rounding. Measured max of
-  // mu k_s / Lambda - 1 over the grid and all tables and sizes: 2.2e-16 (one ulp). Asserted: 1e-15.
+  // mu k_s / Lambda - 1 over the grid and all tables and sizes: 8.9e-16 (4 ulp; 2.2e-16 while every table
+  // carried the old absolute regulariser, which also pulled the delta table's S down). Asserted: 4e-15, a
+  // rounding bound: interpolating Lambda in theta instead of mu breaks it by ~1e-3.
   double worst = -1.0;
   for (auto sz : kSizes) {
     auto tables = den::make_brdf_tables(sz.n_s, sz.n_t, torch::kFloat64);
@@ -114,7 +116,7 @@ TEST(BrdfShadowing, UnclampedRatioStaysBelowOne) {
     worst = std::max(worst, ratio.max().item<double>() - 1.0);
   }
   std::printf("[ measured ] max(mu k_s / Lambda) - 1 = %.3g\n", worst);
-  EXPECT_LE(worst, 1e-15);
+  EXPECT_LE(worst, 4e-15);
 }
 
 // k_s - 1 of an analytic normalised lobe tabulated with n_s samples.
