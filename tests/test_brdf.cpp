@@ -292,7 +292,7 @@ TEST(BrdfKernels, MatchTheReferenceAtATrainingBatchOfSixtyFourBlocks) {
     auto dm = den::distance_measure_layer(model, obs);
     auto g = torch::autograd::grad({(rp * R).sum()}, {z, B});
     auto gd = torch::autograd::grad({(dm * probe).sum()}, {B});
-    // Measured: forward <= 4e-16, gradients <= 1e-14 (summation order). Asserted: 1e-12.
+    // Measured (4 variants): forward <= 3.7e-16, gradients <= 7.4e-16 (summation order). Asserted: 1e-12.
     EXPECT_LE(rel_to_max(rp, rp_ref), 1e-12);
     EXPECT_LE(rel_to_max(dm, dm_ref), 1e-12);
     EXPECT_LE(rel_to_max(g[0], g_ref[0]), 1e-12);

@@ -38,7 +38,7 @@ TEST(TabulatedSvbrdf, DerivedTablesFollowAnInPlaceChangeOfB) {
   EXPECT_LT((den::reprojection(c.z, model, obs) - ref).abs().max().item<double>(), 1e-12);
 }
 
-TEST(TabulatedSvbrdf, ALayersModelFollowsItsParameterThroughDtypeAndLoad) {
+TEST(TabulatedSvbrdf, ALayersModelFollowsItsParameterThroughDtypeCopyAndLoad) {
   den::ReProjection rp(den::ReProjectionOptions(3).brdf(kSmall));
   EXPECT_EQ(rp->svbrdf().dtype(), torch::kFloat32);
   EXPECT_EQ(rp->svbrdf().shadow().lambda.scalar_type(), torch::kFloat32);
@@ -47,9 +47,23 @@ TEST(TabulatedSvbrdf, ALayersModelFollowsItsParameterThroughDtypeAndLoad) {
   EXPECT_EQ(rp->svbrdf().shadow().lambda.scalar_type(), torch::kFloat64);
   EXPECT_EQ(rp->svbrdf().f0().scalar_type(), torch::kFloat64);
   auto c = den::random_layer_case(4, 3, 3, 3, kSmall, torch::kFloat64, 3);
-  rp->set_basis(c.B);
+  rp->set_basis(c.B);  // a copy into the parameter
   EXPECT_TRUE(torch::equal(rp->svbrdf().basis(), c.B));
   EXPECT_TRUE(torch::equal(rp->svbrdf().shadow().lambda, fresh(c.B, kSmall).lambda));
+  // A load (as from a checkpoint) into a layer whose model has built its tables already.
+  torch::serialize::OutputArchive out;
+  rp->save(out);
+  std::ostringstream bytes;
+  out.save_to(bytes);
+  den::ReProjection loaded(den::ReProjectionOptions(3).brdf(kSmall));
+  loaded->to(torch::kFloat64);
+  const auto start = loaded->svbrdf().shadow().lambda.clone();  // the neutral start's tables
+  torch::serialize::InputArchive in;
+  std::istringstream read(bytes.str());
+  in.load_from(read);
+  loaded->load(in);
+  EXPECT_FALSE(torch::equal(loaded->svbrdf().shadow().lambda, start));
+  EXPECT_TRUE(torch::equal(loaded->svbrdf().shadow().lambda, fresh(c.B, kSmall).lambda));
 }
 
 TEST(TabulatedSvbrdf, SnapshotSharesNothing) {
@@ -63,7 +77,7 @@ TEST(TabulatedSvbrdf, SnapshotSharesNothing) {
   EXPECT_TRUE(torch::equal(copy.shadow().lambda, fresh(copy.basis(), kSmall).lambda));
 }
 
-TEST(TabulatedSvbrdf, RefusesAnotherDeviceDtypeAndNaN) {
+TEST(TabulatedSvbrdf, RefusesAnIntegerTableAnInfiniteOneAndAnotherNs) {
   auto c = den::random_layer_case(4, 3, 3, 3, kSmall, torch::kFloat64, 5);
   EXPECT_THROW(den::TabulatedSvbrdf(c.B.to(torch::kInt32), c.f0, kSmall), c10::Error);
   auto bad = c.B.clone();

@@ -34,8 +34,9 @@ torch::Tensor eval_bases(const torch::Tensor& B, const TabulatedSvbrdf& model, c
   auto D_h = interpolate_table(D, terms.h);  // [n_p, m, n_c, C]
   torch::Tensor specular;
   if (opt.shadowing()) {
-    const ShadowTables st = mode == ShadowMode::Exact ? shadow_tables(D, make_brdf_tables(n_s, opt.n_t(), B.scalar_type()))
-                                                      : model.shadow();
+    // Exact: S from the table being evaluated, differentiable (shadow_tables casts the model's quadratures to
+    // D's dtype); Held: the model's cached S.
+    const ShadowTables st = mode == ShadowMode::Exact ? shadow_tables(D, model.tables()) : model.shadow();
     // S(k) / (k.n) = k_s / Lambda(k): the (i.n)(o.n) of Eq. 7 cancel analytically (DESIGN.md 3).
     auto ks = st.ks.to(B.scalar_type());
     auto lambda = st.lambda.to(B.scalar_type());

@@ -166,12 +166,8 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   std::string stop_reason = "converged";
   int64_t iterations = 0;
   while (true) {
-    if (options.max_iterations() > 0 && iterations >= options.max_iterations()) {
-      stop_reason = "iterations";
-      break;
-    }
-    if (options.seconds() > 0 && elapsed() >= options.seconds()) {
-      stop_reason = "seconds";
+    if (const char* spent = budget_spent(options, iterations, elapsed())) {
+      stop_reason = spent;
       break;
     }
     w = weight_step(d, tables, w);

@@ -8,6 +8,12 @@ InitResult kmeans_start(const PreparedObservations& train, const BaselineOptions
   return initialise_basis(train, options.n_c(), options.f0(), InitOptions().seed(options.seed()));
 }
 
+const char* budget_spent(const BaselineOptions& options, int64_t iterations, double seconds) {
+  if (options.max_iterations() > 0 && iterations >= options.max_iterations()) return "iterations";
+  if (options.seconds() > 0 && seconds >= options.seconds()) return "seconds";
+  return nullptr;
+}
+
 const torch::Tensor& state_entry(const std::map<std::string, torch::Tensor>& state, const std::string& key,
                                  const std::string& who) {
   auto it = state.find(key);

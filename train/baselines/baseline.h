@@ -25,6 +25,10 @@ struct BaselineOptions {
   TORCH_ARG(std::function<void(const TracePoint&)>, on_iteration) = nullptr;
 };
 
+/// Why a baseline must stop after `iterations` iterations and `seconds` of fitting under options' caps
+/// ("iterations" or "seconds"), or nullptr while both allow another iteration.
+const char* budget_spent(const BaselineOptions& options, int64_t iterations, double seconds);
+
 struct InitResult;
 
 /// The k-means start every method shares (train/init.h, the same as DEN's): the per-point diffuse estimate,

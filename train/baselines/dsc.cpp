@@ -331,12 +331,8 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
       best_labels = labels;
     }
     if (!improved || std::abs(previous - mse) <= options.tolerance() * std::max(previous, 1e-300)) break;
-    if (options.max_iterations() > 0 && iterations >= options.max_iterations()) {
-      stop_reason = "iterations";
-      break;
-    }
-    if (options.seconds() > 0 && elapsed() >= options.seconds()) {
-      stop_reason = "seconds";
+    if (const char* spent = budget_spent(options, iterations, elapsed())) {
+      stop_reason = spent;
       break;
     }
     auto next = reassign(E, labels);
