@@ -21,6 +21,10 @@ find_package(PNG REQUIRED)
 find_package(OpenEXR 3 CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+# Meshes and visibility (den/scene): Debian's libtinygltf-dev (glTF 2.0, its implementation in libtinygltf.so)
+# and libembree-dev (Embree 3 ray queries). Private as well.
+find_package(TinyGLTF CONFIG REQUIRED)
+find_package(embree 3 CONFIG REQUIRED)
 
 file(GLOB DEN_SOURCES CONFIGURE_DEPENDS
   ${PROJECT_SOURCE_DIR}/den/*.cpp ${PROJECT_SOURCE_DIR}/den/*/*.cpp
@@ -46,7 +50,8 @@ target_include_directories(den PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # The imported target, not ${TORCH_LIBRARIES}: no absolute library path leaks into the exported targets.
 target_link_libraries(den PUBLIC torch nlohmann_json::nlohmann_json)
-target_link_libraries(den PRIVATE PNG::PNG OpenEXR::OpenEXR PkgConfig::MATIO ${CMAKE_DL_LIBS})
+target_link_libraries(den PRIVATE PNG::PNG OpenEXR::OpenEXR PkgConfig::MATIO TinyGLTF::TinyGLTF embree
+                      ${CMAKE_DL_LIBS})
 if(OpenMP_CXX_FOUND)
   target_link_libraries(den PRIVATE OpenMP::OpenMP_CXX)
 endif()

@@ -121,9 +121,12 @@ SquaredError train_batch(Den& model, const PreparedObservations& batch, const Tr
   return error;
 }
 
-/// One pass over the points in a random order: the batches' MSE as each was trained on.
+/// One pass over the points in a random order: the batches' MSE as each was trained on. Stops after the batch at
+/// which out_of_time() turns true (the time budget ends the pass, not only the run; *completed says which).
 double train_epoch(Den& model, const PreparedObservations& data, const TrainerOptions& options,
-                   torch::optim::Adam& optimiser, at::Generator& gen) {
+                   torch::optim::Adam& optimiser, at::Generator& gen, const std::function<bool()>& out_of_time,
+                   bool* completed) {
+  *completed = true;
   const int64_t n_p = data.n_p();
   auto order = torch::randperm(n_p, gen, torch::kInt64);
   double sse = 0;
@@ -134,6 +137,10 @@ double train_epoch(Den& model, const PreparedObservations& data, const TrainerOp
     if (e.n_values == 0) continue;
     sse += e.sse.item<double>() * static_cast<double>(e.n_values);
     values += e.n_values;
+    if (s + options.batch_size() < n_p && out_of_time()) {
+      *completed = false;
+      break;
+    }
   }
   return sse / static_cast<double>(std::max<int64_t>(1, values));
 }
@@ -146,9 +153,20 @@ bool on_plateau(const FitResult& result, const TrainerOptions& options) {
 }
 }  // namespace
 
-FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions& options,
+namespace {
+/// A multi-view capture sees each point in a fraction of the images: train on each point's valid observations
+/// only when that drops at least a quarter of the columns (the sums, and so the fit, are the same; DiLiGenT's
+/// directional rigs keep their layout).
+PreparedObservations training_layout(const PreparedObservations& data) {
+  const int64_t m_kept = data.mask.sum(1).max().item<int64_t>();
+  return 4 * m_kept <= 3 * data.m() ? data.compacted() : data;
+}
+}  // namespace
+
+FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOptions& options,
               const std::function<void(const EpochLog&)>& on_epoch) {
   check_options(options);
+  const PreparedObservations data = training_layout(data_in);
   auto gen = at::detail::createCPUGenerator(options.seed());
   const double table_scale = std::max(1e-6, model->svbrdf().ndf().detach().mean().item<double>());
   CheckpointMeta meta;
@@ -172,10 +190,11 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
     last_checkpoint_time = meta.seconds;
   };
 
+  auto out_of_time = [&] { return options.seconds() > 0 && elapsed() >= options.seconds(); };
   model->sync_dm();
   result.stop_reason = "epochs";
   for (int64_t epoch = meta.epoch + 1; epoch <= options.epochs(); ++epoch) {
-    if (options.seconds() > 0 && elapsed() >= options.seconds()) {
+    if (out_of_time()) {
       result.stop_reason = "seconds";
       break;
     }
@@ -183,7 +202,8 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
     log.epoch = epoch;
     // The epoch's loss: the batches' losses as they were trained on (a full pass afterwards would cost another
     // forward over all points; the final metrics are evaluated separately).
-    log.loss = train_epoch(model, data, options, *optimiser, gen);
+    bool completed = true;
+    log.loss = train_epoch(model, data, options, *optimiser, gen, out_of_time, &completed);
     TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
                 "; the last checkpoint (if any) is left as it was");
     log.psnr_db = psnr_from_mse(log.loss);
@@ -196,6 +216,10 @@ FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions
     const bool by_count = options.checkpoint_epochs() > 0 && epoch % options.checkpoint_epochs() == 0;
     const bool by_time = options.checkpoint_seconds() > 0 && log.seconds - last_checkpoint_time >= options.checkpoint_seconds();
     if (by_count || by_time) write_checkpoint();
+    if (!completed) {  // the budget ended this epoch part-way: it counts, and the run stops here
+      result.stop_reason = "seconds";
+      break;
+    }
     if (on_plateau(result, options)) {
       result.stop_reason = "plateau";
       break;

@@ -16,7 +16,8 @@ struct TrainerOptions {
   // 2 cores, the budget stopping the larger ones first.
   /// Total epochs of the run (a resumed run continues up to this count).
   TORCH_ARG(int64_t, epochs) = 200;
-  /// Wall-clock budget of training in seconds, over all resumed parts (0: none); checked after each epoch.
+  /// Wall-clock budget of training in seconds, over all resumed parts (0: none); checked after each batch, so the
+  /// last epoch may end part-way (it counts as an epoch: a resumed run starts the next one).
   TORCH_ARG(double, seconds) = 100.0;
   /// Stop when the training PSNR has not improved by plateau_min_db over this many epochs (0: never).
   TORCH_ARG(int64_t, plateau_epochs) = 0;

@@ -38,6 +38,11 @@ ObservationTerms ObservationTerms::select_images(const torch::Tensor& images) co
   return map_terms(*this, pick, pick);
 }
 
+ObservationTerms ObservationTerms::gather_observations(const torch::Tensor& order) const {
+  auto pick = [&](const torch::Tensor& x) { return x.gather(1, order).contiguous(); };
+  return map_terms(*this, pick, pick);
+}
+
 ObservationTerms ObservationTerms::to(torch::ScalarType dtype) const {
   return map_terms(*this, [](const torch::Tensor& x) { return x; },
                    [&](const torch::Tensor& x) { return x.to(dtype); });

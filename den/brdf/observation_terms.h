@@ -24,6 +24,8 @@ struct ObservationTerms {
   ObservationTerms select(const torch::Tensor& points) const;
   /// The terms of the images in `images` (int64 [k], along dim 1).
   ObservationTerms select_images(const torch::Tensor& images) const;
+  /// Per point, the observations `order` [n_p, m'] (int64 indices along dim 1, one row per point).
+  ObservationTerms gather_observations(const torch::Tensor& order) const;
   /// The floating terms in `dtype` (the lookups' indices stay int64).
   ObservationTerms to(torch::ScalarType dtype) const;
 };

@@ -2,6 +2,8 @@
 
 #include <den/util/checks.h>
 
+#include <functional>
+
 namespace den {
 
 void validate(const Observations& obs, const std::string& source) {
@@ -29,20 +31,39 @@ void validate(const Observations& obs, const std::string& source) {
                   obs.M.size(1) == m,
               s, "M has shape ", shape_string(obs.M), " and dtype ",
               obs.M.defined() ? c10::toString(obs.M.scalar_type()) : "none", "; expected bool [", n_p, ", ", m, "]");
+  if (obs.V.defined()) {
+    check_finite(obs.V, (s + "V").c_str());
+    check_shape(obs.V, (s + "V").c_str(), {n_p, m}, "[n_p, m]");
+    check_same_dtype(obs.I, (s + "I").c_str(), obs.V, "V");
+    TORCH_CHECK(((obs.V >= 0) & (obs.V <= 1)).all().item<bool>(), s, "V holds values outside [0, 1]; expected the ",
+                "light's visibility fraction");
+  }
 }
 
 int64_t PreparedObservations::n_values() const { return mask.sum().item<int64_t>() * channels(); }
 
-PreparedObservations PreparedObservations::select(const torch::Tensor& points) const {
+namespace {
+using TensorMap = std::function<torch::Tensor(const torch::Tensor&)>;
+
+/// `p` with its per-observation tensors mapped: `per_point` for the [n_p, m] ones (the mask included),
+/// `per_value` for the [n_p, m, K] ones; the terms as given.
+PreparedObservations map_observations(const PreparedObservations& p, ObservationTerms terms,
+                                      const TensorMap& per_point, const TensorMap& per_value) {
   PreparedObservations out;
-  out.terms = terms.select(points);
-  out.cosines = cosines.index_select(0, points);
-  out.target = target.index_select(0, points);
-  out.radiance = radiance.index_select(0, points);
-  out.rho_obs = rho_obs.index_select(0, points);
-  out.dm_weight = dm_weight.index_select(0, points);
-  out.mask = mask.index_select(0, points);
+  out.terms = std::move(terms);
+  out.cosines = per_value(p.cosines);
+  out.target = per_value(p.target);
+  out.radiance = per_value(p.radiance);
+  out.rho_obs = per_value(p.rho_obs);
+  out.dm_weight = per_point(p.dm_weight);
+  out.mask = per_point(p.mask);
   return out;
+}
+}  // namespace
+
+PreparedObservations PreparedObservations::select(const torch::Tensor& points) const {
+  auto pick = [&](const torch::Tensor& t) { return t.index_select(0, points); };
+  return map_observations(*this, terms.select(points), pick, pick);
 }
 
 PreparedObservations PreparedObservations::select_images(const std::vector<int64_t>& images) const {
@@ -50,28 +71,25 @@ PreparedObservations PreparedObservations::select_images(const std::vector<int64
     TORCH_CHECK(j >= 0 && j < m(), "select_images: image ", j, " is outside [0, ", m(), ")");
   const auto idx = torch::tensor(images, torch::kInt64);
   auto pick = [&](const torch::Tensor& t) { return t.index_select(1, idx).contiguous(); };
-  PreparedObservations out;
-  out.terms = terms.select_images(idx);
-  out.cosines = pick(cosines);
-  out.target = pick(target);
-  out.radiance = pick(radiance);
-  out.rho_obs = pick(rho_obs);
-  out.dm_weight = pick(dm_weight);
-  out.mask = pick(mask);
-  return out;
+  return map_observations(*this, terms.select_images(idx), pick, pick);
+}
+
+PreparedObservations PreparedObservations::compacted() const {
+  // A stable sort of ~M puts each row's valid observations first, in their original order.
+  auto order = std::get<1>(torch::sort((~mask).to(torch::kUInt8), /*stable=*/true, /*dim=*/1, /*descending=*/false));
+  const int64_t m_kept = std::max<int64_t>(1, mask.sum(1).max().item<int64_t>());
+  order = order.narrow(1, 0, m_kept).contiguous();
+  auto pick = [&](const torch::Tensor& t) { return t.gather(1, order).contiguous(); };
+  auto pick3 = [&](const torch::Tensor& t) {
+    return t.gather(1, order.unsqueeze(2).expand({-1, -1, t.size(2)})).contiguous();
+  };
+  return map_observations(*this, terms.gather_observations(order), pick, pick3);
 }
 
 PreparedObservations PreparedObservations::to(torch::ScalarType dtype) const {
   if (dtype == this->dtype()) return *this;
-  PreparedObservations out;
-  out.terms = terms.to(dtype);
-  out.cosines = cosines.to(dtype);
-  out.target = target.to(dtype);
-  out.radiance = radiance.to(dtype);
-  out.rho_obs = rho_obs.to(dtype);
-  out.dm_weight = dm_weight.to(dtype);
-  out.mask = mask;
-  return out;
+  auto convert = [&](const torch::Tensor& t) { return t.scalar_type() == torch::kBool ? t : t.to(dtype); };
+  return map_observations(*this, terms.to(dtype), convert, convert);
 }
 
 PreparedObservations prepare(const Observations& obs, const BrdfOptions& options, const std::string& source) {
@@ -83,6 +101,7 @@ PreparedObservations prepare(const Observations& obs, const BrdfOptions& options
   auto Mf = obs.M.to(obs.I.scalar_type()).unsqueeze(-1);
   auto cos_i = obs.P.select(2, 0).clamp(0.0, 1.0).unsqueeze(-1);
   auto L = obs.L.expand_as(obs.I);
+  if (obs.V.defined()) L = L * obs.V.unsqueeze(-1);  // a shadowed light is a dimmer light (DESIGN.md 9)
   p.target = (obs.I * Mf).contiguous();
   p.radiance = (L * cos_i * Mf).contiguous();
   auto Lcos = L * cos_i;

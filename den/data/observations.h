@@ -14,6 +14,9 @@ struct Observations {
   torch::Tensor P;  ///< [n_p, m, 4] cosines (i.n, o.n, h.n, i.h), or [n_p, m, 1] (i.n) when co-located
   torch::Tensor L;  ///< [n_p, m, C] irradiance (broadcastable to I's shape)
   torch::Tensor M;  ///< [n_p, m] bool: observation valid
+  /// [n_p, m] the light's visibility from the point, in [0, 1], same dtype as I (DESIGN.md 9: I^ = V rho L (i.n));
+  /// undefined: 1 everywhere (no geometry to cast shadows). A factor of the radiance, never trained.
+  torch::Tensor V;
 
   int64_t n_p() const { return I.size(0); }
   int64_t m() const { return I.size(1); }
@@ -29,9 +32,9 @@ struct PreparedObservations {
   ObservationTerms terms;
   torch::Tensor cosines;    ///< [n_p, m, 4] or [n_p, m, 1]: P clamped to [0, 1] (the parametric baselines' input)
   torch::Tensor target;     ///< [n_p, m, C]: I, zero where masked
-  torch::Tensor radiance;   ///< [n_p, m, C]: L (i.n) M, the factor from reflectance to pixel
-  torch::Tensor rho_obs;    ///< [n_p, m, C]: observed reflectance I / (L (i.n)), zero where dm_weight is 0
-  torch::Tensor dm_weight;  ///< [n_p, m]: M (h.n) where rho_obs is meaningful, else 0 (DM's w)
+  torch::Tensor radiance;   ///< [n_p, m, C]: V L (i.n) M, the factor from reflectance to pixel
+  torch::Tensor rho_obs;    ///< [n_p, m, C]: observed reflectance I / (V L (i.n)), zero where dm_weight is 0
+  torch::Tensor dm_weight;  ///< [n_p, m]: M (h.n) where rho_obs is meaningful (V > 0 among it), else 0 (DM's w)
   torch::Tensor mask;       ///< [n_p, m] bool: M
 
   int64_t n_p() const { return target.size(0); }
@@ -43,6 +46,11 @@ struct PreparedObservations {
   PreparedObservations select(const torch::Tensor& points) const;
   /// The observations of the images in `images` (0-based, along dim 1), e.g. a training or held-out split.
   PreparedObservations select_images(const std::vector<int64_t>& images) const;
+  /// The same observations with each point's valid ones first and the columns no point needs dropped:
+  /// m' = the largest valid count of a point. Column j then no longer means image j (per-image metrics need the
+  /// original), but every per-point sum is unchanged: what training reads when most observations are masked
+  /// (a multi-view capture sees each texel in a fraction of the views), at m' / m of the cost.
+  PreparedObservations compacted() const;
   /// The same observations in another floating dtype (masks and lookup indices unchanged).
   PreparedObservations to(torch::ScalarType dtype) const;
   torch::ScalarType dtype() const { return target.scalar_type(); }

@@ -25,7 +25,8 @@ struct FitArgs {
   uint64_t seed = kTrain.seed();
   bool resume = kRun.resume(), json = false, no_progress = !kRun.progress(), no_shadowing = !kBrdf.shadowing(),
        no_fresnel = !kBrdf.fresnel(), exact_shadowing = kRun.exact_shadowing(), general_model = kRun.general_model();
-  int64_t checkpoint_epochs = kTrain.checkpoint_epochs();
+  int64_t checkpoint_epochs = kTrain.checkpoint_epochs(), texture_size = kRun.texture_size();
+  bool no_visibility = !kRun.visibility();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
 };
 int64_t parse_nc(const std::string& text) {
@@ -72,6 +73,8 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .dtype(a->dtype == "float64" ? torch::kFloat64 : torch::kFloat32)
                      .normal_noise_deg(a->normal_noise)
                      .general_model(a->general_model)
+                     .texture_size(a->texture_size)
+                     .visibility(!a->no_visibility)
                      .trainer(trainer)
                      .resume(a->resume)
                      .progress(!a->no_progress);
@@ -95,7 +98,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--method", a->method, "den, rden (random start), or a baseline: io, dsc, acls")
       ->check(CLI::IsMember(fit_methods()));
   cmd->add_option("--data", a->data,
-                  "DiLiGenT folder (default: the built-in synthetic capture; builtin:colocated: its flash rig)");
+                  "DiLiGenT folder, or a scene.json of a mesh capture (default: the built-in synthetic capture; builtin:colocated: its flash rig)");
   cmd->add_option("--out", a->out, "output folder: metrics.json, checkpoint, basis tables, weight map, images");
   cmd->add_option("--nc", a->n_c,
                   "number of basis BRDFs, or auto: sweep n_c on the held-out images and keep the smallest within "
@@ -131,6 +134,10 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--normal-noise", a->normal_noise,
                   "perturb the normals' polar angles by uniform noise of this amplitude (degrees) before fitting")
       ->check(CLI::Range(0.0, 89.0));
+  cmd->add_option("--texture-size", a->texture_size, "scene.json captures: texels per side of the UV atlas")
+      ->check(CLI::Range(1, 16384));
+  cmd->add_flag("--no-visibility", a->no_visibility,
+                "scene.json captures: no ray-traced visibility (measures what it is worth)");
   cmd->add_option("--checkpoint-epochs", a->checkpoint_epochs, "checkpoint every N epochs (0: not by count)");
   cmd->add_option("--checkpoint-seconds", a->checkpoint_seconds, "checkpoint every S seconds (0: not by time)");
   cmd->add_flag("--resume", a->resume, "continue from the checkpoint in --out");

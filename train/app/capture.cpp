@@ -3,6 +3,7 @@
 #include <den/data/diligent.h>
 #include <den/data/geometry.h>
 #include <den/data/synthetic.h>
+#include <den/train/app/scene_capture.h>
 
 #include <algorithm>
 
@@ -35,6 +36,7 @@ Capture load_capture(const std::string& data, const CaptureOptions& options) {
     for (int64_t j = 0; j < s.obs.m(); ++j) c.image_names.push_back("light" + std::to_string(j));
     return c;
   }
+  if (data.size() > 5 && data.substr(data.size() - 5) == ".json") return load_scene_capture(data, options);
   auto d = load_diligent(data, DiligentOptions().drop_first(options.drop_first()).brdf(options.brdf()));
   c.name = d.name;
   c.source = data;
@@ -91,6 +93,7 @@ Capture with_dtype(const Capture& capture, torch::ScalarType dtype) {
   c.obs.I = capture.obs.I.to(dtype);
   c.obs.P = capture.obs.P.to(dtype);
   c.obs.L = capture.obs.L.to(dtype);
+  if (capture.obs.V.defined()) c.obs.V = capture.obs.V.to(dtype);
   return c;
 }
 
@@ -112,8 +115,10 @@ std::vector<int64_t> other_images(int64_t m, const std::vector<int64_t>& images)
 Observations select_images(const Observations& obs, const std::vector<int64_t>& images) {
   auto idx = torch::tensor(images, torch::kInt64);
   auto L = obs.L.dim() == 3 && obs.L.size(1) == obs.m() ? obs.L.index_select(1, idx) : obs.L;
-  return {obs.I.index_select(1, idx).contiguous(), obs.P.index_select(1, idx).contiguous(), L.contiguous(),
-          obs.M.index_select(1, idx).contiguous()};
+  Observations out{obs.I.index_select(1, idx).contiguous(), obs.P.index_select(1, idx).contiguous(), L.contiguous(),
+                   obs.M.index_select(1, idx).contiguous()};
+  if (obs.V.defined()) out.V = obs.V.index_select(1, idx).contiguous();
+  return out;
 }
 
 }  // namespace den

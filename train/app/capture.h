@@ -4,6 +4,8 @@
 // and held-out images.
 #include <den/data/observations.h>
 
+#include <nlohmann/json.hpp>
+
 #include <string>
 #include <vector>
 
@@ -24,6 +26,13 @@ struct Capture {
   /// normals and [m, 3] unit directions to the lights; undefined for a co-located capture.
   torch::Tensor normals, light_dirs;
   torch::Tensor saturated;       ///< [n_p, m] bool: observations masked as saturated (undefined: none)
+  /// Texture-space captures (scene.json): height = width = the atlas size and pixel_index the texel; `report`
+  /// says what gathering found (covered, dropped and overlapping texels, rays, seconds).
+  nlohmann::json report;
+  /// den synth's ground truth, when the scene names one: the true material weights of each point [n_p, K]
+  /// (float64), each material's NDF [K, n_theta] (normalised, integral D cos = 1) at ndf_theta [n_theta] radians.
+  torch::Tensor material_weights, material_ndfs, ndf_theta;
+  std::vector<std::string> material_names;
 };
 
 struct CaptureOptions {
@@ -32,10 +41,14 @@ struct CaptureOptions {
   TORCH_ARG(int64_t, drop_first) = 0;
   TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
   TORCH_ARG(uint64_t, seed) = 0;
+  /// scene.json captures: atlas size and ray-traced visibility (den/scene/gather.h).
+  TORCH_ARG(int64_t, texture_size) = 512;
+  TORCH_ARG(bool, visibility) = true;
 };
 
 /// `data` empty (or "builtin"): the built-in synthetic capture (seeded); "builtin:colocated": the same
-/// materials under a co-located (flash) rig; otherwise a DiLiGenT folder.
+/// materials under a co-located (flash) rig; a path ending in .json: a scene.json capture of a mesh, gathered in
+/// texture space (train/app/scene_capture.h); otherwise a DiLiGenT folder.
 Capture load_capture(const std::string& data, const CaptureOptions& options);
 
 /// The capture with every normal's polar angle (from the view axis) perturbed by uniform noise in

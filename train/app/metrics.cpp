@@ -2,6 +2,7 @@
 
 #include <den/modules/loss.h>
 #include <den/train/app/ground_truth.h>
+#include <den/train/app/material_truth.h>
 
 #include <algorithm>
 #include <cmath>
@@ -72,6 +73,17 @@ nlohmann::json fit_metrics(const FittedSvbrdf& fit, const CaptureSplit& s, const
   j["per_image"] = std::move(per_image);
   auto truth = ground_truth_metrics(fit, c);
   if (!truth.is_null()) j["ground_truth"] = truth;
+  auto materials = material_metrics(fit, c);
+  if (!materials.is_null()) {
+    j["material_accuracy"] = materials["material_accuracy"];
+    j["ndf_rel_err"] = materials["ndf_rel_err"];
+    j["ground_truth_materials"] = materials;
+  }
+  if (!c.report.is_null()) {
+    auto report = c.report;
+    report.erase("under_observed_texel_list");  // the list goes to capture.json
+    j["capture"] = report;
+  }
   return j;
 }
 

@@ -32,6 +32,15 @@ void write_weight_map(const fs::path& dir, const FittedSvbrdf& fit, const Captur
   auto mask = torch::ones({z.size(0), 1});
   names.push_back("mask");
   write_exr((dir / "weights.exr").string(), to_image(c, torch::cat({z, mask}, 1)), names);
+  // The diffuse albedo of each point, sum_c z_c k_d,c (tabulated fits: B*'s last row), as a k_d texture.
+  auto state = fit.state();
+  if (!state.count("B")) return;
+  const auto& B = state.at("B");
+  auto kd = torch::matmul(z.to(torch::kFloat64), B.select(0, B.size(0) - 1).to(torch::kFloat64));  // [n_p, C]
+  std::vector<std::string> kd_names = kd.size(1) == 3 ? std::vector<std::string>{"R", "G", "B"}
+                                                      : std::vector<std::string>{"Y"};
+  kd_names.push_back("A");
+  write_exr((dir / "albedo.exr").string(), to_image(c, torch::cat({kd, mask.to(torch::kFloat64)}, 1)), kd_names);
 }
 }  // namespace
 

@@ -39,7 +39,8 @@ nlohmann::json model_json(const RunOptions& o, const Capture& c, const std::stri
           {"fresnel", b.fresnel()}, {"colocated", b.colocated()}, {"f0", c.f0},
           {"test_stride", o.test_stride()}, {"drop_first", o.drop_first()}, {"seed", o.trainer().seed()},
           {"dtype", dtype_name(o.dtype())}, {"exact_shadowing", o.exact_shadowing()},
-          {"normal_noise_deg", o.normal_noise_deg()}, {"general_model", o.general_model()}};
+          {"normal_noise_deg", o.normal_noise_deg()}, {"general_model", o.general_model()},
+          {"texture_size", o.texture_size()}, {"visibility", o.visibility()}};
 }
 
 Den make_model(int64_t n_c, const Capture& c, uint64_t seed, bool exact_shadowing, torch::ScalarType dtype) {
@@ -141,6 +142,7 @@ void write_outputs(const fs::path& out, const RunOptions& o, const PreparedCaptu
   write_basis(out, fit);
   write_images(out, fit, pc.capture, pc.split);
   write_trace(out / "trace.csv", fit);
+  if (!pc.capture.report.is_null()) write_text(out / "capture.json", pc.capture.report.dump(1));
   write_text(out / "metrics.json", metrics.dump(1));
 }
 
@@ -151,7 +153,10 @@ RunOptions resolved(const RunOptions& options, const Capture& capture) {
   if (o.method() == "rden") o.init(InitMethod::Random);
   if (o.method() == "den" && o.init() == InitMethod::Random) o.method("rden");
   // ACLS: Alldrin et al.'s 3 bases (DiLiGenT's own ACLS fits); the others: the capture's known count, else 9.
-  if (o.n_c() <= 0) o.n_c(o.method() == "acls" ? 3 : capture.z_true.defined() ? capture.z_true.size(1) : 9);
+  const int64_t known = capture.z_true.defined()            ? capture.z_true.size(1)
+                        : capture.material_weights.defined() ? capture.material_weights.size(1)
+                                                             : 0;
+  if (o.n_c() <= 0) o.n_c(o.method() == "acls" ? 3 : known > 0 ? known : 9);
   return o;
 }
 }  // namespace
@@ -163,7 +168,12 @@ const std::vector<std::string>& fit_methods() {
 
 PreparedCapture load_prepared_capture(const RunOptions& o) {
   auto loaded =
-      load_capture(o.data(), CaptureOptions().drop_first(o.drop_first()).brdf(o.brdf()).seed(o.trainer().seed()));
+      load_capture(o.data(), CaptureOptions()
+                                 .drop_first(o.drop_first())
+                                 .brdf(o.brdf())
+                                 .seed(o.trainer().seed())
+                                 .texture_size(o.texture_size())
+                                 .visibility(o.visibility()));
   PreparedCapture pc;
   pc.capture = adjust_capture(std::move(loaded), o.dtype(), o.normal_noise_deg(), o.general_model(),
                               o.trainer().seed());
@@ -240,7 +250,13 @@ nlohmann::json run_eval(const std::string& model_dir, const std::string& data) {
   const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
   PreparedCapture pc;
   pc.capture = adjust_capture(
-      load_capture(path, CaptureOptions().drop_first(m.at("drop_first")).brdf(brdf).seed(m.at("seed"))), dtype,
+      load_capture(path, CaptureOptions()
+                             .drop_first(m.at("drop_first"))
+                             .brdf(brdf)
+                             .seed(m.at("seed"))
+                             .texture_size(m.value("texture_size", CaptureOptions().texture_size()))
+                             .visibility(m.value("visibility", true))),
+      dtype,
       m.value("normal_noise_deg", 0.0), m.value("general_model", false), m.at("seed"));
   TORCH_CHECK(pc.capture.obs.channels() == m.at("channels").get<int64_t>(), "den eval: ", path, " has ",
               pc.capture.obs.channels(), " channels; the model was fitted to ", m.at("channels").get<int64_t>());

@@ -14,11 +14,13 @@ namespace den {
 
 struct RunOptions {
   RunOptions() = default;
-  TORCH_ARG(std::string, data) = "";     ///< DiLiGenT folder; "" = built-in synthetic capture
+  /// DiLiGenT folder, a scene.json of a mesh capture, or "" = built-in synthetic capture.
+  TORCH_ARG(std::string, data) = "";
   TORCH_ARG(std::string, out) = "";      ///< output folder ("" = write nothing)
   /// "den" (k-means start), "rden" (random start), or a baseline: "io", "dsc", "acls".
   TORCH_ARG(std::string, method) = "den";
-  /// Number of bases; 0: ACLS 3, else the capture's known number (the synthetic sphere's 3), else 9.
+  /// Number of bases; 0: ACLS 3, else the capture's known number (the synthetic sphere's 3, a den synth
+  /// capture's materials), else 9.
   TORCH_ARG(int64_t, n_c) = 0;
   TORCH_ARG(InitMethod, init) = InitMethod::KMeans;
   TORCH_ARG(int64_t, test_stride) = 8;   ///< every test_stride-th image held out (0: none)
@@ -36,6 +38,10 @@ struct RunOptions {
   TORCH_ARG(double, normal_noise_deg) = 0.0;
   /// A co-located capture fitted with the general model (expand_colocated): the trade table's baseline row.
   TORCH_ARG(bool, general_model) = false;
+  /// scene.json captures: the texture atlas is texture_size x texture_size texels.
+  TORCH_ARG(int64_t, texture_size) = CaptureOptions().texture_size();
+  /// scene.json captures: Embree visibility (camera and light); off only to measure what it is worth.
+  TORCH_ARG(bool, visibility) = true;
   TORCH_ARG(bool, resume) = false;
   TORCH_ARG(bool, progress) = true;
 };

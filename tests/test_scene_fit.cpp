@@ -1,0 +1,72 @@
+// The 3D round trip at test scale: den synth renders Suzanne with three materials (one RGL measured) from a
+// sphere of co-located flash views, den fit gathers it in texture space and fits it, and the result is held
+// against the ground truth. The full-scale figures (512^2 texture, 64 views, 100 s) are in the README; the bounds
+// here are what this smaller capture reaches, with a margin (measured: see each assertion).
+#include "test_support.h"
+
+#include <den/synth/synth.h>
+#include <den/train/app/run.h>
+
+#include <filesystem>
+
+namespace {
+
+const std::string kShared = DEN_SHARED_DIR;
+
+std::string suzanne() { return kShared + "/data/gltf/Suzanne/Suzanne.gltf"; }
+std::string paper_white() { return kShared + "/data/rgl/paper_white_rgb.bsdf"; }
+
+#define SKIP_WITHOUT_SHARED_DATA()                                                                       \
+  if (!std::filesystem::exists(suzanne()) || !std::filesystem::exists(paper_white()))                    \
+  GTEST_SKIP() << "shared data not found (" << suzanne() << ", " << paper_white()                         \
+               << "): the 3D round trip needs a glTF mesh and an RGL material"
+
+nlohmann::json synth_and_fit(const den::test::TempDir& dir, den::RigLights lights, bool visibility) {
+  den::synthesise(den::SynthOptions()
+                      .mesh(suzanne())
+                      .materials({paper_white(), "red-plastic", "gold-metal"})
+                      .views(40)
+                      .lights(lights)
+                      .image_size(192)
+                      .texture_size(96)
+                      .border_width(0.05)  // about 5 texels at this size, as 0.015 is 8 texels at 512
+                      .out(dir.file("capture")));
+  auto j = den::run_fit(den::RunOptions()
+                          .data(dir.file("capture/scene.json"))
+                          .texture_size(96)
+                          .visibility(visibility)
+                          .trainer(den::TrainerOptions().epochs(150).seconds(0))
+                          .progress(false));
+  std::cout << "round trip: psnr " << j.at("psnr_db") << " dB, held out " << j.at("psnr_test_db")
+            << " dB, material_accuracy " << j.at("material_accuracy") << ", ndf_rel_err " << j.at("ndf_rel_err")
+            << ", " << j.at("n_points") << " texels, " << j.at("seconds") << " s\n";
+  return j;
+}
+
+TEST(SceneFit, ColocatedSuzanneRecoversItsMaterials) {
+  SKIP_WITHOUT_SHARED_DATA();
+  den::test::TempDir dir;
+  const auto j = synth_and_fit(dir, den::RigLights::Colocated, true);
+  EXPECT_EQ(j.at("n_c"), 3);  // the capture's known number of materials
+  EXPECT_TRUE(j.at("capture").at("under_observed_texels").get<int64_t>() < j.at("capture").at("covered_texels").get<int64_t>() / 4);
+  // Measured 2026-12-15: 35.6 dB training, 38.2 dB held out, material_accuracy 0.924, ndf_rel_err 0.87.
+  EXPECT_GE(j.at("psnr_db").get<double>(), 34.0);
+  EXPECT_GE(j.at("psnr_test_db").get<double>(), 34.0);
+  EXPECT_GE(j.at("material_accuracy").get<double>(), 0.9);
+  EXPECT_LE(j.at("ndf_rel_err").get<double>(), 1.0);
+}
+
+TEST(SceneFit, PointLightsOffTheCameraUseTheGeneralModelAndShadowRays) {
+  SKIP_WITHOUT_SHARED_DATA();
+  den::test::TempDir dir;
+  const auto j = synth_and_fit(dir, den::RigLights::Point, true);
+  EXPECT_GT(j.at("capture").at("shadow_rays").get<int64_t>(), 0);
+  // Measured 2026-12-15: 35.9 dB training, 41.6 dB held out, material_accuracy 0.921, ndf_rel_err 0.81.
+  EXPECT_FALSE(j.at("fresnel").is_null());
+  EXPECT_GE(j.at("psnr_db").get<double>(), 34.0);
+  EXPECT_GE(j.at("psnr_test_db").get<double>(), 34.0);
+  EXPECT_GE(j.at("material_accuracy").get<double>(), 0.9);
+  EXPECT_LE(j.at("ndf_rel_err").get<double>(), 1.0);
+}
+
+}  // namespace
