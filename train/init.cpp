@@ -60,15 +60,22 @@ InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, doubl
   auto rho = prep.rho_obs.to(torch::kFloat64);                    // [n_p, m, C]
   auto valid = (prep.dm_weight > 0);                              // observations with a meaningful rho~
   // Diffuse: a low quantile of each point's valid reflectance (invalid ones pushed above every valid value).
+  const auto& for_diffuse = valid;
   auto big = torch::full_like(rho, std::numeric_limits<double>::max());
-  auto masked = torch::where(valid.unsqueeze(-1), rho, big);
+  auto masked = torch::where(for_diffuse.unsqueeze(-1), rho, big);
   auto sorted = std::get<0>(masked.sort(1));
-  auto count = valid.sum(1);                                      // [n_p]
+  auto count = for_diffuse.sum(1);                                // [n_p]
   auto q_index = (count.to(torch::kFloat64) - 1).clamp_min(0) * options.diffuse_quantile();
   auto idx = q_index.round().to(torch::kInt64).view({n_p, 1, 1}).expand({n_p, 1, C});
   auto low = sorted.gather(1, idx).squeeze(1);
   low = torch::where(count.unsqueeze(1) > 0, low, torch::zeros_like(low));
   r.diffuse = (low * M_PI).clamp_min(0.0);                          // k_d = pi rho_d
+  // k-means means are pulled by outliers (a point whose every observation is an artefact: seen only where a
+  // bilinear sample mixes in a highlight or a lit neighbour); cap each channel at the points' 99.5th percentile.
+  if (n_p >= 200) {
+    auto cap = std::get<0>(r.diffuse.sort(0)).select(0, static_cast<int64_t>(0.995 * static_cast<double>(n_p - 1)));
+    r.diffuse = torch::minimum(r.diffuse, cap.unsqueeze(0));
+  }
 
   auto B = torch::zeros({n_s + 1, n_c, C}, torch::kFloat64);
   if (options.method() == InitMethod::Random) {

@@ -21,6 +21,9 @@ class RglMaterial {
   /// Mitsuba's eval returns f_r cos(theta_o) (the stored rgb times D / (4 sigma(i))); this divides the cosine
   /// out, so near the horizon f_r grows as 1 / cos(theta_o) wherever the measured f_r cos(theta_o) does not
   /// vanish. The measured rgb is used as stored: a few samples are slightly negative (noise).
+  /// The data are conditioned on wi (Mitsuba's si.wi, the direction towards the viewer in a renderer, the
+  /// gonioreflectometer's tabulated incidence): call eval(camera, light) for f_r, as den synth does, so the
+  /// 1 / cos division applies to the light's cosine, which the renderer multiplies back in (bounded product).
   torch::Tensor eval(const torch::Tensor& wi, const torch::Tensor& wo) const;
 
   /// The measured microfacet distribution D(theta_h) (1/sr, normalised as in the file: the integral of
