@@ -184,13 +184,9 @@ TEST(Gather, OccludedTexelsAreNotSeenAndShadowedOnesNotLit) {
 }
 
 void expect_gather_error(const std::string& scene_path, const std::vector<std::string>& parts) {
-  try {
-    den::gather_scene(den::read_scene(scene_path), den::GatherOptions().texture_size(16).min_observations(1));
-    ADD_FAILURE() << "no error for " << scene_path;
-  } catch (const c10::Error& e) {
-    const std::string msg = e.what_without_backtrace();
-    for (const auto& p : parts) EXPECT_NE(msg.find(p), std::string::npos) << "lacks '" << p << "': " << msg;
-  }
+  den::test::expect_error_with(
+      [&] { den::gather_scene(den::read_scene(scene_path), den::GatherOptions().texture_size(16).min_observations(1)); },
+      parts);
 }
 
 TEST(Gather, BadImagesAndCamerasNameTheFileAndField) {

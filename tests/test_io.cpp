@@ -21,17 +21,7 @@ namespace fs = std::filesystem;
 
 using TempDir = den::test::TempDir;
 using den::test::write_text;
-
-// f() throws c10::Error whose message contains every one of `parts`.
-void expect_error_with(const std::function<void()>& f, const std::vector<std::string>& parts) {
-  try {
-    f();
-    ADD_FAILURE() << "expected a c10::Error";
-  } catch (const c10::Error& e) {
-    const std::string msg = e.what_without_backtrace();
-    for (const auto& p : parts) EXPECT_NE(msg.find(p), std::string::npos) << "message lacks '" << p << "': " << msg;
-  }
-}
+using den::test::expect_error_with;
 
 torch::Tensor random_image(int64_t h, int64_t w, int64_t c, uint64_t seed) {
   torch::manual_seed(seed);

@@ -121,15 +121,7 @@ TEST(RaySceneSelfIntersection, ConvexMeshAtlasSeesAlongItsNormals) {
 
 TEST(RaySceneErrors, ShapesAndDtypesAreNamed) {
   const den::RayScene scene(cube());
-  auto expect_message = [](const std::function<void()>& f, const std::vector<std::string>& parts) {
-    try {
-      f();
-      ADD_FAILURE() << "expected a c10::Error";
-    } catch (const c10::Error& e) {
-      const std::string msg = e.what_without_backtrace();
-      for (const auto& p : parts) EXPECT_NE(msg.find(p), std::string::npos) << "lacks '" << p << "': " << msg;
-    }
-  };
+  const auto& expect_message = den::test::expect_error_with;
   const auto o = torch::zeros({4, 3}), d = rows({0, 0, 1}).expand({4, 3}).contiguous();
   const auto t = torch::ones({4});
   expect_message([&] { scene.occluded(o.to(torch::kDouble), d, t); }, {"origins", "float32"});

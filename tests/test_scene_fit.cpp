@@ -48,6 +48,8 @@ TEST(SceneFit, ColocatedSuzanneRecoversItsMaterials) {
   den::test::TempDir dir;
   const auto j = synth_and_fit(dir, den::RigLights::Colocated, true);
   EXPECT_EQ(j.at("n_c"), 3);  // the capture's known number of materials
+  EXPECT_FALSE(j.at("fresnel").get<bool>());  // co-located: the reduced model folds F0 into the NDF
+  EXPECT_EQ(j.at("capture").at("shadow_rays").get<int64_t>(), 0);  // the flash lights what the camera sees
   EXPECT_TRUE(j.at("capture").at("under_observed_texels").get<int64_t>() < j.at("capture").at("covered_texels").get<int64_t>() / 4);
   // Measured 2026-12-15: 35.6 dB training, 38.2 dB held out, material_accuracy 0.924, ndf_rel_err 0.87.
   EXPECT_GE(j.at("psnr_db").get<double>(), 34.0);
@@ -62,7 +64,7 @@ TEST(SceneFit, PointLightsOffTheCameraUseTheGeneralModelAndShadowRays) {
   const auto j = synth_and_fit(dir, den::RigLights::Point, true);
   EXPECT_GT(j.at("capture").at("shadow_rays").get<int64_t>(), 0);
   // Measured 2026-12-15: 35.9 dB training, 41.6 dB held out, material_accuracy 0.921, ndf_rel_err 0.81.
-  EXPECT_FALSE(j.at("fresnel").is_null());
+  EXPECT_TRUE(j.at("fresnel").get<bool>());  // the general model: point lights off the camera show Fresnel
   EXPECT_GE(j.at("psnr_db").get<double>(), 34.0);
   EXPECT_GE(j.at("psnr_test_db").get<double>(), 34.0);
   EXPECT_GE(j.at("material_accuracy").get<double>(), 0.9);

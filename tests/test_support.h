@@ -7,7 +7,9 @@
 #include <atomic>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <string>
+#include <vector>
 #include <system_error>
 #include <unistd.h>
 
@@ -40,6 +42,17 @@ struct TempDir {
 inline den::PreparedObservations prepared(const den::Observations& obs, den::BrdfOptions options = den::BrdfOptions()) {
   if (obs.P.size(2) == 1) options.colocated(true).fresnel(false);
   return den::prepare(obs, options, "test");
+}
+
+/// f() throws c10::Error whose message contains every one of `parts`.
+inline void expect_error_with(const std::function<void()>& f, const std::vector<std::string>& parts) {
+  try {
+    f();
+    ADD_FAILURE() << "expected a c10::Error";
+  } catch (const c10::Error& e) {
+    const std::string msg = e.what_without_backtrace();
+    for (const auto& p : parts) EXPECT_NE(msg.find(p), std::string::npos) << "message lacks '" << p << "': " << msg;
+  }
 }
 
 inline void write_text(const std::string& path, const std::string& text) {

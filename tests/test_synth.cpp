@@ -1,9 +1,11 @@
 // den synth: the material layout, the analytic and measured materials, the rig, the renderer against closed-form
 // pixels and a shadow, and a whole small capture written and read back (../shared's Suzanne; skipped without it).
+#include "gltf_test_support.h"
 #include "test_support.h"
 
 #include <den/io/exr.h>
 #include <den/io/png.h>
+#include <den/scene/atlas.h>
 #include <den/scene/scene_description.h>
 #include <den/synth/ground_truth.h>
 #include <den/synth/layout.h>
@@ -11,7 +13,6 @@
 #include <den/synth/render.h>
 #include <den/synth/rig.h>
 #include <den/synth/synth.h>
-#include <den/scene/uv_wrap.h>
 
 #include <nlohmann/json.hpp>
 
@@ -40,20 +41,6 @@ struct Quad {
   double x0, x1, y0, y1, z;
   bool up = true;  // front face (counter-clockwise) towards +z, else towards -z
 };
-
-std::string to_base64(const std::vector<uint8_t>& bytes) {
-  static const char* digits = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string text;
-  uint32_t acc = 0;
-  int bits = 0;
-  for (uint8_t b : bytes) {
-    acc = (acc << 8) | b;
-    for (bits += 8; bits >= 6; bits -= 6) text += digits[(acc >> (bits - 6)) & 63];
-  }
-  if (bits > 0) text += digits[(acc << (6 - bits)) & 63];
-  while (text.size() % 4 != 0) text += '=';
-  return text;
-}
 
 std::string write_quads(const TempDir& dir, const std::vector<Quad>& quads) {
   std::vector<float> pos, nrm, uv;
@@ -101,7 +88,7 @@ std::string write_quads(const TempDir& dir, const std::vector<Quad>& quads) {
               {"accessors", accessors},
               {"bufferViews", views},
               {"buffers", {{{"byteLength", bytes.size()},
-                            {"uri", "data:application/octet-stream;base64," + to_base64(bytes)}}}}};
+                            {"uri", "data:application/octet-stream;base64," + den::test::base64_encode(bytes)}}}}};
   const std::string path = dir.file("quads.gltf");
   den::test::write_text(path, doc.dump());
   return path;
@@ -168,19 +155,17 @@ TEST(SynthLayout, UvsOutsideTheUnitSquareWrap) {
   auto uv = torch::rand({1000, 2}, kF64);
   auto shifted = uv + torch::tensor({{-2.0, 1.0}}, kF64);
   EXPECT_TRUE(torch::allclose(layout.weights(uv), layout.weights(shifted), 0, 1e-9));
-  // A mesh whose UVs sit in [0, 1] x [1, 2] (as DamagedHelmet's do) comes back in the unit tile, same geometry.
+  // A mesh whose UVs sit in [0, 1] x [1, 2] (as DamagedHelmet's do) covers the texels, with the same surface
+  // points, that it covers shifted into the unit tile.
   TempDir dir;
   auto mesh = den::load_gltf(write_quads(dir, {{-2, 2, -4, -3, 0}}));  // v = (2 - y) / 4 in [1.25, 1.5]
   ASSERT_GE(mesh.uvs.select(1, 1).min().item<float>(), 1.0f);
-  auto wrapped = den::wrap_uvs_per_triangle(mesh);
-  EXPECT_EQ(wrapped.n_triangles(), mesh.n_triangles());
-  EXPECT_LE(wrapped.uvs.max().item<float>(), 1.0f);
-  EXPECT_GE(wrapped.uvs.min().item<float>(), 0.0f);
-  auto corners = mesh.triangles.to(torch::kInt64).reshape(-1);
-  auto wc = wrapped.triangles.to(torch::kInt64).reshape(-1);
-  EXPECT_TRUE(torch::equal(mesh.positions.index_select(0, corners), wrapped.positions.index_select(0, wc)));
-  EXPECT_TRUE(torch::allclose(mesh.uvs.index_select(0, corners) - torch::tensor({{0.0f, 1.0f}}),
-                              wrapped.uvs.index_select(0, wc)));
+  auto unit_tile = mesh;
+  unit_tile.uvs = mesh.uvs - torch::tensor({{0.0f, 1.0f}});
+  const auto a = den::rasterise_atlas(mesh, 32), b = den::rasterise_atlas(unit_tile, 32);
+  ASSERT_GT(a.n_p(), 0);
+  EXPECT_TRUE(torch::equal(a.texel, b.texel));
+  EXPECT_TRUE(torch::allclose(a.position, b.position, 1e-5, 1e-6));
 }
 
 // ---------------------------------------------------------------------------------------------------------

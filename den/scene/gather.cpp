@@ -3,7 +3,6 @@
 #include <den/data/geometry.h>
 #include <den/scene/ray_scene.h>
 #include <den/scene/scene_image.h>
-#include <den/scene/uv_wrap.h>
 
 #include <chrono>
 #include <cmath>
@@ -213,8 +212,8 @@ TextureCapture gather_scene(const SceneDescription& scene, const GatherOptions& 
   const auto t_start = Clock::now();
   torch::NoGradGuard no_grad;
   TextureCapture out;
-  // UVs outside [0, 1)^2 repeat (glTF's default sampler), as den synth's ground truth assumes.
-  const TriangleMesh mesh = wrap_uvs_per_triangle(load_gltf(scene.resolve(scene.mesh)));
+  // UVs outside [0, 1)^2 repeat (glTF's default sampler): rasterise_atlas wraps them, as den synth's layout does.
+  const TriangleMesh mesh = load_gltf(scene.resolve(scene.mesh));
   auto t0 = Clock::now();
   TextureAtlas atlas = rasterise_atlas(mesh, options.texture_size());
   out.stats.seconds_atlas = since(t0);

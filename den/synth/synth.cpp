@@ -7,7 +7,6 @@
 #include <den/scene/scene_description.h>
 #include <den/synth/ground_truth.h>
 #include <den/synth/render.h>
-#include <den/scene/uv_wrap.h>
 
 #include <ATen/CPUGeneratorImpl.h>
 
@@ -121,7 +120,8 @@ SynthResult synthesise(const SynthOptions& o) {
   check_options(o);
   std::vector<SynthMaterial> materials;
   for (const auto& spec : o.materials()) materials.push_back(SynthMaterial::parse(spec));
-  TriangleMesh mesh = wrap_uvs_per_triangle(load_gltf(o.mesh()));
+  // UVs outside the unit tile repeat: rasterise_atlas and the layout both wrap them.
+  TriangleMesh mesh = load_gltf(o.mesh());
   const TextureAtlas atlas = rasterise_atlas(mesh, o.texture_size());
   const int64_t overlapping = atlas.overlapping;
   const int64_t k = static_cast<int64_t>(materials.size());
