@@ -1,6 +1,6 @@
 // den fit on the built-in synthetic capture recovers the known answer (the per-point SVBRDF, which is
 // identifiable, unlike the bases themselves: see den::compare_svbrdf).
-#include <gtest/gtest.h>
+#include "test_support.h"
 
 #include <den/train/app/run.h>
 
@@ -51,6 +51,23 @@ TEST(FitSynthetic, EvalRecomputesTheFitMetrics) {
   for (const char* f : {"metrics.json", "basis.json", "basis.csv", "weights.exr", "model.json", "checkpoint.pt"})
     EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
   std::filesystem::remove_all(out);
+}
+
+TEST(FitSynthetic, AllImagesWritesEveryImagesPhotoRenderAndError) {
+  at::set_num_threads(2);
+  auto count_maps = [](const std::filesystem::path& dir) {
+    int64_t n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir / "images"))
+      n += e.path().extension() == ".exr" ? 1 : 0;
+    return n;
+  };
+  den::test::TempDir dir;
+  const auto options = den::RunOptions().n_c(3).progress(false).trainer(den::TrainerOptions().epochs(1).seed(1));
+  auto few = den::run_fit(den::RunOptions(options).out(dir.file("few")));
+  auto all = den::run_fit(den::RunOptions(options).out(dir.file("all")).all_images(true));
+  EXPECT_EQ(count_maps(dir.file("few")), 3 * 3);  // three images: photo, render, error
+  EXPECT_EQ(count_maps(dir.file("all")), 3 * all.at("n_images").get<int64_t>());
+  EXPECT_GT(all.at("n_images").get<int64_t>(), 3);
 }
 
 TEST(FitSynthetic, LightHoldoutFitsFromLightsTheEncoderDidNotSee) {

@@ -174,6 +174,12 @@ TEST(Gather, OccludedTexelsAreNotSeenAndShadowedOnesNotLit) {
   // Seen, but the occluder stands between it and the light at (1, 0, 3).
   EXPECT_TRUE(t.obs.M[shadowed][0].item<bool>());
   EXPECT_EQ(t.obs.V[shadowed][0].item<float>(), 0.0f);
+  // At the shadow's edge a texel's footprint pixels are partly lit, as the photograph's pixels there average
+  // lit and shadowed surface: V strictly between 0 and 1, for a thin band of texels only.
+  auto seen_v = t.obs.V.select(1, 0).masked_select(t.obs.M.select(1, 0));
+  const int64_t partial = ((seen_v > 0.01) & (seen_v < 0.99)).sum().item<int64_t>();
+  EXPECT_GT(partial, 0);
+  EXPECT_LT(partial, seen_v.numel() / 5) << partial << " of " << seen_v.numel();
   EXPECT_GT(t.stats.shadow_rays, 0);
   EXPECT_GT(t.stats.camera_rays, 0);
   // Without visibility the hidden texel counts as seen and the shadowed one as lit.

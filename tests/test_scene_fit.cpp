@@ -29,7 +29,10 @@ nlohmann::json synth_and_fit(const den::test::TempDir& dir, den::RigLights light
                       .lights(lights)
                       .image_size(192)
                       .texture_size(96)
-                      .border_width(0.05)  // about 5 texels at this size, as 0.015 is 8 texels at 512
+                      // 1.7 texels at this size (Suzanne's 96^2 texels are 0.03 radii); at 0.15 (5 texels) a
+                      // third of the texels are blends and the point-light fit's dominant bases split them
+                      // differently from seed to seed (material_accuracy 0.58 to 0.86, measured 2026-12-16)
+                      .border_width(0.05)
                       .out(dir.file("capture")));
   auto j = den::run_fit(den::RunOptions()
                           .data(dir.file("capture/scene.json"))
@@ -39,7 +42,8 @@ nlohmann::json synth_and_fit(const den::test::TempDir& dir, den::RigLights light
                           .progress(false));
   std::cout << "round trip: psnr " << j.at("psnr_db") << " dB, held out " << j.at("psnr_test_db")
             << " dB, material_accuracy " << j.at("material_accuracy") << ", ndf_rel_err " << j.at("ndf_rel_err")
-            << ", " << j.at("n_points") << " texels, " << j.at("seconds") << " s\n";
+            << ", true materials " << j.at("ground_truth_render").at("psnr_db") << " dB, " << j.at("n_points")
+            << " texels, " << j.at("seconds") << " s\n";
   return j;
 }
 
@@ -51,9 +55,12 @@ TEST(SceneFit, ColocatedSuzanneRecoversItsMaterials) {
   EXPECT_FALSE(j.at("fresnel").get<bool>());  // co-located: the reduced model folds F0 into the NDF
   EXPECT_EQ(j.at("capture").at("shadow_rays").get<int64_t>(), 0);  // the flash lights what the camera sees
   EXPECT_TRUE(j.at("capture").at("under_observed_texels").get<int64_t>() < j.at("capture").at("covered_texels").get<int64_t>() / 4);
-  // Measured 2026-12-15: 35.6 dB training, 38.2 dB held out, material_accuracy 0.924, ndf_rel_err 0.87.
-  EXPECT_GE(j.at("psnr_db").get<double>(), 34.0);
-  EXPECT_GE(j.at("psnr_test_db").get<double>(), 34.0);
+  // Measured 2026-12-16: 39.7 dB training, 43.3 dB held out, material_accuracy 0.967, ndf_rel_err 0.61; the
+  // true materials reproduce the gathered observations to 38.1 dB (a fit can pass them: it absorbs part of the
+  // gathering error into its weights).
+  EXPECT_GE(j.at("psnr_db").get<double>(), 38.0);
+  EXPECT_GE(j.at("psnr_test_db").get<double>(), 38.0);
+  EXPECT_GE(j.at("ground_truth_render").at("psnr_db").get<double>(), 37.0);
   EXPECT_GE(j.at("material_accuracy").get<double>(), 0.9);
   EXPECT_LE(j.at("ndf_rel_err").get<double>(), 1.0);
 }
@@ -63,10 +70,12 @@ TEST(SceneFit, PointLightsOffTheCameraUseTheGeneralModelAndShadowRays) {
   den::test::TempDir dir;
   const auto j = synth_and_fit(dir, den::RigLights::Point, true);
   EXPECT_GT(j.at("capture").at("shadow_rays").get<int64_t>(), 0);
-  // Measured 2026-12-15: 35.9 dB training, 41.6 dB held out, material_accuracy 0.921, ndf_rel_err 0.81.
+  // Measured 2026-12-16: 39.6 dB training, 45.6 dB held out, material_accuracy 0.930, ndf_rel_err 0.82; the
+  // true materials reproduce the gathered observations to 41.1 dB.
   EXPECT_TRUE(j.at("fresnel").get<bool>());  // the general model: point lights off the camera show Fresnel
-  EXPECT_GE(j.at("psnr_db").get<double>(), 34.0);
-  EXPECT_GE(j.at("psnr_test_db").get<double>(), 34.0);
+  EXPECT_GE(j.at("psnr_db").get<double>(), 38.0);
+  EXPECT_GE(j.at("psnr_test_db").get<double>(), 38.0);
+  EXPECT_GE(j.at("ground_truth_render").at("psnr_db").get<double>(), 40.0);
   EXPECT_GE(j.at("material_accuracy").get<double>(), 0.9);
   EXPECT_LE(j.at("ndf_rel_err").get<double>(), 1.0);
 }

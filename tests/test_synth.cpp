@@ -9,6 +9,7 @@
 #include <den/scene/scene_description.h>
 #include <den/synth/ground_truth.h>
 #include <den/synth/layout.h>
+#include <den/synth/material_texture.h>
 #include <den/synth/materials.h>
 #include <den/synth/render.h>
 #include <den/synth/rig.h>
@@ -40,6 +41,7 @@ const std::string kPaperWhite = kShared + "/data/rgl/paper_white_rgb.bsdf";
 struct Quad {
   double x0, x1, y0, y1, z;
   bool up = true;  // front face (counter-clockwise) towards +z, else towards -z
+  double du = 0;   // added to u: a quad placed elsewhere in the texture (a UV seam at a shared edge)
 };
 
 std::string write_quads(const TempDir& dir, const std::vector<Quad>& quads) {
@@ -51,7 +53,7 @@ std::string write_quads(const TempDir& dir, const std::vector<Quad>& quads) {
     for (int c = 0; c < 4; ++c) {
       pos.insert(pos.end(), {float(xs[c]), float(ys[c]), float(q.z)});
       nrm.insert(nrm.end(), {0.f, 0.f, q.up ? 1.f : -1.f});
-      uv.insert(uv.end(), {float((xs[c] + 2) / 4), float((2 - ys[c]) / 4)});
+      uv.insert(uv.end(), {float((xs[c] + 2) / 4 + q.du), float((2 - ys[c]) / 4)});
     }
     if (q.up)
       idx.insert(idx.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
@@ -96,8 +98,10 @@ std::string write_quads(const TempDir& dir, const std::vector<Quad>& quads) {
 
 // One material over everything.
 den::SynthScene single_material_scene(const std::string& mesh, const den::SynthMaterial& material) {
-  den::MaterialLayout layout(torch::tensor({{0.5, 0.5}}, kF64), torch::zeros({1}, torch::kInt64), 1, 0.015);
-  return den::SynthScene(den::load_gltf(mesh), {material}, layout);
+  den::MaterialLayout layout(torch::zeros({1, 3}, kF64), torch::zeros({1}, torch::kInt64), 1, 0.05);
+  auto m = den::load_gltf(mesh);
+  den::MaterialTexture texture(layout, den::rasterise_atlas(m, 32));
+  return den::SynthScene(std::move(m), {material}, texture);
 }
 
 den::RigView top_view(double height, int64_t size, double focal, den::LightType type,
@@ -126,12 +130,12 @@ std::array<double, 3> pixel_ray(const den::PinholeCamera& cam, int64_t row, int6
 
 TEST(SynthLayout, WeightsAreNonNegativeSumToOneAndEveryMaterialHasArea) {
   for (int64_t k : {1, 2, 5}) {
-    // The "surface": a ring of UVs, so that seeds must come from it for every material to land on it.
+    // The "surface": a ring in space, so that seeds must come from it for every material to land on it.
     auto t = torch::rand({4000}, kF64) * 2 * M_PI;
-    auto surface = torch::stack({0.5 + 0.3 * torch::cos(t), 0.5 + 0.3 * torch::sin(t)}, 1);
+    auto surface = torch::stack({0.5 + 0.3 * torch::cos(t), 0.5 + 0.3 * torch::sin(t), torch::zeros_like(t)}, 1);
     den::MaterialLayout layout(den::LayoutOptions().n_materials(k).seed(7), surface);
     ASSERT_EQ(layout.seeds().size(0), 3 * k);
-    auto w = layout.weights(torch::rand({20000, 2}, kF64));
+    auto w = layout.weights(torch::rand({20000, 3}, kF64));
     EXPECT_GE(w.min().item<double>(), 0.0);
     EXPECT_LT((w.sum(1) - 1).abs().max().item<double>(), 1e-12);
     auto area = layout.area_fractions(surface);
@@ -140,23 +144,20 @@ TEST(SynthLayout, WeightsAreNonNegativeSumToOneAndEveryMaterialHasArea) {
 }
 
 TEST(SynthLayout, BorderBlendFollowsTheDocumentedWidth) {
-  // Two cells at u = 0.25 and 0.75: the border is u = 0.5; at border_width / 2 from it the weights are
+  // Two cells at x = 0.25 and 0.75: the border is the plane x = 0.5; at border_width / 2 from it the weights are
   // logistic(2) = 0.881 / 0.119, on it 0.5 / 0.5, at a cell's seed essentially 1.
   const double width = 0.02;
-  den::MaterialLayout layout(torch::tensor({{0.25, 0.5}, {0.75, 0.5}}, kF64), torch::tensor({0, 1}), 2, width);
-  auto w = layout.weights(torch::tensor({{0.5, 0.5}, {0.5 - width / 2, 0.3}, {0.25, 0.5}}, kF64));
+  den::MaterialLayout layout(torch::tensor({{0.25, 0.5, 0.0}, {0.75, 0.5, 0.0}}, kF64), torch::tensor({0, 1}), 2,
+                             width);
+  auto w = layout.weights(torch::tensor({{0.5, 0.5, 0.3}, {0.5 - width / 2, 0.3, -0.2}, {0.25, 0.5, 0.0}}, kF64));
   EXPECT_NEAR(w[0][0].item<double>(), 0.5, 1e-12);
   EXPECT_NEAR(w[1][0].item<double>(), 1.0 / (1.0 + std::exp(-2.0)), 1e-9);
   EXPECT_GT(w[2][0].item<double>(), 1.0 - 1e-12);
 }
 
 TEST(SynthLayout, UvsOutsideTheUnitSquareWrap) {
-  den::MaterialLayout layout(den::LayoutOptions().n_materials(3).seed(1), torch::empty({0, 2}, kF64));
-  auto uv = torch::rand({1000, 2}, kF64);
-  auto shifted = uv + torch::tensor({{-2.0, 1.0}}, kF64);
-  EXPECT_TRUE(torch::allclose(layout.weights(uv), layout.weights(shifted), 0, 1e-9));
   // A mesh whose UVs sit in [0, 1] x [1, 2] (as DamagedHelmet's do) covers the texels, with the same surface
-  // points, that it covers shifted into the unit tile.
+  // points, that it covers shifted into the unit tile; the texture reads the same weights at uv and uv + (-2, 1).
   TempDir dir;
   auto mesh = den::load_gltf(write_quads(dir, {{-2, 2, -4, -3, 0}}));  // v = (2 - y) / 4 in [1.25, 1.5]
   ASSERT_GE(mesh.uvs.select(1, 1).min().item<float>(), 1.0f);
@@ -166,6 +167,69 @@ TEST(SynthLayout, UvsOutsideTheUnitSquareWrap) {
   ASSERT_GT(a.n_p(), 0);
   EXPECT_TRUE(torch::equal(a.texel, b.texel));
   EXPECT_TRUE(torch::allclose(a.position, b.position, 1e-5, 1e-6));
+  den::MaterialLayout layout(den::LayoutOptions().n_materials(2).cells_per_material(2).border_width(0.5).seed(1),
+                             a.position);
+  den::MaterialTexture texture(layout, a);
+  auto uv = torch::rand({1000, 2}, kF64), x = torch::zeros({1000, 3}, kF64);
+  auto w = texture.weights(uv, x), w_shifted = texture.weights(uv + torch::tensor({{-2.0, 1.0}}, kF64), x);
+  EXPECT_TRUE(torch::allclose(w, w_shifted, 0, 1e-9));
+  EXPECT_LT((w.sum(1) - 1).abs().max().item<double>(), 1e-12);
+}
+
+TEST(SynthTexture, TexelCentresReadTheLayoutAtTheirSurfacePoints) {
+  // The ground-truth map holds the layout at each texel's own surface point, and a lookup at a texel centre
+  // returns exactly that texel (bilinear weights 1, 0, 0, 0).
+  TempDir dir;
+  auto mesh = den::load_gltf(write_quads(dir, {{-1, 1, -1, 1, 0}}));
+  const auto atlas = den::rasterise_atlas(mesh, 32);
+  den::MaterialLayout layout(den::LayoutOptions().n_materials(3).border_width(0.3).seed(4), atlas.position);
+  den::MaterialTexture texture(layout, atlas);
+  auto expected = layout.weights(atlas.position);
+  auto map = texture.texel_weights().view({-1, 3}).index_select(0, atlas.texel).to(torch::kFloat64);
+  EXPECT_LT((map - expected).abs().max().item<double>(), 1e-6);
+  auto centres = den::atlas_texel_uv(atlas);
+  auto read = texture.weights(centres, torch::zeros({centres.size(0), 3}, kF64));
+  EXPECT_LT((read - expected).abs().max().item<double>(), 1e-12);
+  // Uncovered texels stay 0 in the map.
+  EXPECT_EQ(texture.texel_weights().sum().item<double>(), static_cast<double>(atlas.n_p()));
+}
+
+TEST(SynthTexture, MaterialsAreContinuousAcrossAUvSeam) {
+  // Two quads side by side in space (x in [-1, 0] and [0, 1], sharing the edge x = 0) but far apart in the
+  // texture: a layout in UV would jump at the shared edge; the baked spatial layout reads the same weights on
+  // both sides of it (to the texture's resolution).
+  TempDir dir;
+  auto mesh = den::load_gltf(write_quads(dir, {{-1, 0, -1, 1, 0}, {0, 1, -1, 1, 0, true, 0.25}}));
+  const auto atlas = den::rasterise_atlas(mesh, 128);
+  den::MaterialLayout layout(torch::tensor({{-0.5, 0.0, 0.0}, {0.5, 0.0, 0.0}}, kF64), torch::tensor({0, 1}), 2,
+                             0.5);
+  den::MaterialTexture texture(layout, atlas);
+  // Hits just either side of the shared edge: find their uv through the mesh's triangles' own UVs.
+  const float y = 0.3f;
+  auto shade_uv = [&](float x) {
+    // The renderer's uv at (x, y, 0): barycentric interpolation on the quad that holds x.
+    auto tri = mesh.triangles.to(torch::kInt64);
+    for (int64_t t = 0; t < tri.size(0); ++t) {
+      auto p = mesh.positions.index_select(0, tri[t]).to(torch::kFloat64);
+      auto uv = mesh.uvs.index_select(0, tri[t]).to(torch::kFloat64);
+      auto e1 = p[1] - p[0], e2 = p[2] - p[0], q = torch::tensor({x, y, 0.0f}, kF64) - p[0];
+      const double d = (e1[0] * e2[1] - e1[1] * e2[0]).item<double>();
+      const double b1 = (q[0] * e2[1] - q[1] * e2[0]).item<double>() / d;
+      const double b2 = (e1[0] * q[1] - e1[1] * q[0]).item<double>() / d;
+      if (b1 >= 0 && b2 >= 0 && b1 + b2 <= 1) return (uv[0] + b1 * (uv[1] - uv[0]) + b2 * (uv[2] - uv[0])).unsqueeze(0);
+    }
+    ADD_FAILURE() << "no triangle holds x = " << x;
+    return torch::zeros({1, 2}, kF64);
+  };
+  auto left = shade_uv(-0.01f), right = shade_uv(0.01f);
+  ASSERT_GT((left - right).abs().max().item<double>(), 0.1) << "the quads should sit apart in the texture";
+  auto at = [&](const torch::Tensor& uv, float x) {
+    return texture.weights(uv, torch::tensor({{x, y, 0.0f}}, kF64));
+  };
+  auto wl = at(left, -0.01f), wr = at(right, 0.01f);
+  // The layout's own weights at x = -0.01 and 0.01 differ by about 0.04 in this blend (width 0.5).
+  EXPECT_LT((wl - wr).abs().max().item<double>(), 0.1) << wl << wr;
+  EXPECT_NEAR(wl[0][0].item<double>(), 0.5, 0.1);
 }
 
 // ---------------------------------------------------------------------------------------------------------

@@ -41,17 +41,38 @@ void check_in_front(const SceneDescription& scene, size_t j, const CameraFrame& 
               " in front of the camera (OpenCV convention: z forward)");
 }
 
-/// Distance to the first surface along each pixel's centre ray ([H * W] float32, +inf where the ray misses),
-/// traced only inside the rectangle the mesh projects to.
-torch::Tensor depth_map(const RayScene& rays, const PinholeCamera& cam, const CameraFrame& frame,
-                        const torch::Tensor& projected, int64_t* n_rays) {
+/// Unit geometric normals of the mesh's triangles, [n_t, 3] float32, oriented by the winding (counter-clockwise
+/// front), as the renderer orients them.
+torch::Tensor triangle_normals(const TriangleMesh& mesh) {
+  auto tri = mesh.triangles.to(torch::kInt64);
+  auto p = mesh.positions.to(torch::kFloat32);
+  auto a = p.index_select(0, tri.select(1, 0)), b = p.index_select(0, tri.select(1, 1)),
+       c = p.index_select(0, tri.select(1, 2));
+  return torch::nn::functional::normalize(torch::cross(b - a, c - a, 1),
+                                          torch::nn::functional::NormalizeFuncOptions().dim(1));
+}
+
+/// What each pixel's centre ray sees first, traced only inside the rectangle the mesh projects to: the distance
+/// to it (depth [H * W] float32, +inf where the ray misses), and for the pixels that hit, their index, the hit
+/// point and the hit triangle's geometric normal (winding order).
+struct SurfaceView {
+  torch::Tensor depth;
+  torch::Tensor pixel;            ///< [k] int64 row * W + col
+  torch::Tensor point, normal;    ///< [k, 3] float32
+};
+
+SurfaceView surface_view(const RayScene& rays, const PinholeCamera& cam, const CameraFrame& frame,
+                         const torch::Tensor& projected, const torch::Tensor& face_normals, int64_t* n_rays) {
   const int64_t H = cam.height, W = cam.width;
-  auto depth = torch::full({H * W}, std::numeric_limits<float>::infinity(), torch::kFloat32);
+  SurfaceView out;
+  out.depth = torch::full({H * W}, std::numeric_limits<float>::infinity(), torch::kFloat32);
   const int64_t c0 = std::max<int64_t>(0, static_cast<int64_t>(std::floor(projected.select(1, 0).min().item<float>())) - 1);
   const int64_t c1 = std::min<int64_t>(W, static_cast<int64_t>(std::ceil(projected.select(1, 0).max().item<float>())) + 1);
   const int64_t r0 = std::max<int64_t>(0, static_cast<int64_t>(std::floor(projected.select(1, 1).min().item<float>())) - 1);
   const int64_t r1 = std::min<int64_t>(H, static_cast<int64_t>(std::ceil(projected.select(1, 1).max().item<float>())) + 1);
-  if (c1 <= c0 || r1 <= r0) return depth;
+  out.pixel = torch::empty({0}, torch::kInt64);
+  out.point = out.normal = torch::empty({0, 3}, torch::kFloat32);
+  if (c1 <= c0 || r1 <= r0) return out;
   auto cols = torch::arange(c0, c1, torch::kFloat32), rows = torch::arange(r0, r1, torch::kFloat32);
   auto grid = torch::meshgrid({rows, cols}, "ij");
   auto xc = ((grid[1] + 0.5f - cam.cx) / cam.fx).reshape(-1), yc = ((grid[0] + 0.5f - cam.cy) / cam.fy).reshape(-1);
@@ -61,8 +82,12 @@ torch::Tensor depth_map(const RayScene& rays, const PinholeCamera& cam, const Ca
   auto hits = rays.intersect(frame.c.expand({d.size(0), 3}).contiguous(), d.contiguous());
   *n_rays += d.size(0);
   auto index = (grid[0].to(torch::kInt64) * W + grid[1].to(torch::kInt64)).reshape(-1);
-  depth.index_put_({index}, hits.t);
-  return depth;
+  out.depth.index_put_({index}, hits.t);
+  auto hit = hits.hit.nonzero().squeeze(1);
+  out.pixel = index.index_select(0, hit);
+  out.point = frame.c + d.index_select(0, hit) * hits.t.index_select(0, hit).unsqueeze(1);
+  out.normal = face_normals.index_select(0, hits.triangle.index_select(0, hit));
+  return out;
 }
 
 /// The light of one image at the texels: unit directions to it [n_p, 3], irradiance [n_p, 3], and the target
@@ -108,20 +133,58 @@ torch::Tensor bilinear(const torch::Tensor& image, int64_t W, const torch::Tenso
 }
 
 /// Where the camera sees the texel itself: each of the four pixels of its bilinear footprint hits the surface
-/// within `tol` of the texel's own distance. A nearer hit is an occluder; a miss or a much farther hit is the
-/// silhouette. tol allows for the surface's slope across one pixel: 3 pixel footprints times (1 + tan theta_o).
-torch::Tensor footprint_on_surface(const torch::Tensor& depth, int64_t W, const torch::Tensor& x0,
-                                   const torch::Tensor& y0, const torch::Tensor& dist, const torch::Tensor& cos_o,
-                                   double focal, double scale) {
+/// where the texel's tangent plane predicts. The plane (the texel's position X and geometric normal n_g) meets
+/// pixel p's centre ray c + t d at t_p = ((X - c).n_g) / (d.n_g); a hit nearer than t_p - tol is an occluder, a miss or a hit beyond t_p + tol the silhouette. The plane takes the slope
+/// out, so tol only has to allow for the surface's curve away from its plane across the footprint:
+/// `tolerance` pixel footprints (dist / focal) times (1 + tan theta_o), plus 1e-4 of the scene's scale.
+torch::Tensor footprint_on_surface(const torch::Tensor& depth, const PinholeCamera& cam, const CameraFrame& frame,
+                                   const torch::Tensor& x0, const torch::Tensor& y0, const torch::Tensor& X,
+                                   const torch::Tensor& n_g, const torch::Tensor& dist, const torch::Tensor& cos_o,
+                                   double tolerance, double scale) {
+  const int64_t W = cam.width;
+  const double focal = 0.5 * (cam.fx + cam.fy);
   auto tan_o = torch::sqrt((1 - cos_o * cos_o).clamp_min(0)) / cos_o;
-  auto tol = 3.0 * dist / focal * (1 + tan_o) + 1e-4 * scale;
+  auto tol = tolerance * dist / focal * (1 + tan_o) + 1e-4 * scale;
+  auto plane = ((X - frame.c) * n_g).sum(1);  // (X - c).n_g < 0 for a face towards the camera
   auto ok = torch::ones_like(x0, torch::kBool);
   for (int dy = 0; dy <= 1; ++dy)
     for (int dx = 0; dx <= 1; ++dx) {
-      auto t = depth.index_select(0, (y0 + dy) * W + (x0 + dx));
-      ok = ok & ((t - dist).abs() <= tol);
+      auto px = x0 + dx, py = y0 + dy;
+      auto d_cam = torch::stack({(px.to(torch::kFloat32) + 0.5f - cam.cx) / cam.fx,
+                                 (py.to(torch::kFloat32) + 0.5f - cam.cy) / cam.fy, torch::ones_like(dist)}, 1);
+      auto d = torch::nn::functional::normalize(torch::matmul(d_cam, frame.R.t()),
+                                                torch::nn::functional::NormalizeFuncOptions().dim(1));
+      auto dn = (d * n_g).sum(1);
+      auto t_p = plane / dn.clamp_max(-1e-6);  // a ray along or behind the plane never meets its front
+      auto t = depth.index_select(0, py * W + px);
+      ok = ok & (dn < -1e-6) & ((t - t_p).abs() <= tol);
     }
   return ok;
+}
+
+/// The light's visibility from every pixel's hit point: [n_pixels] float32, 1 where a shadow ray reaches the
+/// light from a face turned towards it, else 0 (shadowed, facing away, or no hit). The gather samples this shadow
+/// image bilinearly where it samples the photograph, so a texel at a shadow's edge gets V in (0, 1): the share
+/// of its footprint the light reaches, as the pixels it reads average lit and shadowed surface. (A shadow ray
+/// from the texel alone gives 0 or 1; on DamagedHelmet under point lights its edges held most of the error the
+/// true materials leave.)
+torch::Tensor lit_pixels(const RayScene& rays, const SurfaceView& s, const LightAtTexels& light, int64_t n_pixels,
+                         int64_t* n_rays) {
+  auto lit = torch::zeros({n_pixels}, torch::kFloat32);
+  if (s.pixel.numel() == 0) return lit;
+  auto wi = light.directional ? light.wi.slice(0, 0, 1).expand({s.pixel.size(0), 3}).contiguous()
+                              : torch::nn::functional::normalize(
+                                    light.position - s.point, torch::nn::functional::NormalizeFuncOptions().dim(1));
+  auto front = (s.normal * wi).sum(1) > 0;
+  auto idx = front.nonzero().squeeze(1);
+  if (idx.numel() == 0) return lit;
+  auto p = s.point.index_select(0, idx).contiguous(), n = s.normal.index_select(0, idx).contiguous();
+  auto visible = light.directional
+                     ? rays.visible_directions(p, n, wi.index_select(0, idx).contiguous())
+                     : rays.visible_points(p, n, light.position.expand({idx.size(0), 3}).contiguous());
+  *n_rays += idx.size(0);
+  lit.index_put_({s.pixel.index_select(0, idx)}, visible.to(torch::kFloat32));
+  return lit;
 }
 
 /// One image's observations at every texel, written into column j of the capture's tensors.
@@ -130,7 +193,7 @@ struct Columns {
 };
 
 void gather_image(const SceneDescription& scene, size_t j, const TriangleMesh& mesh, const RayScene& rays,
-                  const TextureAtlas& atlas, const GatherOptions& options, bool colocated, Columns& out,
+                  const torch::Tensor& face_normals, const TextureAtlas& atlas, const GatherOptions& options, bool colocated, Columns& out,
                   GatherStats& stats) {
   const SceneImage& image = scene.images[j];
   const PinholeCamera& cam = image.camera;
@@ -164,24 +227,17 @@ void gather_image(const SceneDescription& scene, size_t j, const TriangleMesh& m
     t0 = Clock::now();
     auto projected = torch::stack({u + 0.5, v + 0.5}, 1).index({inside});
     if (projected.size(0) > 0) {
-      auto depth = depth_map(rays, cam, frame, projected, &stats.camera_rays);
-      M = M & footprint_on_surface(depth, cam.width, x0, y0, dist, cos_o.clamp_min(1e-3),
-                                   0.5 * (cam.fx + cam.fy), rays.scale());
-    }
-    stats.seconds_camera += since(t0);
-    // Co-located: the light sits at the camera, so what the camera sees is lit (V = 1 where M).
-    if (image.light.type != LightType::Colocated) {
-      t0 = Clock::now();
-      auto idx = M.nonzero().squeeze(1);
-      if (idx.numel() > 0) {
-        auto Xs = X.index_select(0, idx), ns = atlas.geometric_normal.index_select(0, idx);
-        auto lit = light.directional
-                       ? rays.visible_directions(Xs, ns, light.wi.index_select(0, idx))
-                       : rays.visible_points(Xs, ns, light.position.expand({idx.size(0), 3}).contiguous());
-        V.index_put_({idx}, lit.to(torch::kFloat32));
-        stats.shadow_rays += idx.size(0);
+      const auto surface = surface_view(rays, cam, frame, projected, face_normals, &stats.camera_rays);
+      stats.seconds_camera += since(t0);  // the closest-hit rays alone: the footprint test is tensor work
+      M = M & footprint_on_surface(surface.depth, cam, frame, x0, y0, X, atlas.geometric_normal, dist,
+                                   cos_o.clamp_min(1e-3), options.depth_tolerance(), rays.scale());
+      // Co-located: the light sits at the camera, so what the camera sees is lit (V = 1 where M).
+      if (image.light.type != LightType::Colocated) {
+        t0 = Clock::now();
+        const auto lit = lit_pixels(rays, surface, light, cam.width * cam.height, &stats.shadow_rays);
+        V = bilinear(lit.view({-1, 1}), cam.width, x0, y0, (u - x0f).clamp(0, 1), (v - y0f).clamp(0, 1)).squeeze(1);
+        stats.seconds_light += since(t0);
       }
-      stats.seconds_light += since(t0);
     }
   }
 
@@ -207,6 +263,8 @@ TextureCapture gather_scene(const SceneDescription& scene, const GatherOptions& 
   TORCH_CHECK(options.texture_size() >= 1 && options.texture_size() <= 16384, scene.source,
               ": texture size must be in [1, 16384], got ", options.texture_size());
   TORCH_CHECK(options.min_observations() >= 1, "gather_scene: min_observations must be >= 1");
+  TORCH_CHECK(options.depth_tolerance() > 0, "gather_scene: depth_tolerance must be > 0, got ",
+              options.depth_tolerance());
   TORCH_CHECK(options.min_view_cosine() > 0 && options.min_view_cosine() < 1,
               "gather_scene: min_view_cosine must be in (0, 1), got ", options.min_view_cosine());
   const auto t_start = Clock::now();
@@ -220,6 +278,7 @@ TextureCapture gather_scene(const SceneDescription& scene, const GatherOptions& 
   out.stats.covered_texels = atlas.n_p();
   out.stats.overlapping_texels = atlas.overlapping;
   const RayScene rays(mesh);
+  const torch::Tensor face_normals = triangle_normals(mesh);
 
   bool colocated = true;
   for (const auto& image : scene.images) colocated = colocated && image.light.type == LightType::Colocated;
@@ -228,7 +287,7 @@ TextureCapture gather_scene(const SceneDescription& scene, const GatherOptions& 
   Columns cols{torch::zeros({n_p, m, 3}, f), torch::zeros({n_p, m, colocated ? 1 : 4}, f),
                torch::zeros({n_p, m, 3}, f), torch::zeros({n_p, m}, torch::kBool), torch::ones({n_p, m}, f)};
   for (size_t j = 0; j < scene.images.size(); ++j) {
-    gather_image(scene, j, mesh, rays, atlas, options, colocated, cols, out.stats);
+    gather_image(scene, j, mesh, rays, face_normals, atlas, options, colocated, cols, out.stats);
     out.image_names.push_back(scene.images[j].file);
   }
 

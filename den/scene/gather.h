@@ -16,15 +16,24 @@ struct GatherOptions {
   GatherOptions() = default;
   /// The atlas is texture_size x texture_size texels.
   TORCH_ARG(int64_t, texture_size) = 512;
-  /// Ray-traced visibility: camera rays (a depth map per view) decide M, shadow rays towards the light decide V.
+  /// Ray-traced visibility: camera rays (a depth map per view) decide M; shadow rays from every pixel's hit point
+  /// towards the light make a shadow image, sampled bilinearly where the photograph is: V.
   /// Off: every texel facing the camera and inside the image counts as seen and lit (V = 1): only for
   /// measuring what visibility is worth.
   TORCH_ARG(bool, visibility) = true;
   /// Texels with fewer valid observations are left out of the fit and reported (count and texel list).
   TORCH_ARG(int64_t, min_observations) = 4;
-  /// Observations with o.n below this are masked: a pixel there spans a long stretch of surface, and the
-  /// bilinear sample mixes in what lies beyond the silhouette (0.1: about 84 degrees from the normal).
-  TORCH_ARG(double, min_view_cosine) = 0.1;
+  /// Observations with o.n below this are masked: a pixel there spans 1 / (o.n) texel lengths of surface, over
+  /// which a measured BRDF can fall tenfold (RGL paper_white, co-located: 0.19 at 70 degrees, 0.004 at 80), so a
+  /// point sample of it is no longer the texel's value. 0.3 (72.5 degrees): on den synth's Suzanne the true
+  /// materials reproduce the gathered values to 45.4 dB, against 42.5 dB at 0.1 (84 degrees), for 14 % fewer
+  /// observations.
+  TORCH_ARG(double, min_view_cosine) = 0.3;
+  /// Camera visibility: how far, in pixel footprints times (1 + tan theta_o), a footprint pixel's hit may lie off
+  /// the texel's tangent plane and still count as the texel's own surface (gather.cpp, footprint_on_surface).
+  /// 1: on den synth's Suzanne the true materials reproduce the gathered values to 42.5 dB, against 40.1 dB at 3
+  /// (which lets through pixels of other surface close in front of the texel), for 6 % fewer observations.
+  TORCH_ARG(double, depth_tolerance) = 1.0;
 };
 
 /// What gathering took and found, for the report and den bench gather.

@@ -43,13 +43,6 @@ torch::Tensor atlas_texel_uv(const TextureAtlas& atlas) {
   return torch::stack({(col + 0.5) / static_cast<double>(s), (row + 0.5) / static_cast<double>(s)}, 1);
 }
 
-torch::Tensor material_weight_map(const MaterialLayout& layout, const TextureAtlas& atlas) {
-  const int64_t s = atlas.size, k = layout.n_materials();
-  auto map = torch::zeros({s * s, k}, torch::kFloat32);
-  map.index_copy_(0, atlas.texel.to(torch::kInt64), layout.weights(atlas_texel_uv(atlas)).to(torch::kFloat32));
-  return map.reshape({s, s, k});
-}
-
 nlohmann::json material_ground_truth(const SynthMaterial& material) {
   auto theta = ground_truth_ndf_angles();
   const double integral = ndf_hemisphere_integral(material);
@@ -90,15 +83,15 @@ void write_json_file(const std::string& path, const nlohmann::json& value) {
 }
 
 std::string write_ground_truth(const std::string& folder, const std::vector<SynthMaterial>& materials,
-                               const MaterialLayout& layout, const TextureAtlas& atlas,
+                               const MaterialTexture& texture, const TextureAtlas& atlas,
                                const nlohmann::json& extra) {
   namespace fs = std::filesystem;
   const fs::path root(folder);
   fs::create_directories(root / "ground_truth");
   const std::string map_rel = "ground_truth/material_weights.exr", coverage_rel = "ground_truth/coverage.png";
   std::vector<std::string> channels;
-  for (int64_t k = 0; k < layout.n_materials(); ++k) channels.push_back("m" + std::to_string(k));
-  write_exr((root / map_rel).string(), material_weight_map(layout, atlas), channels);
+  for (int64_t k = 0; k < texture.n_materials(); ++k) channels.push_back("m" + std::to_string(k));
+  write_exr((root / map_rel).string(), texture.texel_weights(), channels);
   const int64_t s = atlas.size;
   auto coverage = torch::zeros({s * s}, torch::kFloat32);
   coverage.index_fill_(0, atlas.texel.to(torch::kInt64), 1.0);

@@ -40,11 +40,11 @@ torch::Tensor to_local(const torch::Tensor& w, const torch::Tensor& t, const tor
   return torch::stack({dot3(w, t), dot3(w, b), dot3(w, n)}, 1);
 }
 
-// sum_k w_k(uv) f_k(wi, wo): uv [m, 2], wi, wo [m, 3] local float64 -> [m, 3] float64, evaluated per material
-// only where its weight matters.
-torch::Tensor blended_brdf(const SynthScene& scene, const torch::Tensor& uv, const torch::Tensor& wi,
-                           const torch::Tensor& wo) {
-  auto w = scene.layout().weights(uv);
+// sum_k w_k(uv) f_k(wi, wo): uv [m, 2] and positions x [m, 3] (the texture's fallback), wi, wo [m, 3] local
+// float64 -> [m, 3] float64, evaluated per material only where its weight matters.
+torch::Tensor blended_brdf(const SynthScene& scene, const torch::Tensor& uv, const torch::Tensor& x,
+                           const torch::Tensor& wi, const torch::Tensor& wo) {
+  auto w = scene.texture().weights(uv, x);
   auto f = torch::zeros({uv.size(0), 3}, kF64);
   for (size_t k = 0; k < scene.materials().size(); ++k) {
     auto wk = w.select(1, static_cast<int64_t>(k));
@@ -58,11 +58,11 @@ torch::Tensor blended_brdf(const SynthScene& scene, const torch::Tensor& uv, con
 
 }  // namespace
 
-SynthScene::SynthScene(TriangleMesh mesh, std::vector<SynthMaterial> materials, MaterialLayout layout)
-    : mesh_(std::move(mesh)), rays_(mesh_), materials_(std::move(materials)), layout_(std::move(layout)) {
+SynthScene::SynthScene(TriangleMesh mesh, std::vector<SynthMaterial> materials, MaterialTexture texture)
+    : mesh_(std::move(mesh)), rays_(mesh_), materials_(std::move(materials)), texture_(std::move(texture)) {
   TORCH_CHECK(!materials_.empty(), "SynthScene: at least one material expected");
-  TORCH_CHECK(static_cast<int64_t>(materials_.size()) == layout_.n_materials(), "SynthScene: ", materials_.size(),
-              " materials but the layout has ", layout_.n_materials());
+  TORCH_CHECK(static_cast<int64_t>(materials_.size()) == texture_.n_materials(), "SynthScene: ", materials_.size(),
+              " materials but the material texture has ", texture_.n_materials());
 }
 
 void check_render_options(const RenderOptions& o) {
@@ -131,7 +131,7 @@ torch::Tensor shade_rays(const SynthScene& scene, const torch::Tensor& origins_i
                 .to(torch::kFloat64);
       }
       auto [t, b] = tangent_frame(ns);
-      auto f = blended_brdf(scene, pick(uv), to_local(wis, t, b, ns), to_local(wos, t, b, ns));
+      auto f = blended_brdf(scene, pick(uv), xs, to_local(wis, t, b, ns), to_local(wos, t, b, ns));
       auto e = pick(irradiance_scale) * dot3(ns, wis) * v;  // dot3(ns, wis) > 0 on the lit set
       auto value = f * e.unsqueeze(1) * vec(light.intensity).unsqueeze(0);
       radiance.index_put_({idx.index_select(0, li)}, value);

@@ -4,7 +4,8 @@
 // sub-pixel point), at the closest hit x:
 //   L_o = sum_k w_k(uv) f_k(i, o) * E * max(i.n, 0) * V,
 // with n the interpolated shading normal (vertex normals and the hit's barycentrics, renormalised), uv the
-// interpolated TEXCOORD_0, o = towards the camera, i = towards the light, E = intensity / r^2 (point and
+// interpolated TEXCOORD_0 (the weights w_k(uv) are the material texture's bilinear lookup,
+// den/synth/material_texture.h), o = towards the camera, i = towards the light, E = intensity / r^2 (point and
 // co-located lights; r the light-to-point distance) or intensity (directional), V in {0, 1} the light's
 // visibility from x (RayScene::visible_points with the geometric normal as the offset direction; exactly 1 for a
 // co-located light, whose segment to x is the primary ray itself). A hit on a triangle's back face (geometric
@@ -13,7 +14,7 @@
 // intensity); positions in the mesh's units.
 #include <den/scene/mesh.h>
 #include <den/scene/ray_scene.h>
-#include <den/synth/layout.h>
+#include <den/synth/material_texture.h>
 #include <den/synth/materials.h>
 #include <den/synth/rig.h>
 
@@ -26,19 +27,19 @@ namespace den {
 /// A mesh, its ray-query structure, its materials and their layout: everything a view's render reads.
 class SynthScene {
  public:
-  /// Throws c10::Error if materials is empty or its size differs from layout.n_materials().
-  SynthScene(TriangleMesh mesh, std::vector<SynthMaterial> materials, MaterialLayout layout);
+  /// Throws c10::Error if materials is empty or its size differs from texture.n_materials().
+  SynthScene(TriangleMesh mesh, std::vector<SynthMaterial> materials, MaterialTexture texture);
 
   const TriangleMesh& mesh() const { return mesh_; }
   const RayScene& rays() const { return rays_; }
   const std::vector<SynthMaterial>& materials() const { return materials_; }
-  const MaterialLayout& layout() const { return layout_; }
+  const MaterialTexture& texture() const { return texture_; }
 
  private:
   TriangleMesh mesh_;
   RayScene rays_;
   std::vector<SynthMaterial> materials_;
-  MaterialLayout layout_;
+  MaterialTexture texture_;
 };
 
 struct RenderOptions {

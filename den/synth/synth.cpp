@@ -101,13 +101,14 @@ nlohmann::json layout_record(const MaterialLayout& layout, const torch::Tensor& 
   auto seeds = layout.seeds().contiguous();
   nlohmann::json cells = nlohmann::json::array();
   for (int64_t i = 0; i < seeds.size(0); ++i)
-    cells.push_back({{"uv", {seeds[i][0].item<double>(), seeds[i][1].item<double>()}},
+    cells.push_back({{"position", {seeds[i][0].item<double>(), seeds[i][1].item<double>(), seeds[i][2].item<double>()}},
                      {"material", layout.cell_material()[i].item<int64_t>()}});
   std::vector<double> fractions(area.data_ptr<double>(), area.data_ptr<double>() + area.numel());
-  return {{"kind", "voronoi-uv"},
-          {"weights", "softmax_k(-s_k / tau), s_k the distance to the bisector with material k's nearest cell, "
-                      "tau = border_width / 4"},
+  return {{"kind", "voronoi-surface"},
+          {"weights", "softmax_k(-s_k / tau), s_k the distance in space to the bisector with material k's nearest "
+                      "cell, tau = border_width / 4; baked at each texel's surface point, read back bilinearly"},
           {"border_width", layout.border_width()},
+          {"border_width_units", "mesh units (SynthOptions::border_width times the bounding radius)"},
           {"cells", cells},
           {"area_fraction", fractions}};
 }
@@ -131,16 +132,16 @@ SynthResult synthesise(const SynthOptions& o) {
   for (const auto& m : materials) (void)material_ground_truth(m);  // throws for an NDF that cannot be normalised
 
   // 2. Layout, rig, render (unit intensity).
-  auto texel_uv = atlas_texel_uv(atlas);
+  const auto [centre, radius] = bounding_sphere(mesh.positions);
   MaterialLayout layout(LayoutOptions()
                             .n_materials(k)
                             .cells_per_material(o.cells_per_material())
-                            .border_width(o.border_width())
+                            .border_width(o.border_width() * radius)
                             .seed(o.seed()),
-                        texel_uv);
-  const auto [centre, radius] = bounding_sphere(mesh.positions);
+                        atlas.position);
+  MaterialTexture texture(layout, atlas);
   auto views = make_rig(rig_options(o), centre, radius);
-  SynthScene scene(std::move(mesh), materials, layout);
+  SynthScene scene(std::move(mesh), materials, texture);
   const double prepare_seconds = seconds_since(t0);
   const auto t_render = Clock::now();
   std::vector<torch::Tensor> images;
@@ -179,7 +180,7 @@ SynthResult synthesise(const SynthOptions& o) {
     image.light.intensity = {intensity, intensity, intensity};
     desc.images.push_back(image);
   }
-  auto area = layout.area_fractions(texel_uv);
+  auto area = layout.area_fractions(atlas.position);
   nlohmann::json extra = {
       {"layout", layout_record(layout, area)},
       {"atlas", {{"covered_texels", atlas.n_p()}, {"overlapping_texels", overlapping}}},
@@ -192,7 +193,7 @@ SynthResult synthesise(const SynthOptions& o) {
         {"exr_pixel_type", o.exr_pixel_type() == ExrPixelType::Float ? "float32" : "half"}}},
       {"rig", rig_record(o, views, centre, radius, intensity)},
       {"scene_images", o.scene_png() ? "png" : "exr"}};
-  desc.ground_truth = write_ground_truth(o.out(), materials, layout, atlas, extra);
+  desc.ground_truth = write_ground_truth(o.out(), materials, texture, atlas, extra);
   const std::string scene_path = (out / "scene.json").string();
   write_scene(desc, scene_path);
   const double write_seconds = seconds_since(t_write);

@@ -3,8 +3,9 @@
 // (scene.json, den/scene/scene_description.h) plus its ground truth (den/synth/ground_truth.h).
 //
 // Pipeline: parse and check everything (options, materials, the mesh and its UVs) -> rasterise the UV atlas
-// (texture_size^2) -> lay the materials out over it (den/synth/layout.h) -> place the cameras and lights
-// (den/synth/rig.h) -> render every view at unit light intensity (den/synth/render.h) -> one intensity for all
+// (texture_size^2) -> lay the materials out over the surface (den/synth/layout.h) and bake them into the texture
+// (den/synth/material_texture.h) -> place the cameras and lights (den/synth/rig.h) -> render every view at unit
+// light intensity (den/synth/render.h), reading the texture -> one intensity for all
 // views, so that the brightest pixel of the whole capture is `peak` -> sensor noise -> write.
 //
 // Noise, on the linear value v in units of the sensor's full scale (1):
@@ -49,9 +50,11 @@ struct SynthOptions {
   TORCH_ARG(double, distance) = 3.0;
   /// Point lights: angle between the light's and the camera's direction, degrees.
   TORCH_ARG(double, light_angle_deg) = 30.0;
-  /// Layout: Voronoi cells per material, and the border blend width in UV units.
+  /// Layout (den/synth/layout.h): Voronoi cells per material over the surface, and the width of the soft blend
+  /// at their borders in bounding radii (0.025: 4.4 texels of a 512^2 atlas on Suzanne, whose texels are
+  /// 0.0057 radii across; 3.2 on DamagedHelmet's, 0.0078).
   TORCH_ARG(int64_t, cells_per_material) = 3;
-  TORCH_ARG(double, border_width) = 0.015;
+  TORCH_ARG(double, border_width) = 0.025;
   /// The brightest noiseless pixel of the capture, in (0, 1]: sets the one light intensity of all views.
   TORCH_ARG(double, peak) = 0.9;
   /// Electrons at full scale (value 1), >= 0; 0: no shot noise.

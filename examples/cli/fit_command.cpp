@@ -26,7 +26,7 @@ struct FitArgs {
   bool resume = kRun.resume(), json = false, no_progress = !kRun.progress(), no_shadowing = !kBrdf.shadowing(),
        no_fresnel = !kBrdf.fresnel(), exact_shadowing = kRun.exact_shadowing(), general_model = kRun.general_model();
   int64_t checkpoint_epochs = kTrain.checkpoint_epochs(), texture_size = kRun.texture_size();
-  bool no_visibility = !kRun.visibility();
+  bool no_visibility = !kRun.visibility(), all_images = kRun.all_images();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
 };
 int64_t parse_nc(const std::string& text) {
@@ -75,6 +75,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .general_model(a->general_model)
                      .texture_size(a->texture_size)
                      .visibility(!a->no_visibility)
+                     .all_images(a->all_images)
                      .trainer(trainer)
                      .resume(a->resume)
                      .progress(!a->no_progress);
@@ -138,6 +139,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
       ->check(CLI::Range(1, 16384));
   cmd->add_flag("--no-visibility", a->no_visibility,
                 "scene.json captures: no ray-traced visibility (measures what it is worth)");
+  cmd->add_flag("--all-images", a->all_images, "images/: every image's photo, rendering and error (default: three)");
   cmd->add_option("--checkpoint-epochs", a->checkpoint_epochs, "checkpoint every N epochs (0: not by count)");
   cmd->add_option("--checkpoint-seconds", a->checkpoint_seconds, "checkpoint every S seconds (0: not by time)");
   cmd->add_flag("--resume", a->resume, "continue from the checkpoint in --out");

@@ -89,7 +89,7 @@ void add_synth_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--light-angle", args->light_angle, "point lights: degrees off the camera direction")
       ->capture_default_str();
   cmd->add_option("--peak", args->peak, "brightest noiseless pixel of the capture")->capture_default_str();
-  cmd->add_option("--border-width", args->border_width, "width of the soft blend between materials, in UV units")
+  cmd->add_option("--border-width", args->border_width, "width of the soft blend between materials, in bounding radii")
       ->capture_default_str();
   cmd->add_option("--full-well", args->full_well, "electrons at full scale (0: no shot noise)")->capture_default_str();
   cmd->add_option("--read-noise", args->read_noise, "read noise sigma, fraction of full scale")->capture_default_str();

@@ -33,6 +33,8 @@ struct Capture {
   /// (float64), each material's NDF [K, n_theta] (normalised, integral D cos = 1) at ndf_theta [n_theta] radians.
   torch::Tensor material_weights, material_ndfs, ndf_theta;
   std::vector<std::string> material_names;
+  /// Each material as den/synth/materials.h parses it (an analytic spec, or the absolute `.bsdf` path).
+  std::vector<std::string> material_specs;
 };
 
 struct CaptureOptions {

@@ -3,6 +3,7 @@
 #include <den/modules/loss.h>
 #include <den/train/app/ground_truth.h>
 #include <den/train/app/material_truth.h>
+#include <den/train/app/truth_render.h>
 
 #include <algorithm>
 #include <cmath>
@@ -78,6 +79,8 @@ nlohmann::json fit_metrics(const FittedSvbrdf& fit, const CaptureSplit& s, const
     j["material_accuracy"] = materials["material_accuracy"];
     j["ndf_rel_err"] = materials["ndf_rel_err"];
     j["ground_truth_materials"] = materials;
+    // The true materials on the same observations: the ceiling a fit can reach (train/app/truth_render.h).
+    j["ground_truth_render"] = ground_truth_render_metrics(c, s);
   }
   if (!c.report.is_null()) {
     auto report = c.report;

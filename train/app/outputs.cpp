@@ -83,14 +83,19 @@ std::map<std::string, torch::Tensor> read_state(const fs::path& path) {
   return state;
 }
 
-void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c, const CaptureSplit& s) {
+void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c, const CaptureSplit& s,
+                  bool all) {
   if (c.height == 0) return;
   write_weight_map(dir, fit, c);
-  // A few images: the first held-out one, the first and the middle training ones.
+  // A few images: the first held-out one, the first and the middle training ones; or all of them.
   std::vector<int64_t> pick;
-  if (!s.test.empty()) pick.push_back(s.test.front());
-  pick.push_back(s.train.front());
-  pick.push_back(s.train[s.train.size() / 2]);
+  if (all) {
+    for (int64_t j = 0; j < c.obs.m(); ++j) pick.push_back(j);
+  } else {
+    if (!s.test.empty()) pick.push_back(s.test.front());
+    pick.push_back(s.train.front());
+    pick.push_back(s.train[s.train.size() / 2]);
+  }
   fs::create_directories(dir / "images");
   const std::vector<std::string> rgb = c.obs.channels() == 3 ? std::vector<std::string>{"R", "G", "B"}
                                                               : std::vector<std::string>{"Y"};

@@ -21,10 +21,11 @@ void write_state(const std::filesystem::path& path, const FittedSvbrdf& fit);
 std::map<std::string, torch::Tensor> read_state(const std::filesystem::path& path);
 
 /// weights.exr (the blend-weight map) and images/: photo, rendering and error of the first held-out image and
-/// of the first and middle training images (EXR, and PNG for a quick look). Nothing for a capture without an
-/// image space.
+/// of the first and middle training images, or of every image with `all` (EXR, and PNG for a quick look; for a
+/// texture-space capture each is a map of that view's observations over the texture). Nothing for a capture
+/// without an image space.
 void write_images(const std::filesystem::path& dir, const FittedSvbrdf& fit, const Capture& capture,
-                  const CaptureSplit& split);
+                  const CaptureSplit& split, bool all = false);
 
 /// trace.csv: seconds, mse, rmse, psnr_db per point of the fit's trace.
 void write_trace(const std::filesystem::path& path, const FittedSvbrdf& fit);

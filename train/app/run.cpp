@@ -140,7 +140,7 @@ void write_outputs(const fs::path& out, const RunOptions& o, const PreparedCaptu
   write_text(out / "model.json", model_json(o, pc.capture, o.method(), o.n_c()).dump(1));
   if (!is_den(o.method())) write_state(out / "fit.pt", fit);
   write_basis(out, fit);
-  write_images(out, fit, pc.capture, pc.split);
+  write_images(out, fit, pc.capture, pc.split, o.all_images());
   write_trace(out / "trace.csv", fit);
   if (!pc.capture.report.is_null()) write_text(out / "capture.json", pc.capture.report.dump(1));
   write_text(out / "metrics.json", metrics.dump(1));

@@ -42,6 +42,8 @@ struct RunOptions {
   TORCH_ARG(int64_t, texture_size) = CaptureOptions().texture_size();
   /// scene.json captures: Embree visibility (camera and light); off only to measure what it is worth.
   TORCH_ARG(bool, visibility) = true;
+  /// images/ holds every image's photo, rendering and error map (default: three, see write_images).
+  TORCH_ARG(bool, all_images) = false;
   TORCH_ARG(bool, resume) = false;
   TORCH_ARG(bool, progress) = true;
 };

@@ -57,6 +57,8 @@ void attach_ground_truth(Capture& c, const std::string& path, const torch::Tenso
                 "].ndf.theta_h: expected the same samples as materials[0]");
     ndfs.push_back(d);
     c.material_names.push_back(mats[k]["name"].string());
+    const bool measured = mats[k]["kind"].string() == "rgl";
+    c.material_specs.push_back(measured ? mats[k]["file"].string() : mats[k]["spec"].string());
   }
   // Each texel centre (uv of the fit's atlas) reads the ground-truth texel under it.
   auto row = torch::div(texel, size, "floor"), col = texel - row * size;
