@@ -1,5 +1,6 @@
 #include <den/scene/scene_image.h>
 
+#include <den/io/display.h>
 #include <den/io/exr.h>
 #include <den/io/files.h>
 #include <den/io/png.h>
@@ -46,10 +47,6 @@ SceneImagePixels png_pixels(const std::string& where, const std::string& path, T
 }
 
 }  // namespace
-
-torch::Tensor srgb_to_linear(const torch::Tensor& encoded) {
-  return torch::where(encoded <= 0.04045, encoded / 12.92, torch::pow((encoded + 0.055) / 1.055, 2.4));
-}
 
 SceneImagePixels load_scene_image(const SceneDescription& scene, size_t j) {
   TORCH_CHECK(j < scene.images.size(), scene.source, ": image ", j, " out of range");

@@ -17,7 +17,4 @@ struct SceneImagePixels {
 /// width x height, missing colour channels, NaN or Inf or negative values.
 SceneImagePixels load_scene_image(const SceneDescription& scene, size_t j);
 
-/// The inverse of the sRGB transfer curve (IEC 61966-2-1), elementwise on values in [0, 1].
-torch::Tensor srgb_to_linear(const torch::Tensor& encoded);
-
 }  // namespace den

@@ -1,10 +1,12 @@
 #include <den/train/app/outputs.h>
 
+#include <den/io/display.h>
 #include <den/io/exr.h>
 #include <den/io/png.h>
 #include <den/modules/loss.h>
 #include <den/train/tabulated_fit.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -87,35 +89,61 @@ void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c
                   bool all) {
   if (c.height == 0) return;
   write_weight_map(dir, fit, c);
-  // A few images: the first held-out one, the first and the middle training ones; or all of them.
-  std::vector<int64_t> pick;
+  // The shown images: the first held-out one, the first and the middle training ones (every image with `all`;
+  // the contact sheet and the exposure come from the shown three either way).
+  std::vector<int64_t> shown;
+  if (!s.test.empty()) shown.push_back(s.test.front());
+  shown.push_back(s.train.front());
+  shown.push_back(s.train[s.train.size() / 2]);
+  std::vector<int64_t> pick = shown;
   if (all) {
+    pick.clear();
     for (int64_t j = 0; j < c.obs.m(); ++j) pick.push_back(j);
-  } else {
-    if (!s.test.empty()) pick.push_back(s.test.front());
-    pick.push_back(s.train.front());
-    pick.push_back(s.train[s.train.size() / 2]);
   }
   fs::create_directories(dir / "images");
   const std::vector<std::string> rgb = c.obs.channels() == 3 ? std::vector<std::string>{"R", "G", "B"}
                                                               : std::vector<std::string>{"Y"};
-  for (int64_t j : pick) {
+  struct Views {
+    torch::Tensor photo, render, error;  // [H, W, C] linear
+  };
+  auto views_of = [&](int64_t j) {
     auto prep = s.image(j);
-    auto rendered = fit.render(prep).select(1, 0);   // [n_p, C]
-    auto photo = prep.target.select(1, 0);
+    auto rendered = fit.render(prep).select(1, 0);  // [n_p, C]
     check_finite_output(rendered, "a rendered image");
-    auto err = (rendered - photo).abs();
+    auto photo = prep.target.select(1, 0);
+    return Views{to_image(c, photo), to_image(c, rendered), to_image(c, (rendered - photo).abs())};
+  };
+  std::vector<torch::Tensor> shown_photos;
+  for (int64_t j : shown) shown_photos.push_back(views_of(j).photo);
+  const double exposure = display_exposure(shown_photos);
+  std::vector<std::vector<torch::Tensor>> sheet;
+  nlohmann::json names = nlohmann::json::array();
+  for (int64_t j : pick) {
+    const Views v = views_of(j);
     const std::string base = (s.held_out(j) ? "test_" : "train_") + c.image_names[static_cast<size_t>(j)];
     const std::string stem = (dir / "images" / base.substr(0, base.find_last_of('.'))).string();
-    for (auto& [suffix, t] : std::vector<std::pair<std::string, torch::Tensor>>{
-             {"_photo", photo}, {"_render", rendered}, {"_error", err}}) {
-      auto img = to_image(c, t);
-      write_exr(stem + suffix + ".exr", img, rgb);
-      // PNG for a quick look: the error map stretched so its largest value is white.
-      auto shown = suffix == "_error" ? img / std::max(1e-12, img.max().item<double>()) : img;
-      write_png(stem + suffix + ".png", shown);
+    const std::vector<std::pair<std::string, torch::Tensor>> files = {
+        {"_photo", to_display(v.photo, exposure)},
+        {"_render", to_display(v.render, exposure)},
+        {"_error", to_display(v.error, exposure * kErrorDisplayGain)}};
+    write_exr(stem + "_photo.exr", v.photo, rgb);
+    write_exr(stem + "_render.exr", v.render, rgb);
+    write_exr(stem + "_error.exr", v.error, rgb);
+    for (const auto& [suffix, shown_image] : files) write_png(stem + suffix + ".png", shown_image);
+    if (std::find(shown.begin(), shown.end(), j) != shown.end()) {
+      sheet.push_back({files[0].second, files[1].second, files[2].second});
+      names.push_back(base);
     }
   }
+  write_png((dir / "contact_sheet.png").string(), contact_sheet(sheet));
+  const nlohmann::json display = {
+      {"png", "display-referred: srgb(clamp(exposure * linear, 0, 1)), IEC 61966-2-1; the EXRs are linear"},
+      {"exposure", exposure},
+      {"exposure_rule", "1 / the 99.5th percentile of the shown photos' brightest channel (pixels above 0)"},
+      {"error_gain", kErrorDisplayGain},
+      {"error_png", "srgb(clamp(error_gain * exposure * |render - photo|, 0, 1))"},
+      {"contact_sheet", {{"file", "contact_sheet.png"}, {"columns", {"photo", "render", "error"}}, {"rows", names}}}};
+  write_text(dir / "images" / "display.json", display.dump(1));
 }
 
 void write_trace(const fs::path& path, const FittedSvbrdf& fit) {

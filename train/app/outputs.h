@@ -20,10 +20,15 @@ void write_basis(const std::filesystem::path& dir, const FittedSvbrdf& fit);
 void write_state(const std::filesystem::path& path, const FittedSvbrdf& fit);
 std::map<std::string, torch::Tensor> read_state(const std::filesystem::path& path);
 
+/// Error maps are shown this much brighter than the photo they belong to (images/display.json states it).
+constexpr double kErrorDisplayGain = 10.0;
+
 /// weights.exr (the blend-weight map) and images/: photo, rendering and error of the first held-out image and
-/// of the first and middle training images, or of every image with `all` (EXR, and PNG for a quick look; for a
-/// texture-space capture each is a map of that view's observations over the texture). Nothing for a capture
-/// without an image space.
+/// of the first and middle training images, or of every image with `all`; for a texture-space capture each is
+/// a map of that view's observations over the texture. EXRs are linear; PNGs are display-referred
+/// (den/io/display.h) with one exposure for the set, taken from the shown three photos, and the error maps at
+/// kErrorDisplayGain times it; images/display.json states both. contact_sheet.png: photo, render and error of
+/// the shown three, a row each. Nothing for a capture without an image space.
 void write_images(const std::filesystem::path& dir, const FittedSvbrdf& fit, const Capture& capture,
                   const CaptureSplit& split, bool all = false);
 
