@@ -29,6 +29,7 @@ std::string plot_png(const std::string& png, const std::vector<PlotSeries>& seri
        << "set xlabel " << quoted(options.x_label) << "\n"
        << "set ylabel " << quoted(options.y_label) << "\n"
        << "set grid\nset key outside right\n";
+    if (options.log_x) gp << "set logscale x 2\n";
     if (options.log_y) gp << "set logscale y\n";
     gp << "plot ";
     for (size_t k = 0; k < series.size(); ++k) {

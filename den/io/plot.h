@@ -18,6 +18,7 @@ struct PlotSeries {
 
 struct PlotOptions {
   std::string title, x_label, y_label;
+  bool log_x = false;
   bool log_y = false;
   bool points = true;  ///< linespoints (true) or lines
 };
