@@ -6,6 +6,8 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <den/io/exr.h>
 #include <den/io/rgbe.h>
+#include <den/brdf/ndf_table.h>
+#include <den/model/tabulated_svbrdf.h>
 #include <den/render/environment_map.h>
 #include <den/render/environment_shading.h>
 
@@ -163,7 +165,7 @@ TEST(EnvironmentShading, WhiteFurnaceRadiatesTheConstant) {
 TEST(EnvironmentShading, ErrorFallsAsOneOverSqrtSpp) {
   const auto map = sunny_map();
   auto n = random_unit(300, 4), wo = n.clone();
-  auto reference = den::lambertian_environment_reference(map, n, 0.8, 16);
+  auto reference = den::environment_reference(map, den::lambertian_brdf({0.8, 0.8, 0.8}), n, wo, 4);
   std::vector<double> log_spp, log_err;
   for (int64_t spp : {4, 16, 64, 256}) {
     auto L = den::shade_environment(map, den::lambertian_brdf({0.8, 0.8, 0.8}), n, wo,
@@ -179,6 +181,32 @@ TEST(EnvironmentShading, ErrorFallsAsOneOverSqrtSpp) {
   double sxy = 0, sxx = 0;
   for (size_t i = 0; i < log_spp.size(); ++i) sxy += (log_spp[i] - mx) * (log_err[i] - my), sxx += std::pow(log_spp[i] - mx, 2);
   EXPECT_NEAR(sxy / sxx, -0.5, 0.08);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(EnvironmentShading, TabulatedLobeMatchesBruteForceQuadrature) {
+  // One basis of den's model (a GGX table, alpha 0.3, k_d 0.2, F0 0.04, shadowing and Fresnel on) under the sunny
+  // map, at a few (n, o): the MIS estimate against the midpoint rule over the map's pixels (8 x 8 per pixel).
+  const int64_t n_s = 90;
+  auto ndf = den::tabulate_ndf(n_s, [](const torch::Tensor& t) { return den::ggx_ndf(t, 0.3); });  // [n_s]
+  auto B = torch::zeros({n_s + 1, 1, 3}, kF64);
+  B.narrow(0, 0, n_s).copy_(ndf.view({n_s, 1, 1}).expand({n_s, 1, 3}));
+  B[n_s] = torch::tensor({{0.2, 0.2, 0.2}}, kF64);
+  const den::TabulatedSvbrdf model(B, 0.04, den::BrdfOptions());
+  const auto f = den::tabulated_brdf(model, torch::ones({4, 1}, kF64));
+  const auto map = sunny_map();
+  auto n = torch::tensor({{0.0, 1.0, 0.0}, {0.6, 0.8, 0.0}, {0.0, 0.6, 0.8}, {-0.48, 0.6, 0.64}}, kF64);
+  auto wo = torch::tensor({{0.0, 0.8, 0.6}, {0.0, 1.0, 0.0}, {0.6, 0.8, 0.0}, {0.0, 0.0, 1.0}}, kF64);
+  wo = wo / wo.norm(2, 1, true);
+  auto reference = den::environment_reference(map, f, n, wo, 8);
+  auto estimate = den::shade_environment(map, f, n, wo, den::EnvironmentShadingOptions().spp(65536).seed(9));
+  auto rel = ((estimate - reference) / reference).abs();
+  std::cout << "tabulated lobe: reference " << reference.select(1, 0) << " relative error " << rel.select(1, 0) << "\n";
+  EXPECT_LT(rel.max().item<double>(), 0.01);  // measured 2026-12-16: 0.16 % to 0.33 %
+  EXPECT_GT(reference.min().item<double>(), 0.0);
 }
 
 }  // namespace

@@ -1,5 +1,9 @@
 #include <den/render/environment_shading.h>
 
+#include <den/brdf/microfacet.h>
+#include <den/data/geometry.h>
+#include <den/model/tabulated_svbrdf.h>
+
 #include <ATen/CPUGeneratorImpl.h>
 
 #include <cmath>
@@ -33,7 +37,7 @@ torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, c
     auto cos_i = dot3(wi, n_s).clamp_min(0.0);
     auto v = visibility ? visibility(point, wi).to(torch::kFloat64) : torch::ones_like(cos_i);
     auto weight = cos_i * v / combined_pdf(wi, p_env).clamp_min(1e-300);
-    return f(wi, wo_s, n_s) * L * weight.unsqueeze(1);  // [k * half, 3]
+    return f(point, wi, wo_s, n_s) * L * weight.unsqueeze(1);  // [k * half, 3]
   };
   // Strategy 1: the map.
   auto s = map.sample(torch::rand({k * half, 2}, gen, kF64));
@@ -49,27 +53,49 @@ torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, c
 
 WorldBrdf lambertian_brdf(const std::array<double, 3>& albedo) {
   auto rho = torch::tensor({albedo[0], albedo[1], albedo[2]}, kF64) / M_PI;
-  return [rho](const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n) {
-    auto up = ((wi * n).sum(1) > 0) & ((wo * n).sum(1) > 0);
+  return [rho](const torch::Tensor&, const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n) {
+    auto up = (dot3(wi, n) > 0) & (dot3(wo, n) > 0);
     return rho.unsqueeze(0) * up.to(torch::kFloat64).unsqueeze(1);
   };
 }
 
-torch::Tensor lambertian_environment_reference(const EnvironmentMap& map, const torch::Tensor& n_in, double albedo,
-                                               int64_t sub) {
-  TORCH_CHECK(sub >= 1, "lambertian_environment_reference: sub must be >= 1, got ", sub);
-  const int64_t H = map.height() * sub, W = map.width() * sub;
-  auto n = n_in.to(torch::kFloat64);
-  auto out = torch::zeros({n.size(0), 3}, kF64);
+WorldBrdf tabulated_brdf(const TabulatedSvbrdf& model, const torch::Tensor& z_in) {
+  TORCH_CHECK(!model.options().colocated(), "tabulated_brdf: the model is the co-located reduction (it knows only ",
+              "i = o); relighting needs a general model");
+  TORCH_CHECK(z_in.dim() == 2 && z_in.size(1) == model.n_c(), "tabulated_brdf: z expected [k, ", model.n_c(),
+              "], got ", z_in.sizes());
+  auto z = z_in.to(torch::kFloat64);
+  auto m = model.snapshot(torch::kFloat64);
+  return [m, z](const torch::Tensor& point, const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n) {
+    auto P = cosines_from_directions(n, wi, wo);  // [k, 4]
+    auto up = (P.select(1, 0) > 0) & (P.select(1, 1) > 0);
+    auto terms = make_observation_terms(P.clamp(0.0, 1.0).unsqueeze(1), m.options());
+    auto rho_c = eval_bases(m, terms).squeeze(1);  // [k, n_c, C]
+    auto f = (rho_c * z.index_select(0, point).unsqueeze(2)).sum(1);  // [k, C]
+    if (f.size(1) == 1) f = f.expand({-1, 3});
+    return f * up.to(torch::kFloat64).unsqueeze(1);
+  };
+}
+
+torch::Tensor environment_reference(const EnvironmentMap& map, const WorldBrdf& f, const torch::Tensor& n_in,
+                                    const torch::Tensor& wo_in, int64_t sub) {
+  TORCH_CHECK(sub >= 1, "environment_reference: sub must be >= 1, got ", sub);
+  const int64_t H = map.height() * sub, W = map.width() * sub, k = n_in.size(0);
+  auto n = n_in.to(torch::kFloat64), wo = wo_in.to(torch::kFloat64);
+  auto out = torch::zeros({k, 3}, kF64);
   const double dt = M_PI / H, dp = 2 * M_PI / W;
   auto phi = (torch::arange(W, kF64) + 0.5) * dp;
-  for (int64_t r = 0; r < H; ++r) {  // a row of directions at a time: k x W at most in memory
+  auto point = torch::arange(k, torch::TensorOptions().dtype(torch::kInt64)).repeat_interleave(W);
+  auto n_s = n.index_select(0, point), wo_s = wo.index_select(0, point);
+  for (int64_t r = 0; r < H; ++r) {  // a row of directions at a time: k x W evaluations
     const double theta = (r + 0.5) * dt, st = std::sin(theta);
     auto d = torch::stack({st * torch::sin(phi), torch::full_like(phi, std::cos(theta)), st * torch::cos(phi)}, 1);
-    auto cos = torch::matmul(n, d.t()).clamp_min(0.0);  // [k, W]
-    out += torch::matmul(cos, map.eval(d)) * (st * dt * dp);
+    auto wi = d.repeat({k, 1});
+    auto cos = dot3(wi, n_s).clamp_min(0.0).unsqueeze(1);
+    auto term = f(point, wi, wo_s, n_s) * map.eval(wi) * cos * (st * dt * dp);
+    out.index_add_(0, point, term);
   }
-  return out * (albedo / M_PI);
+  return out;
 }
 
 }  // namespace den

@@ -16,10 +16,11 @@
 
 namespace den {
 
-/// f(i, o) for world-space unit directions wi, wo [k, 3] at points with unit normals n [k, 3] (all float64):
-/// [k, 3] float64 RGB, 1/sr, the cosine not included.
-using WorldBrdf =
-    std::function<torch::Tensor(const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n)>;
+/// f(i, o) at the points `point` [k] int64 (indices of the shaded points, for spatially varying BRDFs), for
+/// world-space unit directions wi, wo [k, 3] and the points' unit normals n [k, 3] (float64): [k, 3] float64 RGB,
+/// 1/sr, the cosine not included.
+using WorldBrdf = std::function<torch::Tensor(const torch::Tensor& point, const torch::Tensor& wi,
+                                              const torch::Tensor& wo, const torch::Tensor& n)>;
 /// V for points' indices [k] int64 and directions [k, 3] float64: [k] float64 in [0, 1] (a shadow-ray query).
 using EnvironmentVisibility = std::function<torch::Tensor(const torch::Tensor& point, const torch::Tensor& wi)>;
 
@@ -39,10 +40,16 @@ torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, c
 /// A Lambertian f = albedo / pi (RGB), 0 where i or o is below n's horizon: the white furnace's BRDF.
 WorldBrdf lambertian_brdf(const std::array<double, 3>& albedo);
 
-/// The same integral for a Lambertian of grey `albedo` without Monte Carlo (the reference the estimator is held
-/// against): each map pixel's radiance times the integral of max(i.n, 0) over its solid angle, by a midpoint rule
-/// of sub x sub points inside it. n [k, 3] unit; returns [k, 3] float64. Cost: k * H * W * sub^2.
-torch::Tensor lambertian_environment_reference(const EnvironmentMap& map, const torch::Tensor& n, double albedo,
-                                               int64_t sub = 1);
+/// The same integral without Monte Carlo (no visibility), the reference the estimator is held against: a midpoint
+/// rule over the map's pixels, sub x sub directions inside each, f L (i.n) d omega summed. n, wo [k, 3] unit;
+/// returns [k, 3] float64. Cost: k * H * W * sub^2 BRDF evaluations.
+torch::Tensor environment_reference(const EnvironmentMap& map, const WorldBrdf& f, const torch::Tensor& n,
+                                    const torch::Tensor& wo, int64_t sub = 1);
+
+/// A fitted model as a WorldBrdf: f = sum_c z_c rho_c(i, o) at each point (z [k_points, n_c], rows indexed by
+/// `point`), rho_c the model's basis BRDFs (den/brdf/microfacet.h) at the cosines of (n, i, o); 0 where i or o is
+/// below the horizon. The model must be general (not co-located: its reduced form knows only i = o).
+class TabulatedSvbrdf;
+WorldBrdf tabulated_brdf(const TabulatedSvbrdf& model, const torch::Tensor& z);
 
 }  // namespace den

@@ -1,6 +1,6 @@
 // `den bench envmap`: how the environment-lighting estimator (den/render/environment_shading.h) converges with
 // samples per pixel. A grey Lambertian (albedo 0.8) at --points random normals, viewed along its normals, under
-// the map; each estimate is held against the quadrature reference (lambertian_environment_reference, exact for the
+// the map; each estimate is held against the quadrature reference (environment_reference, exact for the
 // piecewise-constant map up to the midpoint rule inside each pixel). Prints, per spp, the relative RMS error over
 // the points and the seconds; writes envmap_convergence.csv and .png (log-log, with the 1 / sqrt(spp) line
 // through the first point) to --out.
@@ -34,7 +34,7 @@ void run_envmap_bench(const EnvmapArgs& a, const GlobalOptions& global) {
   auto n = torch::randn({a.points, 3}, gen, torch::kFloat64);
   n = n / n.norm(2, 1, true);
   auto t0 = std::chrono::steady_clock::now();
-  auto reference = lambertian_environment_reference(map, n, 0.8);
+  auto reference = environment_reference(map, lambertian_brdf({0.8, 0.8, 0.8}), n, n);
   const double reference_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::filesystem::create_directories(a.out);
   const std::string csv = (std::filesystem::path(a.out) / "envmap_convergence.csv").string();
