@@ -84,8 +84,13 @@ TEST(Display, FitWritesDisplayReferredPngsAndAContactSheet) {
     linear.push_back(torch::stack({exr.channel("R"), exr.channel("G"), exr.channel("B")}, 2));
     shown.push_back(den::read_png(stem + "_photo.png", torch::kFloat64).pixels);
   }
-  // The EXRs are the linear observations (the built-in capture peaks well below 1); the exposure is the set's.
-  EXPECT_NEAR(exposure, den::display_exposure(linear), 1e-9 * exposure);
+  // The exposure is 1 / the 99.5th percentile of the three linear photos' brightest channel (lit pixels).
+  std::vector<torch::Tensor> lit;
+  for (auto& l : linear) {
+    auto b = std::get<0>(l.to(torch::kFloat64).reshape({-1, 3}).max(1));
+    lit.push_back(b.masked_select(b > 0));
+  }
+  EXPECT_NEAR(exposure, 1.0 / torch::quantile(torch::cat(lit), 0.995).item<double>(), 1e-9 * exposure);
   EXPECT_GT(exposure, 1.0);
   // Each PNG pixel is srgb(exposure * linear), to 8-bit rounding.
   for (size_t i = 0; i < linear.size(); ++i) {

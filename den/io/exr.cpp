@@ -3,6 +3,8 @@
 #include <den/io/files.h>
 #include <den/util/checks.h>
 
+#include <algorithm>
+
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
@@ -94,6 +96,17 @@ int64_t ExrImage::channel_index(const std::string& name) const {
 }
 
 torch::Tensor ExrImage::channel(const std::string& name) const { return pixels.select(2, channel_index(name)); }
+
+bool ExrImage::has_channel(const std::string& name) const {
+  return std::find(channel_names.begin(), channel_names.end(), name) != channel_names.end();
+}
+
+torch::Tensor ExrImage::rgb(const std::string& where) const {
+  if (has_channel("R") && has_channel("G") && has_channel("B"))
+    return torch::stack({channel("R"), channel("G"), channel("B")}, 2).contiguous();
+  TORCH_CHECK(has_channel("Y"), where, ": no R, G, B (or Y) channels in the EXR file");
+  return channel("Y").unsqueeze(2).expand({-1, -1, 3}).contiguous();
+}
 
 ExrImage read_exr(const std::string& path) {
   TORCH_CHECK(is_regular_file(path), path, ": cannot read the EXR: no such file");

@@ -42,6 +42,10 @@ struct ExrImage {
   int64_t channel_index(const std::string& name) const;
   /// The [H, W] plane of channel `name` (a view of pixels).
   torch::Tensor channel(const std::string& name) const;
+  bool has_channel(const std::string& name) const;
+  /// [H, W, 3] float32 contiguous: the R, G, B planes, or a grey Y plane repeated. Throws c10::Error naming
+  /// `where` if the file has neither.
+  torch::Tensor rgb(const std::string& where) const;
 };
 
 /// Read every channel of a scanline or tiled OpenEXR file (its data window; full resolution channels only;

@@ -30,6 +30,9 @@ torch::Tensor read_numeric_table(const std::string& path, int64_t columns,
 /// True if `path` names an existing regular file.
 bool is_regular_file(const std::string& path);
 
+/// The file name's extension after its last '.', in lower case ("" if none): "EXR" and "exr" read alike.
+std::string lower_extension(const std::string& path);
+
 /// The temporary a writer fills before commit_file moves it over `path`: path + ".tmp" (same directory, so the
 /// rename stays on one file system and is atomic).
 std::string temporary_path(const std::string& path);

@@ -1,23 +1,15 @@
 #include <den/render/environment_map.h>
 
 #include <den/io/exr.h>
+#include <den/io/files.h>
 #include <den/io/rgbe.h>
 
-#include <algorithm>
-#include <cctype>
 #include <cmath>
 
 namespace den {
 namespace {
 
 const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
-
-std::string lower_extension(const std::string& path) {
-  const auto dot = path.find_last_of('.');
-  std::string ext = dot == std::string::npos ? "" : path.substr(dot + 1);
-  for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-  return ext;
-}
 
 /// Inclusive CDF of non-negative weights [..., n] along the last dim; a zero row becomes uniform.
 torch::Tensor cdf_of(const torch::Tensor& w) {
@@ -35,11 +27,7 @@ EnvironmentMap EnvironmentMap::read(const std::string& path) {
   const std::string ext = lower_extension(path);
   torch::Tensor rgb;
   if (ext == "exr") {
-    const ExrImage exr = read_exr(path);
-    const auto& names = exr.channel_names;
-    const bool has_rgb = std::find(names.begin(), names.end(), "R") != names.end();
-    rgb = has_rgb ? torch::stack({exr.channel("R"), exr.channel("G"), exr.channel("B")}, 2)
-                  : exr.channel("Y").unsqueeze(2).expand({-1, -1, 3});
+    rgb = read_exr(path).rgb(path);
   } else if (ext == "hdr") {
     rgb = read_rgbe(path);
   } else {

@@ -11,27 +11,10 @@
 namespace den {
 namespace {
 
-std::string lower_extension(const std::string& path) {
-  const auto dot = path.find_last_of('.');
-  std::string ext = dot == std::string::npos ? "" : path.substr(dot + 1);
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  return ext;
-}
-
 /// R, G, B planes of an EXR (a grey Y channel is repeated), no saturation (float data has no top code).
 SceneImagePixels exr_pixels(const std::string& where, const std::string& path) {
-  ExrImage exr = read_exr(path);
-  auto has = [&](const char* n) {
-    return std::find(exr.channel_names.begin(), exr.channel_names.end(), n) != exr.channel_names.end();
-  };
-  torch::Tensor rgb;
-  if (has("R") && has("G") && has("B"))
-    rgb = torch::stack({exr.channel("R"), exr.channel("G"), exr.channel("B")}, 2);
-  else if (has("Y"))
-    rgb = exr.channel("Y").unsqueeze(2).expand({-1, -1, 3});
-  else
-    TORCH_CHECK(false, where, ": no R, G, B (or Y) channels in the EXR file");
-  return {rgb.contiguous(), torch::zeros({rgb.size(0), rgb.size(1)}, torch::kBool)};
+  auto rgb = read_exr(path).rgb(where);
+  return {rgb, torch::zeros({rgb.size(0), rgb.size(1)}, torch::kBool)};
 }
 
 SceneImagePixels png_pixels(const std::string& where, const std::string& path, Transfer transfer) {

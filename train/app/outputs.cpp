@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace den {
@@ -113,13 +114,19 @@ void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c
     auto photo = prep.target.select(1, 0);
     return Views{to_image(c, photo), to_image(c, rendered), to_image(c, (rendered - photo).abs())};
   };
+  // The shown views, rendered once: their photos set the exposure, and they are written with the rest.
+  std::map<int64_t, Views> shown_views;
   std::vector<torch::Tensor> shown_photos;
-  for (int64_t j : shown) shown_photos.push_back(views_of(j).photo);
+  for (int64_t j : shown) {
+    shown_views.emplace(j, views_of(j));
+    shown_photos.push_back(shown_views.at(j).photo);
+  }
   const double exposure = display_exposure(shown_photos);
   std::vector<std::vector<torch::Tensor>> sheet;
   nlohmann::json names = nlohmann::json::array();
   for (int64_t j : pick) {
-    const Views v = views_of(j);
+    const auto cached = shown_views.find(j);
+    const Views v = cached != shown_views.end() ? cached->second : views_of(j);
     const std::string base = (s.held_out(j) ? "test_" : "train_") + c.image_names[static_cast<size_t>(j)];
     const std::string stem = (dir / "images" / base.substr(0, base.find_last_of('.'))).string();
     const std::vector<std::pair<std::string, torch::Tensor>> files = {
@@ -130,7 +137,7 @@ void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c
     write_exr(stem + "_render.exr", v.render, rgb);
     write_exr(stem + "_error.exr", v.error, rgb);
     for (const auto& [suffix, shown_image] : files) write_png(stem + suffix + ".png", shown_image);
-    if (std::find(shown.begin(), shown.end(), j) != shown.end()) {
+    if (cached != shown_views.end()) {
       sheet.push_back({files[0].second, files[1].second, files[2].second});
       names.push_back(base);
     }

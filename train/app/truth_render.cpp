@@ -26,21 +26,24 @@ std::pair<torch::Tensor, torch::Tensor> directions_from_cosines(const torch::Ten
   return {wi, wo};
 }
 
-}  // namespace
-
-torch::Tensor render_ground_truth(const Capture& c, const PreparedObservations& obs) {
+std::vector<SynthMaterial> capture_materials(const Capture& c) {
   TORCH_CHECK(c.material_weights.defined() && !c.material_specs.empty(), c.source,
               ": the capture has no material ground truth to render");
-  const int64_t K = static_cast<int64_t>(c.material_specs.size());
+  std::vector<SynthMaterial> materials;
+  for (const auto& spec : c.material_specs) materials.push_back(SynthMaterial::parse(spec));
+  return materials;
+}
+
+/// render_ground_truth with the capture's materials already parsed (an RGL file is read once per metrics call).
+torch::Tensor render_with(const Capture& c, const std::vector<SynthMaterial>& materials,
+                          const PreparedObservations& obs) {
+  const int64_t K = static_cast<int64_t>(materials.size());
   TORCH_CHECK(c.material_weights.dim() == 2 && c.material_weights.size(0) == obs.n_p() &&
                   c.material_weights.size(1) == K,
               "render_ground_truth: material_weights is ", c.material_weights.sizes(), ", expected [", obs.n_p(),
               ", ", K, "]");
   TORCH_CHECK(obs.channels() == 3, "render_ground_truth: expected RGB observations, got ", obs.channels(),
               " channels");
-  std::vector<SynthMaterial> materials;
-  for (const auto& spec : c.material_specs) materials.push_back(SynthMaterial::parse(spec));
-
   auto valid = obs.mask.flatten().nonzero().squeeze(1);
   auto cos = obs.cosines.reshape({-1, obs.cosines.size(2)}).index_select(0, valid).to(torch::kFloat64);
   auto point = torch::div(valid, obs.m(), "floor");
@@ -59,11 +62,18 @@ torch::Tensor render_ground_truth(const Capture& c, const PreparedObservations& 
   return out.view({obs.n_p(), obs.m(), 3}).to(obs.dtype());
 }
 
+}  // namespace
+
+torch::Tensor render_ground_truth(const Capture& c, const PreparedObservations& obs) {
+  return render_with(c, capture_materials(c), obs);
+}
+
 nlohmann::json ground_truth_render_metrics(const Capture& c, const CaptureSplit& s) {
   if (!c.material_weights.defined() || c.material_specs.empty()) return nullptr;
+  const auto materials = capture_materials(c);
   std::vector<std::pair<double, int64_t>> per_image;  // (psnr, capture image)
   auto psnr = [&](const PreparedObservations& obs, const std::vector<int64_t>& images) {
-    auto rendered = render_ground_truth(c, obs);
+    auto rendered = render_with(c, materials, obs);
     auto [sse, n] = squared_error_per_image(rendered, obs);
     for (size_t k = 0; k < images.size(); ++k)
       if (n[k].item<double>() > 0)
