@@ -9,7 +9,7 @@
 #include <den/brdf/ndf_table.h>
 #include <den/model/tabulated_svbrdf.h>
 #include <den/render/environment_map.h>
-#include <den/render/environment_shading.h>
+#include <den/render/tabulated_surface.h>
 
 #include <filesystem>
 #include <fstream>

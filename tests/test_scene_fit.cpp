@@ -5,6 +5,7 @@
 #include "test_support.h"
 
 #include <den/synth/synth.h>
+#include <den/train/app/relight.h>
 #include <den/train/app/run.h>
 
 #include <filesystem>
@@ -38,6 +39,7 @@ nlohmann::json synth_and_fit(const den::test::TempDir& dir, den::RigLights light
                           .data(dir.file("capture/scene.json"))
                           .texture_size(96)
                           .visibility(visibility)
+                          .out(dir.file("fit"))
                           .trainer(den::TrainerOptions().epochs(150).seconds(0))
                           .progress(false));
   std::cout << "round trip: psnr " << j.at("psnr_db") << " dB, held out " << j.at("psnr_test_db")
@@ -78,6 +80,19 @@ TEST(SceneFit, PointLightsOffTheCameraUseTheGeneralModelAndShadowRays) {
   EXPECT_GE(j.at("ground_truth_render").at("psnr_db").get<double>(), 40.0);
   EXPECT_GE(j.at("material_accuracy").get<double>(), 0.9);
   EXPECT_LE(j.at("ndf_rel_err").get<double>(), 1.0);
+
+  // den relight renders the fit from each held-out camera under its light (image space, Embree shadow rays) and
+  // holds it against den synth's photograph of that view.
+  const auto r = den::run_relight(den::RelightOptions().model(dir.file("fit")).out(dir.file("relit")).held_out(true));
+  ASSERT_EQ(r.at("images").size(), j.at("n_test_images").get<size_t>());
+  std::cout << "relit held-out views: " << r.at("psnr_db") << " dB (den fit: " << j.at("psnr_test_db") << " dB)\n";
+  for (const auto& im : r.at("images"))
+    std::cout << "  " << im.at("name") << ": " << im.at("psnr_db") << " dB, on the surface den fit scored "
+              << im.at("psnr_observed_db") << " dB; den fit " << im.at("fit_psnr_db") << " dB\n";
+  // Measured 2026-12-16: 40.7 dB pooled against den fit's 45.6 dB. At this scale each of the 5118 texels spans
+  // several pixels of the 192^2 views, so a texel's fitting error covers more of the image than of den fit's
+  // score (at full scale, 512^2 texels and 64 views, the gap is 0.7 dB: README).
+  EXPECT_GE(r.at("psnr_db").get<double>(), 38.0);
 }
 
 }  // namespace

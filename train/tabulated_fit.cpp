@@ -32,6 +32,7 @@ class TabulatedFit final : public FittedSvbrdf {
   }
 
   nlohmann::json parameters() const override { return tabulated_basis_json(model_); }
+  const TabulatedSvbrdf& model() const { return model_; }
 
   std::map<std::string, torch::Tensor> state() const override {
     const auto& o = model_.options();
@@ -50,6 +51,15 @@ class TabulatedFit final : public FittedSvbrdf {
   torch::Tensor z_;
   TabulatedSvbrdf model_;
 };
+
+}  // namespace
+
+const TabulatedSvbrdf* tabulated_model(const FittedSvbrdf& fit) {
+  const auto* t = dynamic_cast<const TabulatedFit*>(&fit);
+  return t ? &t->model() : nullptr;
+}
+
+namespace {
 
 double scalar_entry(const std::map<std::string, torch::Tensor>& state, const std::string& key,
                     const std::string& method) {

@@ -11,6 +11,9 @@ namespace den {
 std::unique_ptr<FittedSvbrdf> make_tabulated_fit(const std::string& method, const torch::Tensor& z,
                                                  const TabulatedSvbrdf& model);
 
+/// The model of a fit made by make_tabulated_fit or load_tabulated_fit (DEN's, IO's); nullptr for another fit.
+const TabulatedSvbrdf* tabulated_model(const FittedSvbrdf& fit);
+
 /// Rebuild from FittedSvbrdf::state(): "B", "z", "f0" and the options "n_s", "n_t", "shadowing", "fresnel",
 /// "colocated" (0-d tensors); `method` names the fit. Missing or mis-shaped entries raise an error naming them.
 std::unique_ptr<FittedSvbrdf> load_tabulated_fit(const std::string& method,

@@ -1,8 +1,5 @@
 #include <den/render/environment_shading.h>
 
-#include <den/brdf/microfacet.h>
-#include <den/data/geometry.h>
-#include <den/model/tabulated_svbrdf.h>
 
 #include <ATen/CPUGeneratorImpl.h>
 
@@ -56,24 +53,6 @@ WorldBrdf lambertian_brdf(const std::array<double, 3>& albedo) {
   return [rho](const torch::Tensor&, const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n) {
     auto up = (dot3(wi, n) > 0) & (dot3(wo, n) > 0);
     return rho.unsqueeze(0) * up.to(torch::kFloat64).unsqueeze(1);
-  };
-}
-
-WorldBrdf tabulated_brdf(const TabulatedSvbrdf& model, const torch::Tensor& z_in) {
-  TORCH_CHECK(!model.options().colocated(), "tabulated_brdf: the model is the co-located reduction (it knows only ",
-              "i = o); relighting needs a general model");
-  TORCH_CHECK(z_in.dim() == 2 && z_in.size(1) == model.n_c(), "tabulated_brdf: z expected [k, ", model.n_c(),
-              "], got ", z_in.sizes());
-  auto z = z_in.to(torch::kFloat64);
-  auto m = model.snapshot(torch::kFloat64);
-  return [m, z](const torch::Tensor& point, const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n) {
-    auto P = cosines_from_directions(n, wi, wo);  // [k, 4]
-    auto up = (P.select(1, 0) > 0) & (P.select(1, 1) > 0);
-    auto terms = make_observation_terms(P.clamp(0.0, 1.0).unsqueeze(1), m.options());
-    auto rho_c = eval_bases(m, terms).squeeze(1);  // [k, n_c, C]
-    auto f = (rho_c * z.index_select(0, point).unsqueeze(2)).sum(1);  // [k, C]
-    if (f.size(1) == 1) f = f.expand({-1, 3});
-    return f * up.to(torch::kFloat64).unsqueeze(1);
   };
 }
 

@@ -46,10 +46,4 @@ WorldBrdf lambertian_brdf(const std::array<double, 3>& albedo);
 torch::Tensor environment_reference(const EnvironmentMap& map, const WorldBrdf& f, const torch::Tensor& n,
                                     const torch::Tensor& wo, int64_t sub = 1);
 
-/// A fitted model as a WorldBrdf: f = sum_c z_c rho_c(i, o) at each point (z [k_points, n_c], rows indexed by
-/// `point`), rho_c the model's basis BRDFs (den/brdf/microfacet.h) at the cosines of (n, i, o); 0 where i or o is
-/// below the horizon. The model must be general (not co-located: its reduced form knows only i = o).
-class TabulatedSvbrdf;
-WorldBrdf tabulated_brdf(const TabulatedSvbrdf& model, const torch::Tensor& z);
-
 }  // namespace den

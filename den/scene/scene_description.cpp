@@ -125,6 +125,28 @@ SceneDescription read_scene(const std::string& path) {
   return scene;
 }
 
+std::vector<SceneLight> read_lights(const std::string& path) {
+  const json doc = JsonField::parse_file(path);
+  const JsonField root(doc, path, "");
+  std::vector<SceneLight> lights;
+  if (doc.is_array()) {
+    if (root.size() == 0) root.fail("expected at least one light");
+    for (size_t i = 0; i < root.size(); ++i) lights.push_back(read_light(root[i]));
+  } else if (doc.is_object()) {
+    lights.push_back(read_light(root.has("light") ? root["light"] : root));
+  } else {
+    root.fail("expected a light object ({\"type\": ..., \"intensity\": ...}) or an array of them");
+  }
+  return lights;
+}
+
+PinholeCamera read_camera_file(const std::string& path) {
+  const json doc = JsonField::parse_file(path);
+  const JsonField root(doc, path, "");
+  if (!doc.is_object()) root.fail("expected a camera object (width, height, fx, fy, cx, cy, camera_to_world)");
+  return read_camera(root.has("camera") ? root["camera"] : root);
+}
+
 void write_scene(const SceneDescription& scene, const std::string& path) {
   json images = json::array();
   for (const auto& image : scene.images) images.push_back(image_json(image));

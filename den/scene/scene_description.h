@@ -62,6 +62,13 @@ struct SceneDescription {
 /// file and the field, e.g. "scene.json: images[3].camera.fx: expected a positive number, got 0".
 SceneDescription read_scene(const std::string& path);
 
+/// Lights from a JSON file: one light object as in scene.json's images[j].light (or an object {"light": ...}), or
+/// an array of them. Checked as read_scene checks them; errors name the file and field.
+std::vector<SceneLight> read_lights(const std::string& path);
+
+/// A camera from a JSON file: an object as scene.json's images[j].camera (or {"camera": ...}).
+PinholeCamera read_camera_file(const std::string& path);
+
 /// Write `scene` as scene.json at `path` (atomically: a temporary, then a rename). Paths are written as given.
 void write_scene(const SceneDescription& scene, const std::string& path);
 

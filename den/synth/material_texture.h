@@ -5,6 +5,7 @@
 // filtering and glTF's REPEAT wrap, as a viewer samples a texture. den synth renders from it, and its stored map
 // is the ground truth, so every ray hit's weights are the bilinear blend of ground-truth texels around its uv.
 #include <den/scene/atlas.h>
+#include <den/scene/texture_map.h>
 #include <den/synth/layout.h>
 
 #include <torch/torch.h>
@@ -14,8 +15,8 @@ namespace den {
 class MaterialTexture {
  public:
   /// Bake `layout` (over world positions) at `atlas`'s texels. Uncovered texels within `padding` texels of the
-  /// covered ones (4-neighbour rings, wrapping) take the mean of their filled neighbours, ring by ring: the
-  /// usual texture-baking dilation, so that a bilinear lookup at an island's edge reads the island's values.
+  /// covered ones are filled by dilation (den/scene/texture_map.h), so that a bilinear lookup at an island's edge
+  /// reads the island's values.
   MaterialTexture(const MaterialLayout& layout, const TextureAtlas& atlas, int64_t padding = 4);
 
   /// Weights at `uv` [k, 2] (any UVs; wrapped): [k, K] float64, rows summing to 1. Bilinear over the four texel
@@ -33,9 +34,8 @@ class MaterialTexture {
  private:
   MaterialLayout layout_;
   int64_t size_ = 0;
-  torch::Tensor padded_;   ///< [S * S, K] float64: baked and dilated weights (0 where not filled)
-  torch::Tensor filled_;   ///< [S * S] float64: 1 where padded_ holds a value
-  torch::Tensor covered_;  ///< [S * S] bool: texels of the atlas
+  TextureMap map_;         ///< the baked and dilated weights
+  torch::Tensor covered_;  ///< [S, S] bool: texels of the atlas
 };
 
 }  // namespace den

@@ -13,6 +13,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global);
 void add_gradcheck_command(CLI::App& app, const GlobalOptions& global);
 void add_bench_command(CLI::App& app, const GlobalOptions& global);
 void add_eval_command(CLI::App& app, const GlobalOptions& global);
+void add_relight_command(CLI::App& app, const GlobalOptions& global);
 void add_synth_command(CLI::App& app, const GlobalOptions& global);
 
 // The `bench` sub-subcommands beyond `backward`, each in its own file.

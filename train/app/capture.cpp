@@ -9,6 +9,8 @@
 
 namespace den {
 
+bool is_scene_capture(const std::string& data) { return data.size() > 5 && data.substr(data.size() - 5) == ".json"; }
+
 Capture load_capture(const std::string& data, const CaptureOptions& options) {
   Capture c;
   if (data.empty() || data == "builtin" || data == "builtin:colocated") {
@@ -36,7 +38,7 @@ Capture load_capture(const std::string& data, const CaptureOptions& options) {
     for (int64_t j = 0; j < s.obs.m(); ++j) c.image_names.push_back("light" + std::to_string(j));
     return c;
   }
-  if (data.size() > 5 && data.substr(data.size() - 5) == ".json") return load_scene_capture(data, options);
+  if (is_scene_capture(data)) return load_scene_capture(data, options);
   auto d = load_diligent(data, DiligentOptions().drop_first(options.drop_first()).brdf(options.brdf()));
   c.name = d.name;
   c.source = data;

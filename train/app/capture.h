@@ -53,6 +53,9 @@ struct CaptureOptions {
 /// texture space (train/app/scene_capture.h); otherwise a DiLiGenT folder.
 Capture load_capture(const std::string& data, const CaptureOptions& options);
 
+/// Whether load_capture reads `data` as a scene.json capture of a mesh (a path ending in .json).
+bool is_scene_capture(const std::string& data);
+
 /// The capture with every normal's polar angle (from the view axis) perturbed by uniform noise in
 /// [-amplitude, amplitude] degrees (clamped to [0, 89.9] degrees; azimuth kept), seeded, and P and M recomputed
 /// from the perturbed normals as a user holding those normals would (M: i.n and o.n above the loaders' floor,

@@ -212,12 +212,12 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
 namespace {
 nlohmann::json read_model_json(const fs::path& dir) {
   std::ifstream f(dir / "model.json");
-  TORCH_CHECK(f.good(), "den eval: ", (dir / "model.json").string(), " is missing: not a den fit output folder");
+  TORCH_CHECK(f.good(), "den: ", (dir / "model.json").string(), " is missing: not a den fit output folder");
   nlohmann::json m;
   try {
     f >> m;
   } catch (const std::exception& e) {
-    TORCH_CHECK(false, "den eval: ", (dir / "model.json").string(), " is not valid JSON: ", e.what());
+    TORCH_CHECK(false, "den: ", (dir / "model.json").string(), " is not valid JSON: ", e.what());
   }
   return m;
 }
@@ -235,35 +235,48 @@ std::unique_ptr<FittedSvbrdf> load_fit(const fs::path& dir, const nlohmann::json
   if (method == "io") fit = load_tabulated_fit("io", state);
   else if (method == "dsc") fit = load_dsc(state);
   else if (method == "acls") fit = load_acls(state);
-  else TORCH_CHECK(false, "den eval: ", (dir / "model.json").string(), ": unknown method '", method, "'");
-  TORCH_CHECK(fit->weights().size(0) == pc.capture.obs.n_p(), "den eval: ", pc.capture.source, " has ",
+  else TORCH_CHECK(false, "den: ", (dir / "model.json").string(), ": unknown method '", method, "'");
+  TORCH_CHECK(fit->weights().size(0) == pc.capture.obs.n_p(), "den: ", pc.capture.source, " has ",
               pc.capture.obs.n_p(), " points; the fit in ", dir.string(), " has ", fit->weights().size(0));
   return fit;
 }
 }  // namespace
 
-nlohmann::json run_eval(const std::string& model_dir, const std::string& data) {
+SavedModel load_saved_model(const std::string& model_dir, const std::string& data) {
   const fs::path dir = model_dir;
-  const auto m = read_model_json(dir);
-  const auto brdf = BrdfOptions().n_s(m.at("n_s")).n_t(m.at("n_t")).shadowing(m.at("shadowing")).fresnel(m.at("fresnel"));
-  const std::string path = data.empty() ? m.at("data").get<std::string>() : data;
-  const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
-  PreparedCapture pc;
-  pc.capture = adjust_capture(
-      load_capture(path, CaptureOptions()
-                             .drop_first(m.at("drop_first"))
-                             .brdf(brdf)
-                             .seed(m.at("seed"))
-                             .texture_size(m.value("texture_size", CaptureOptions().texture_size()))
-                             .visibility(m.value("visibility", true))),
-      dtype,
-      m.value("normal_noise_deg", 0.0), m.value("general_model", false), m.at("seed"));
-  TORCH_CHECK(pc.capture.obs.channels() == m.at("channels").get<int64_t>(), "den eval: ", path, " has ",
-              pc.capture.obs.channels(), " channels; the model was fitted to ", m.at("channels").get<int64_t>());
-  pc.split = split_capture(pc.capture, m.at("test_stride"));
-  auto fit = load_fit(dir, m, pc);
-  auto j = fit_metrics(*fit, pc.split, pc.capture);
-  describe(j, pc.capture, pc.split, m.value("method", std::string("den")), m.at("n_c"));
+  TORCH_CHECK(fs::is_directory(dir), "den: model folder ", dir.string(), " does not exist (expected a den fit --out folder)");
+  SavedModel s;
+  s.dir = model_dir;
+  s.model = read_model_json(dir);
+  const auto& m = s.model;
+  try {
+    const auto brdf = BrdfOptions().n_s(m.at("n_s")).n_t(m.at("n_t")).shadowing(m.at("shadowing")).fresnel(m.at("fresnel"));
+    const std::string path = data.empty() ? m.at("data").get<std::string>() : data;
+    s.data = path;
+    const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
+    auto& pc = s.capture;
+    pc.capture = adjust_capture(
+        load_capture(path, CaptureOptions()
+                               .drop_first(m.at("drop_first"))
+                               .brdf(brdf)
+                               .seed(m.at("seed"))
+                               .texture_size(m.value("texture_size", CaptureOptions().texture_size()))
+                               .visibility(m.value("visibility", true))),
+        dtype, m.value("normal_noise_deg", 0.0), m.value("general_model", false), m.at("seed"));
+    TORCH_CHECK(pc.capture.obs.channels() == m.at("channels").get<int64_t>(), "den: ", path, " has ",
+                pc.capture.obs.channels(), " channels; the model was fitted to ", m.at("channels").get<int64_t>());
+    pc.split = split_capture(pc.capture, m.at("test_stride"));
+    s.fit = load_fit(dir, m, pc);
+  } catch (const nlohmann::json::exception& e) {
+    TORCH_CHECK(false, "den: ", (dir / "model.json").string(), ": a field is missing or of the wrong type: ", e.what());
+  }
+  return s;
+}
+
+nlohmann::json run_eval(const std::string& model_dir, const std::string& data) {
+  auto s = load_saved_model(model_dir, data);
+  auto j = fit_metrics(*s.fit, s.capture.split, s.capture.capture);
+  describe(j, s.capture.capture, s.capture.split, s.model.value("method", std::string("den")), s.model.at("n_c"));
   return j;
 }
 

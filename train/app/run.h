@@ -2,6 +2,7 @@
 // den fit and den eval as library calls: load a capture, hold out images, fit it with DEN (initialise, train
 // with checkpoints) or a baseline (IO, DSC, ACLS: train/baselines/baseline.h), evaluate, and write the outputs.
 #include <den/train/app/split.h>
+#include <den/train/fitted_svbrdf.h>
 #include <den/train/init.h>
 #include <den/train/trainer.h>
 
@@ -66,6 +67,21 @@ nlohmann::json run_fit(const RunOptions& options);
 /// The same on a capture loaded already (by load_prepared_capture with the same capture options): the n_c
 /// sweep fits one prepared capture many times.
 nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& capture);
+
+/// A saved model (an output folder of run_fit) with the capture it was fitted to, loaded again and split as
+/// for the fit: what den eval, den relight and den export read.
+struct SavedModel {
+  std::string dir;
+  nlohmann::json model;  ///< model.json
+  std::string data;      ///< the capture's path (a DiLiGenT folder or a scene.json), as loaded
+  PreparedCapture capture;
+  std::unique_ptr<FittedSvbrdf> fit;
+};
+
+/// Load `model_dir` and its capture (`data`, "" = the data it was fitted to, from model.json). Throws c10::Error
+/// naming the file: model.json missing or malformed, a missing checkpoint.pt (DEN) or fit.pt (baselines), a
+/// capture whose channels or points differ from the fit's.
+SavedModel load_saved_model(const std::string& model_dir, const std::string& data = "");
 
 /// Recompute the metrics of a saved model (an output folder of run_fit) on `data` ("" = the data it was fitted
 /// to, from its model.json).
