@@ -71,6 +71,29 @@ TEST(AtlasFill, UnfittedTexelsTakeTheNearestFittedTexelOnTheirSideOfTheSurface) 
                                {"not in the atlas"});
 }
 
+TEST(AtlasFill, GridSearchIsTheExactNearestTexelOnFlatAndCurvedSurfaces) {
+  for (const bool flat : {true, false}) {
+    torch::manual_seed(3);
+    den::TextureAtlas atlas;
+    atlas.size = 64;
+    const int64_t n = 3000;
+    atlas.texel = std::get<0>(torch::randperm(64 * 64, torch::kInt64).slice(0, 0, n).sort());
+    // A plane (all normals +z), or a unit sphere (normals outward).
+    auto p = flat ? torch::cat({torch::rand({n, 2}), torch::zeros({n, 1})}, 1) : torch::randn({n, 3});
+    if (!flat) p = p / p.norm(2, 1, true);
+    atlas.position = p;
+    atlas.normal = flat ? torch::tensor({0.0f, 0.0f, 1.0f}).repeat({n, 1}) : p.clone();
+    const int64_t k = 400;
+    auto values = torch::arange(k, kF64).unsqueeze(1);
+    auto out = den::fill_from_nearest_texels(atlas, atlas.texel.slice(0, 0, k), values);
+    // Brute force: the nearest of the k given texels on the same side.
+    auto d2 = torch::cdist(p.to(torch::kFloat64), p.slice(0, 0, k).to(torch::kFloat64)).square();
+    auto same = torch::matmul(atlas.normal, atlas.normal.slice(0, 0, k).t()) > 0;
+    auto best = std::get<1>(torch::where(same, d2, torch::full_like(d2, 1e300)).min(1));
+    EXPECT_TRUE(torch::equal(out.squeeze(1).to(torch::kInt64), best)) << (flat ? "flat" : "sphere");
+  }
+}
+
 // A camera at distance 3 on +z looking at the origin (OpenCV axes: x right, y down, z forward).
 den::PinholeCamera front_camera(int64_t size) {
   den::PinholeCamera c;

@@ -3,6 +3,14 @@
 // against the ground truth. The full-scale figures (512^2 texture, 64 views, 100 s) are in the README; the bounds
 // here are what this smaller capture reaches, with a margin (measured: see each assertion).
 #include "test_support.h"
+#include "viewer_test_support.h"
+
+#include <den/export/ggx_fit.h>
+#include <den/export/gltf_writer.h>
+#include <den/io/display.h>
+#include <den/render/mesh_render.h>
+#include <den/scene/texture_map.h>
+#include <den/train/app/export.h>
 
 #include <den/synth/synth.h>
 #include <den/train/app/relight.h>
@@ -49,6 +57,68 @@ nlohmann::json synth_and_fit(const den::test::TempDir& dir, den::RigLights light
   return j;
 }
 
+// den export of the fit: den eval reads the .glb back to the same metrics, the Khronos validator accepts it, and
+// the viewer page in headless Chromium shows it where den's camera rays see the mesh, in the colours of its base
+// colour texture.
+void check_export(const den::test::TempDir& dir) {
+  const auto glb = dir.file("suzanne.glb");
+  const auto summary = den::run_export(den::ExportOptions().model(dir.file("fit")).gltf(glb));
+  std::cout << "export: " << summary.at("bases").dump() << "\n";
+  const auto folder = den::run_eval(dir.file("fit"), ""), exported = den::run_eval(glb, "");
+  EXPECT_NEAR(exported.at("psnr_db").get<double>(), folder.at("psnr_db").get<double>(), 1e-6);
+  EXPECT_NEAR(exported.at("psnr_test_db").get<double>(), folder.at("psnr_test_db").get<double>(), 1e-6);
+  const auto missing = missing_tools(true);
+  if (!missing.empty()) {
+    std::cout << "export: the validator and viewer checks are skipped: " << missing << "\n";
+    return;
+  }
+  int status = -1;
+  const auto report = validate_glb(glb, &status);
+  EXPECT_EQ(status, 0);
+  EXPECT_EQ(report.value("numErrors", -1), 0);
+  // View 0 of the capture, seen by the viewer (unlit: the base colour texture alone) and by den's camera rays.
+  const auto scene = den::read_scene(dir.file("capture/scene.json"));
+  const auto& cam = scene.images[0].camera;
+  den::test::write_text(dir.file("camera.json"),
+                        nlohmann::json({{"width", cam.width}, {"height", cam.height}, {"fx", cam.fx}, {"fy", cam.fy},
+                                        {"cx", cam.cx}, {"cy", cam.cy}, {"camera_to_world", cam.camera_to_world}})
+                            .dump());
+  const auto shot = screenshot(glb, dir.file("camera.json"), dir.file("shot.png"), "unlit");
+  if (!shot.rgb.defined()) return;
+  const auto mesh = den::load_gltf(suzanne());
+  const den::RayScene rays(mesh);
+  den::MeshSurface surface;
+  surface.mesh = &mesh;
+  surface.rays = &rays;
+  surface.brdf = [](const torch::Tensor& uv, const torch::Tensor&, const torch::Tensor&, const torch::Tensor&,
+                    const torch::Tensor&) { return torch::zeros({uv.size(0), 3}, torch::kFloat64); };
+  const auto px = den::pixel_surface(surface, cam);
+  const double overlap = iou(shot.mask, px.front);
+  // The base colour texture as the file holds it, sampled at den's hits (bilinear, REPEAT), in sRGB.
+  const auto asset = den::read_den_glb(glb);
+  const auto& state = asset.den_tensors;
+  const bool fresnel = state.at("state.fresnel").item<double>() != 0;
+  const auto& B = state.at("state.B");
+  const auto bases = den::basis_materials(B, fresnel ? state.at("state.f0") : torch::ones({B.size(1)}, torch::kFloat64));
+  const auto tex = den::material_textures(bases, state.at("weight_texture")).base_color;
+  const int64_t S = tex.size(0);
+  const den::TextureMap base(S, torch::arange(S * S, torch::kInt64), tex.reshape({S * S, 3}), 0);
+  const auto both = shot.mask & px.front;
+  const auto expected = den::linear_to_srgb(base.sample(px.uv.reshape({-1, 2}))).reshape({cam.height, cam.width, 3});
+  const auto mean_shot = shot.rgb.to(torch::kFloat64).index({both}).mean(0);
+  const auto mean_den = expected.index({both}).mean(0);
+  const double colour_error = (mean_shot - mean_den).abs().max().item<double>();
+  auto rgb = [](const torch::Tensor& t) {
+    return "(" + std::to_string(t[0].item<double>()) + ", " + std::to_string(t[1].item<double>()) + ", " +
+           std::to_string(t[2].item<double>()) + ")";
+  };
+  std::cout << "viewer: IoU " << overlap << ", mean colour " << rgb(mean_shot) << " against the texture's "
+            << rgb(mean_den) << " (max " << colour_error * 255 << "/255), " << shot.seconds << " s\n";
+  // Measured 2026-12-16 (chromium 156, three 0.187.0): IoU 0.9991, colour within 0.15/255.
+  EXPECT_GE(overlap, 0.95);
+  EXPECT_LE(colour_error, 3.0 / 255);
+}
+
 TEST(SceneFit, ColocatedSuzanneRecoversItsMaterials) {
   SKIP_WITHOUT_SHARED_DATA();
   den::test::TempDir dir;
@@ -65,6 +135,7 @@ TEST(SceneFit, ColocatedSuzanneRecoversItsMaterials) {
   EXPECT_GE(j.at("ground_truth_render").at("psnr_db").get<double>(), 37.0);
   EXPECT_GE(j.at("material_accuracy").get<double>(), 0.9);
   EXPECT_LE(j.at("ndf_rel_err").get<double>(), 1.0);
+  check_export(dir);
 }
 
 TEST(SceneFit, PointLightsOffTheCameraUseTheGeneralModelAndShadowRays) {

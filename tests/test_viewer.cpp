@@ -24,6 +24,7 @@
 
 #include "test_support.h"
 #include "mesh_test_support.h"
+#include "viewer_test_support.h"
 
 #include <nlohmann/json.hpp>
 
@@ -41,51 +42,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// examples/viewer of this source tree (DEN_VIEWER_DIR overrides): found from this file's path.
-std::string viewer_dir() {
-  if (const char* env = std::getenv("DEN_VIEWER_DIR")) return env;
-  return (fs::path(__FILE__).parent_path().parent_path() / "examples" / "viewer").string();
-}
-
-bool have_command(const std::string& name) {
-  return std::system(("command -v " + name + " > /dev/null 2>&1").c_str()) == 0;
-}
-
-std::string chromium_command() {
-  if (const char* env = std::getenv("CHROMIUM")) return env;
-  return "chromium";
-}
-
-// Why the browser tools cannot run here ("" when they can). `browser`: chromium is needed too.
-std::string missing_tools(bool browser) {
-  if (!have_command("node")) return "node is not installed (apt-get install nodejs npm, or scripts/setup.sh)";
-  const std::string dir = viewer_dir();
-  if (!fs::exists(fs::path(dir) / "node_modules" / "three") || !fs::exists(fs::path(dir) / "node_modules" / "gltf-validator"))
-    return "the viewer's node modules are missing: run npm ci --prefix " + dir + " (or scripts/setup.sh)";
-  if (browser && !have_command(chromium_command()))
-    return "chromium is not installed (apt-get install chromium, or scripts/setup.sh; CHROMIUM= names another)";
-  return "";
-}
-
-struct RunResult {
-  int status = -1;
-  std::string out;
-};
-
-// Run a shell command; stdout is returned, stderr goes to the test log.
-RunResult run(const std::string& command) {
-  RunResult r;
-  FILE* p = ::popen(command.c_str(), "r");
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf{};
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int status = ::pclose(p);
-  r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
-
-std::string quoted(const std::string& s) { return "'" + s + "'"; }
 
 // A pinhole camera (den's scene.json form) at `eye` looking at the origin, OpenCV axes (x right, y down, z forward).
 nlohmann::json look_at_camera(int64_t width, int64_t height, double f, double cx, double cy, std::array<double, 3> eye) {
@@ -119,31 +75,6 @@ torch::Tensor den_silhouette(const den::TriangleMesh& mesh, const nlohmann::json
   return hits.hit.view({H, W});
 }
 
-struct Shot {
-  torch::Tensor rgb;    // [H, W, 3] float32 display values in [0, 1]
-  torch::Tensor mask;   // [H, W] bool, alpha > 0.5
-  double seconds = 0;
-};
-
-Shot screenshot(const std::string& glb, const std::string& camera_file, const std::string& out, const std::string& lighting) {
-  const auto start = std::chrono::steady_clock::now();
-  const auto r = run("node " + quoted(viewer_dir() + "/screenshot.mjs") + " --model " + quoted(glb) + " --camera " +
-                     quoted(camera_file) + " --out " + quoted(out) + " --lighting " + lighting + " --chromium " +
-                     quoted(chromium_command()));
-  EXPECT_EQ(r.status, 0) << "screenshot.mjs failed: " << r.out;
-  Shot s;
-  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (r.status != 0) return s;
-  auto px = den::read_png(out).pixels;
-  EXPECT_EQ(px.size(2), 4) << "expected an RGBA screenshot";
-  s.rgb = px.narrow(2, 0, 3);
-  s.mask = px.select(2, 3) > 0.5;
-  return s;
-}
-
-double iou(const torch::Tensor& a, const torch::Tensor& b) {
-  return (a & b).sum().item<double>() / std::max(1.0, (a | b).sum().item<double>());
-}
 
 den::GltfAsset uniform_sphere_asset(const torch::Tensor& base_color) {
   den::GltfAsset a;

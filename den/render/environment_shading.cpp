@@ -16,7 +16,7 @@ torch::Tensor dot3(const torch::Tensor& a, const torch::Tensor& b) { return (a *
 
 torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, const torch::Tensor& n_in,
                                 const torch::Tensor& wo_in, const EnvironmentShadingOptions& o,
-                                const EnvironmentVisibility& visibility) {
+                                const EnvironmentVisibility& visibility, const BrdfSampling& sampling) {
   TORCH_CHECK(o.spp() >= 2 && o.spp() % 2 == 0, "shade_environment: spp must be even and >= 2, got ", o.spp());
   TORCH_CHECK(n_in.dim() == 2 && n_in.size(1) == 3 && wo_in.sizes() == n_in.sizes(),
               "shade_environment: n and wo expected [k, 3] each, got ", n_in.sizes(), " and ", wo_in.sizes());
@@ -26,9 +26,12 @@ torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, c
   // Every point's samples side by side, [k * half]: sample s belongs to point s / half.
   auto point = torch::arange(k, torch::TensorOptions().dtype(torch::kInt64)).repeat_interleave(half);
   auto n_s = n.index_select(0, point), wo_s = wo.index_select(0, point);
-  const double n_env = static_cast<double>(half), n_cos = static_cast<double>(half);
+  const double n_env = static_cast<double>(half), n_brdf = static_cast<double>(half);
+  auto brdf_pdf = [&](const torch::Tensor& wi) {
+    return sampling ? sampling.pdf(point, wi, wo_s, n_s).to(torch::kFloat64) : dot3(wi, n_s).clamp_min(0.0) / M_PI;
+  };
   auto combined_pdf = [&](const torch::Tensor& wi, const torch::Tensor& p_env) {
-    return n_env * p_env + n_cos * dot3(wi, n_s).clamp_min(0.0) / M_PI;
+    return n_env * p_env + n_brdf * brdf_pdf(wi);
   };
   auto contribution = [&](const torch::Tensor& wi, const torch::Tensor& L, const torch::Tensor& p_env) {
     auto cos_i = dot3(wi, n_s).clamp_min(0.0);
@@ -39,11 +42,16 @@ torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, c
   // Strategy 1: the map.
   auto s = map.sample(torch::rand({k * half, 2}, gen, kF64));
   auto sum = contribution(s.directions, s.radiance, s.pdf);
-  // Strategy 2: cosine-weighted about n: normalize(n + uniform point on the sphere).
-  auto g = torch::randn({k * half, 3}, gen, kF64);
-  auto on_sphere = g / g.norm(2, 1, true).clamp_min(1e-300);
-  auto wi = n_s + on_sphere;
-  wi = wi / wi.norm(2, 1, true).clamp_min(1e-300);
+  // Strategy 2: the BRDF's sampler, or cosine-weighted about n: normalize(n + uniform point on the sphere).
+  torch::Tensor wi;
+  if (sampling) {
+    wi = sampling.sample(point, wo_s, n_s, torch::rand({k * half, 3}, gen, kF64)).to(torch::kFloat64);
+  } else {
+    auto g = torch::randn({k * half, 3}, gen, kF64);
+    auto on_sphere = g / g.norm(2, 1, true).clamp_min(1e-300);
+    wi = n_s + on_sphere;
+    wi = wi / wi.norm(2, 1, true).clamp_min(1e-300);
+  }
   sum = sum + contribution(wi, map.eval(wi), map.pdf(wi));
   return torch::zeros({k, 3}, kF64).index_add_(0, point, sum);
 }

@@ -7,7 +7,9 @@
 // which is exactly cosine-distributed). A sample i of strategy a contributes
 //   f L V (i.n) / (n_a p_a(i)) * n_a p_a(i) / (n_env p_env(i) + n_cos p_cos(i)) = f L V (i.n) / sum_b n_b p_b(i),
 // summed over both strategies' samples. The estimate is unbiased for any f; the cosine strategy carries
-// diffuse lobes and dim, wide maps, the map strategy small bright sources (a sun).
+// diffuse lobes and dim, wide maps, the map strategy small bright sources (a sun). Given a BrdfSampling (a fitted
+// model's lobe sampler, den/render/lobe_sampling.h), it replaces cosine sampling as the second strategy, with its
+// own density in the sum, so that glossy lobes under wide bright maps are sampled where they reflect.
 #include <den/render/environment_map.h>
 
 #include <torch/torch.h>
@@ -24,6 +26,18 @@ using WorldBrdf = std::function<torch::Tensor(const torch::Tensor& point, const 
 /// V for points' indices [k] int64 and directions [k, 3] float64: [k] float64 in [0, 1] (a shadow-ray query).
 using EnvironmentVisibility = std::function<torch::Tensor(const torch::Tensor& point, const torch::Tensor& wi)>;
 
+/// The second strategy's sampler: directions [k, 3] for points' indices [k], their wo and n [k, 3] and uniforms
+/// u [k, 3] in [0, 1); and the solid-angle density [k] of that sampler at any directions wi.
+struct BrdfSampling {
+  std::function<torch::Tensor(const torch::Tensor& point, const torch::Tensor& wo, const torch::Tensor& n,
+                              const torch::Tensor& u)>
+      sample;
+  std::function<torch::Tensor(const torch::Tensor& point, const torch::Tensor& wi, const torch::Tensor& wo,
+                              const torch::Tensor& n)>
+      pdf;
+  explicit operator bool() const { return sample && pdf; }
+};
+
 struct EnvironmentShadingOptions {
   EnvironmentShadingOptions() = default;
   /// Samples per point, even and >= 2: half from the map, half cosine-weighted.
@@ -31,11 +45,11 @@ struct EnvironmentShadingOptions {
   TORCH_ARG(uint64_t, seed) = 0;
 };
 
-/// L_o at k points: normals n [k, 3] and directions to the viewer wo [k, 3] (unit). `visibility` empty: V = 1.
-/// Returns [k, 3] float64. Throws c10::Error for a bad spp or shapes.
+/// L_o at k points: normals n [k, 3] and directions to the viewer wo [k, 3] (unit). `visibility` empty: V = 1;
+/// `sampling` empty: cosine sampling. Returns [k, 3] float64. Throws c10::Error for a bad spp or shapes.
 torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, const torch::Tensor& n,
                                 const torch::Tensor& wo, const EnvironmentShadingOptions& options = {},
-                                const EnvironmentVisibility& visibility = {});
+                                const EnvironmentVisibility& visibility = {}, const BrdfSampling& sampling = {});
 
 /// A Lambertian f = albedo / pi (RGB), 0 where i or o is below n's horizon: the white furnace's BRDF.
 WorldBrdf lambertian_brdf(const std::array<double, 3>& albedo);

@@ -194,8 +194,17 @@ ViewImage render_environment(const MeshSurface& s, const PinholeCamera& camera, 
       auto above = (dot3(ng, wi) > 0).to(torch::kFloat64);
       return s.rays->visible_directions(f32(x), f32(ng), f32(wi), o.shadow_offset()).to(torch::kFloat64) * above;
     };
+    BrdfSampling sampling;
+    if (s.sampling.sample && s.sampling.pdf) {
+      sampling.sample = [&](const torch::Tensor& point, const torch::Tensor& wo, const torch::Tensor& n, const torch::Tensor& u) {
+        return s.sampling.sample(h.uv.index_select(0, point), h.x.index_select(0, point), wo, n, u);
+      };
+      sampling.pdf = [&](const torch::Tensor& point, const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n) {
+        return s.sampling.pdf(h.uv.index_select(0, point), h.x.index_select(0, point), wi, wo, n);
+      };
+    }
     auto shading = EnvironmentShadingOptions().spp(per_hit).seed(o.seed() + static_cast<uint64_t>(chunk));
-    radiance.index_put_({h.ray}, shade_environment(map, f, h.n, h.wo, shading, v));
+    radiance.index_put_({h.ray}, shade_environment(map, f, h.n, h.wo, shading, v, sampling));
     return radiance;
   });
 }

@@ -30,12 +30,26 @@ using SurfaceBrdf = std::function<torch::Tensor(const torch::Tensor& uv, const t
                                                 const torch::Tensor& wi, const torch::Tensor& wo,
                                                 const torch::Tensor& n)>;
 
-/// What a render reads: the mesh, its ray-query structure (built over the same mesh) and the surface's BRDF.
-/// Holds the mesh and rays by pointer: they must outlive the MeshSurface.
+/// Optional importance sampling of the surface's BRDF for environment maps (den/render/environment_shading.h's
+/// BrdfSampling, at surface hits): directions [m, 3] for hits' uv [m, 2], x, wo, n [m, 3] and uniforms u [m, 3];
+/// and the sampler's solid-angle density [m] at directions wi.
+struct SurfaceSampling {
+  std::function<torch::Tensor(const torch::Tensor& uv, const torch::Tensor& x, const torch::Tensor& wo,
+                              const torch::Tensor& n, const torch::Tensor& u)>
+      sample;
+  std::function<torch::Tensor(const torch::Tensor& uv, const torch::Tensor& x, const torch::Tensor& wi,
+                              const torch::Tensor& wo, const torch::Tensor& n)>
+      pdf;
+};
+
+/// What a render reads: the mesh, its ray-query structure (built over the same mesh) and the surface's BRDF
+/// (and, optionally, its sampler: else environment maps use cosine sampling). Holds the mesh and rays by
+/// pointer: they must outlive the MeshSurface.
 struct MeshSurface {
   const TriangleMesh* mesh = nullptr;
   const RayScene* rays = nullptr;
   SurfaceBrdf brdf;
+  SurfaceSampling sampling;
 };
 
 struct RenderOptions {

@@ -2,6 +2,9 @@
 
 #include <den/brdf/microfacet.h>
 #include <den/data/geometry.h>
+#include <den/render/lobe_sampling.h>
+
+#include <memory>
 
 namespace den {
 namespace {
@@ -56,6 +59,35 @@ SurfaceBrdf tabulated_surface(const TabulatedSvbrdf& model, const TextureMap& we
   auto m = relightable_model(model);
   return [m, weights](const torch::Tensor& uv, const torch::Tensor&, const torch::Tensor& wi, const torch::Tensor& wo,
                       const torch::Tensor& n) { return blend(m, weights.sample(uv), wi, wo, n); };
+}
+
+BrdfSampling tabulated_sampling(const TabulatedSvbrdf& model, const torch::Tensor& z_in) {
+  check_general(model, "tabulated_sampling");
+  auto sampler = std::make_shared<const TabulatedLobeSampler>(model);
+  auto z = z_in.to(torch::kFloat64);
+  BrdfSampling s;
+  s.sample = [sampler, z](const torch::Tensor& point, const torch::Tensor& wo, const torch::Tensor& n, const torch::Tensor& u) {
+    return sampler->sample(z.index_select(0, point), wo, n, u);
+  };
+  s.pdf = [sampler, z](const torch::Tensor& point, const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n) {
+    return sampler->pdf(z.index_select(0, point), wi, wo, n);
+  };
+  return s;
+}
+
+SurfaceSampling tabulated_surface_sampling(const TabulatedSvbrdf& model, const TextureMap& weights) {
+  check_general(model, "tabulated_surface_sampling");
+  auto sampler = std::make_shared<const TabulatedLobeSampler>(model);
+  SurfaceSampling s;
+  s.sample = [sampler, weights](const torch::Tensor& uv, const torch::Tensor&, const torch::Tensor& wo,
+                                const torch::Tensor& n, const torch::Tensor& u) {
+    return sampler->sample(weights.sample(uv), wo, n, u);
+  };
+  s.pdf = [sampler, weights](const torch::Tensor& uv, const torch::Tensor&, const torch::Tensor& wi,
+                             const torch::Tensor& wo, const torch::Tensor& n) {
+    return sampler->pdf(weights.sample(uv), wi, wo, n);
+  };
+  return s;
 }
 
 }  // namespace den

@@ -22,6 +22,11 @@ TabulatedSvbrdf relightable_model(const TabulatedSvbrdf& model, bool* extrapolat
 /// The model must be general (see relightable_model).
 WorldBrdf tabulated_brdf(const TabulatedSvbrdf& model, const torch::Tensor& z);
 
+/// The model's lobe sampler (den/render/lobe_sampling.h) for points of weights z [k_points, n_c] (rows indexed by
+/// `point`), and for surface hits with z(uv) read from `weights`: environment maps sample the fitted lobes.
+BrdfSampling tabulated_sampling(const TabulatedSvbrdf& model, const torch::Tensor& z);
+SurfaceSampling tabulated_surface_sampling(const TabulatedSvbrdf& model, const TextureMap& weights);
+
 /// f at surface hits with z(uv) read from `weights` (a TextureMap of [S, S, n_c] blend weights; uvs where none
 /// of the four texels is filled read 0 and render black). The model must be general.
 SurfaceBrdf tabulated_surface(const TabulatedSvbrdf& model, const TextureMap& weights);

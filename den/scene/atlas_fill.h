@@ -11,7 +11,7 @@ namespace den {
 /// each other texel of the atlas takes the row of the nearest given texel in world position among those whose
 /// shading normals face the same side (n . n' > 0, so the two sides of a thin shell do not mix; if none does, the
 /// nearest of all). Returns [atlas.n_p(), K] in values' dtype, rows in atlas.texel's order. Throws c10::Error for
-/// a texel not in the atlas or no value at all. Cost: (atlas texels - n) x n distances, in blocks.
+/// a texel not in the atlas or no value at all. Exact nearest neighbours through a uniform grid of the n points.
 torch::Tensor fill_from_nearest_texels(const TextureAtlas& atlas, const torch::Tensor& texel, const torch::Tensor& values);
 
 }  // namespace den

@@ -14,6 +14,7 @@ void add_gradcheck_command(CLI::App& app, const GlobalOptions& global);
 void add_bench_command(CLI::App& app, const GlobalOptions& global);
 void add_eval_command(CLI::App& app, const GlobalOptions& global);
 void add_relight_command(CLI::App& app, const GlobalOptions& global);
+void add_export_command(CLI::App& app, const GlobalOptions& global);
 void add_synth_command(CLI::App& app, const GlobalOptions& global);
 
 // The `bench` sub-subcommands beyond `backward`, each in its own file.
@@ -22,6 +23,7 @@ void add_trade_bench(CLI::App& bench, const GlobalOptions& global);
 void add_normal_noise_bench(CLI::App& bench, const GlobalOptions& global);
 void add_gather_bench(CLI::App& bench, const GlobalOptions& global);
 void add_envmap_bench(CLI::App& bench, const GlobalOptions& global);
+void add_relight_bench(CLI::App& bench, const GlobalOptions& global);
 
 /// Apply --threads (at::set_num_threads; LibTorch here starts at 1 thread unless told).
 void apply_threads(const GlobalOptions& global);

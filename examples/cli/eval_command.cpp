@@ -11,7 +11,7 @@ void add_eval_command(CLI::App& app, const GlobalOptions& global) {
   auto model = std::make_shared<std::string>();
   auto data = std::make_shared<std::string>();
   auto* cmd = app.add_subcommand("eval", "Recompute the metrics of a saved model and print them as JSON");
-  cmd->add_option("--model", *model, "output folder of den fit --out")->required();
+  cmd->add_option("--model", *model, "output folder of den fit --out, or a .glb of den export")->required();
   cmd->add_option("--data", *data, "DiLiGenT folder (default: the data the model was fitted to)");
   cmd->callback([model, data, &global] {
     apply_threads(global);

@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   den::cli::add_gradcheck_command(app, global);
   den::cli::add_eval_command(app, global);
   den::cli::add_relight_command(app, global);
+  den::cli::add_export_command(app, global);
   den::cli::add_synth_command(app, global);
   den::cli::add_bench_command(app, global);
   try {

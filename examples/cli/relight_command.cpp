@@ -13,7 +13,7 @@ void add_relight_command(CLI::App& app, const GlobalOptions& global) {
   auto primary = std::make_shared<int64_t>(o->render().samples_per_pixel());
   auto seed = std::make_shared<uint64_t>(o->render().seed());
   auto* cmd = app.add_subcommand("relight", "Render a saved model under new lights or an environment map");
-  cmd->add_option("--model", o->model(), "output folder of den fit --out")->required();
+  cmd->add_option("--model", o->model(), "output folder of den fit --out, or a .glb of den export")->required();
   cmd->add_option("--data", o->data(), "the capture (default: the one the model was fitted to)");
   cmd->add_option("--out", o->out(), "output folder")->required();
   cmd->add_option("--view", o->view(), "capture image K: its camera, and its light unless --light/--envmap")

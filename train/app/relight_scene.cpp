@@ -80,6 +80,7 @@ RelightScene::RelightScene(const SavedModel& saved) : saved_(&saved) {
   surface_.mesh = &*mesh_;
   surface_.rays = rays_.get();
   surface_.brdf = tabulated_surface(*model_, weights);
+  surface_.sampling = tabulated_surface_sampling(*model_, weights);
 }
 
 int64_t RelightScene::n_images() const { return saved_->capture.capture.obs.m(); }
@@ -139,7 +140,8 @@ RelitImage RelightScene::render_normal_map(const RelightShot& shot, const Render
     TORCH_CHECK(model_.has_value(), "den relight: environment maps are rendered through the tabulated model (den, ",
                 "rden, io); the fit in ", saved_->dir, " is ", saved_->fit->method());
     auto f = tabulated_brdf(*model_, saved_->fit->weights());
-    values = shade_environment(*shot.envmap, f, n, wo, EnvironmentShadingOptions().spp(o.spp()).seed(o.seed()));
+    values = shade_environment(*shot.envmap, f, n, wo, EnvironmentShadingOptions().spp(o.spp()).seed(o.seed()), {},
+                               tabulated_sampling(*model_, saved_->fit->weights()));
     out.mask = scatter_mask(c, torch::ones({c.obs.n_p()}, torch::kBool));
   }
   out.radiance = scatter_image(c, values);

@@ -1,5 +1,7 @@
 #include <den/train/app/run.h>
 
+#include <den/export/gltf_writer.h>
+#include <den/io/files.h>
 #include <den/train/app/metrics.h>
 #include <den/train/app/outputs.h>
 #include <den/train/app/progress.h>
@@ -242,34 +244,67 @@ std::unique_ptr<FittedSvbrdf> load_fit(const fs::path& dir, const nlohmann::json
 }
 }  // namespace
 
-SavedModel load_saved_model(const std::string& model_dir, const std::string& data) {
-  const fs::path dir = model_dir;
-  TORCH_CHECK(fs::is_directory(dir), "den: model folder ", dir.string(), " does not exist (expected a den fit --out folder)");
-  SavedModel s;
-  s.dir = model_dir;
-  s.model = read_model_json(dir);
+namespace {
+/// The capture a saved model was fitted to, loaded and split as for the fit (`m`: its model.json).
+void load_model_capture(SavedModel& s, const std::string& data, const std::string& where) {
   const auto& m = s.model;
   try {
     const auto brdf = BrdfOptions().n_s(m.at("n_s")).n_t(m.at("n_t")).shadowing(m.at("shadowing")).fresnel(m.at("fresnel"));
-    const std::string path = data.empty() ? m.at("data").get<std::string>() : data;
-    s.data = path;
+    s.data = data.empty() ? m.at("data").get<std::string>() : data;
     const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
     auto& pc = s.capture;
     pc.capture = adjust_capture(
-        load_capture(path, CaptureOptions()
-                               .drop_first(m.at("drop_first"))
-                               .brdf(brdf)
-                               .seed(m.at("seed"))
-                               .texture_size(m.value("texture_size", CaptureOptions().texture_size()))
-                               .visibility(m.value("visibility", true))),
+        load_capture(s.data, CaptureOptions()
+                                 .drop_first(m.at("drop_first"))
+                                 .brdf(brdf)
+                                 .seed(m.at("seed"))
+                                 .texture_size(m.value("texture_size", CaptureOptions().texture_size()))
+                                 .visibility(m.value("visibility", true))),
         dtype, m.value("normal_noise_deg", 0.0), m.value("general_model", false), m.at("seed"));
-    TORCH_CHECK(pc.capture.obs.channels() == m.at("channels").get<int64_t>(), "den: ", path, " has ",
+    TORCH_CHECK(pc.capture.obs.channels() == m.at("channels").get<int64_t>(), "den: ", s.data, " has ",
                 pc.capture.obs.channels(), " channels; the model was fitted to ", m.at("channels").get<int64_t>());
     pc.split = split_capture(pc.capture, m.at("test_stride"));
-    s.fit = load_fit(dir, m, pc);
   } catch (const nlohmann::json::exception& e) {
-    TORCH_CHECK(false, "den: ", (dir / "model.json").string(), ": a field is missing or of the wrong type: ", e.what());
+    TORCH_CHECK(false, "den: ", where, ": a field is missing or of the wrong type: ", e.what());
   }
+}
+
+/// A den export (train/app/export.h): the fit's state and its model.json, from DEN_svbrdf.
+SavedModel load_exported_model(const std::string& path, const std::string& data) {
+  auto asset = read_den_glb(path);
+  const auto& d = asset.den;
+  TORCH_CHECK(d.is_object() && d.value("format", std::string()) == "den-svbrdf" && d.value("version", 0) == 1 &&
+                  d.contains("model") && d.contains("data"),
+              "den: ", path, ": DEN_svbrdf.data is not a den export (expected format \"den-svbrdf\", version 1, ",
+              "with model and data)");
+  SavedModel s;
+  s.dir = path;
+  s.model = d.at("model");
+  load_model_capture(s, data.empty() ? d.at("data").get<std::string>() : data, path + ": DEN_svbrdf.data.model");
+  std::map<std::string, torch::Tensor> state;
+  for (const auto& [key, t] : asset.den_tensors)
+    if (key.rfind("state.", 0) == 0) state[key.substr(6)] = t;
+  s.fit = load_tabulated_fit(s.model.value("method", std::string("den")), state);
+  const auto& points = asset.den_tensors["points"];
+  const auto& c = s.capture.capture;
+  TORCH_CHECK(points.defined() && c.pixel_index.defined() && points.numel() == c.pixel_index.numel() &&
+                  torch::equal(points, c.pixel_index.to(torch::kInt64)),
+              "den: ", path, ": the export's points (", points.defined() ? points.numel() : 0, ") are not the points of ",
+              s.data, " (", c.obs.n_p(), "): the capture changed since the export");
+  return s;
+}
+}  // namespace
+
+SavedModel load_saved_model(const std::string& model_dir, const std::string& data) {
+  if (lower_extension(model_dir) == "glb") return load_exported_model(model_dir, data);
+  const fs::path dir = model_dir;
+  TORCH_CHECK(fs::is_directory(dir), "den: model folder ", dir.string(), " does not exist (expected a den fit --out ",
+              "folder or a den export .glb)");
+  SavedModel s;
+  s.dir = model_dir;
+  s.model = read_model_json(dir);
+  load_model_capture(s, data, (dir / "model.json").string());
+  s.fit = load_fit(dir, s.model, s.capture);
   return s;
 }
 

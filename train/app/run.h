@@ -78,9 +78,10 @@ struct SavedModel {
   std::unique_ptr<FittedSvbrdf> fit;
 };
 
-/// Load `model_dir` and its capture (`data`, "" = the data it was fitted to, from model.json). Throws c10::Error
-/// naming the file: model.json missing or malformed, a missing checkpoint.pt (DEN) or fit.pt (baselines), a
-/// capture whose channels or points differ from the fit's.
+/// Load `model_dir` and its capture (`data`, "" = the data it was fitted to, from model.json): a den fit --out
+/// folder, or a .glb written by den export (train/app/export.h), whose DEN_svbrdf data hold the fit exactly.
+/// Throws c10::Error naming the file: model.json missing or malformed, a missing checkpoint.pt (DEN) or fit.pt
+/// (baselines), an export without den's data, a capture whose channels or points differ from the fit's.
 SavedModel load_saved_model(const std::string& model_dir, const std::string& data = "");
 
 /// Recompute the metrics of a saved model (an output folder of run_fit) on `data` ("" = the data it was fitted
