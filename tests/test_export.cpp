@@ -14,11 +14,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
+/// A short fit of the built-in capture (IO's alternations are slow: 3 are enough for a tabulated model to export).
 nlohmann::json fit(const den::test::TempDir& dir, const std::string& method) {
   return den::run_fit(den::RunOptions()
                           .method(method)
                           .out(dir.file(method))
-                          .trainer(den::TrainerOptions().epochs(20).seconds(0))
+                          .trainer(den::TrainerOptions().epochs(method == "io" ? 3 : 20).seconds(0))
                           .progress(false));
 }
 
