@@ -59,11 +59,17 @@ torch::Tensor TabulatedLobeSampler::sample(const torch::Tensor& z, const torch::
   auto lobe = u0 < p_s;
   auto u_basis = torch::where(lobe, u0 / p_s, (u0 - p_s) / (1 - p_s)).clamp(0.0, 1.0 - 1e-12).contiguous();
   auto c = torch::searchsorted(w.cumsum(1), u_basis.unsqueeze(1), false, true).squeeze(1).clamp_max(w.size(1) - 1);
-  auto cdf = bin_cdf_.index_select(0, c);  // [k, kBins]
-  auto u1 = u.select(1, 1).to(torch::kFloat64);
-  auto bin = torch::searchsorted(cdf, u1.unsqueeze(1).contiguous(), false, true).squeeze(1).clamp_max(kBins - 1);
-  auto lo = torch::where(bin > 0, cdf.gather(1, (bin - 1).clamp_min(0).unsqueeze(1)).squeeze(1), torch::zeros_like(u1));
-  auto p_bin = bin_prob_.index_select(0, c).gather(1, bin.unsqueeze(1)).squeeze(1);
+  // theta's bin by inverse CDF, per basis (one row of kBins each; no [k, kBins] copy).
+  auto u1 = u.select(1, 1).to(torch::kFloat64).contiguous();
+  auto bin = torch::zeros({u1.size(0)}, torch::kInt64);
+  for (int64_t b = 0; b < bin_cdf_.size(0); ++b) {
+    auto idx = (c == b).nonzero().squeeze(1);
+    if (idx.numel() == 0) continue;
+    bin.index_copy_(0, idx, torch::searchsorted(bin_cdf_[b], u1.index_select(0, idx), false, true).clamp_max(kBins - 1));
+  }
+  auto flat = c * kBins + bin;
+  auto p_bin = bin_prob_.reshape(-1).index_select(0, flat);
+  auto lo = bin_cdf_.reshape(-1).index_select(0, flat) - p_bin;  // the CDF below the bin
   auto frac = ((u1 - lo) / p_bin.clamp_min(1e-300)).clamp(0.0, 1.0);
   auto theta = bin_theta_.index_select(0, bin) + frac * (bin_theta_.index_select(0, bin + 1) - bin_theta_.index_select(0, bin));
   auto phi = 2 * M_PI * u.select(1, 2).to(torch::kFloat64);
