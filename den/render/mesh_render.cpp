@@ -178,8 +178,7 @@ ViewImage render_view(const MeshSurface& surface, const PinholeCamera& camera, c
 
 ViewImage render_environment(const MeshSurface& s, const PinholeCamera& camera, const EnvironmentMap& map,
                              const RenderOptions& o) {
-  check_render_options(o);
-  check_environment_spp(o);
+  check_environment_spp(o);  // render_pixels checks the rest
   const int64_t per_hit = o.spp() / o.samples_per_pixel();
   return render_pixels(camera, o, [&](int64_t chunk, const torch::Tensor& origins, const torch::Tensor& d, torch::Tensor& front) {
     auto radiance = torch::zeros({origins.size(0), 3}, kF64);

@@ -2,10 +2,9 @@
 
 #include <den/export/ggx_fit.h>
 #include <den/export/gltf_writer.h>
-#include <den/scene/atlas.h>
-#include <den/scene/atlas_fill.h>
 #include <den/scene/scene_description.h>
 #include <den/scene/texture_map.h>
+#include <den/train/app/relight_scene.h>
 #include <den/train/app/run.h>
 #include <den/train/tabulated_fit.h>
 
@@ -27,10 +26,9 @@ TexturedSurface mesh_surface(const SavedModel& s) {
   const auto scene = read_scene(s.data);
   TexturedSurface t;
   t.mesh = load_gltf(scene.resolve(scene.mesh));
-  const auto atlas = rasterise_atlas(t.mesh, c.height);
-  auto z = fill_from_nearest_texels(atlas, c.pixel_index, s.fit->weights().to(torch::kFloat64));
-  t.weights = TextureMap(c.height, atlas.texel, z, -1).map();
-  t.filled = atlas.n_p() - c.pixel_index.numel();
+  const auto fitted = fitted_weight_texture(t.mesh, c, s.fit->weights());
+  t.weights = fitted.weights.map();
+  t.filled = fitted.filled_texels;
   return t;
 }
 

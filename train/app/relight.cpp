@@ -171,7 +171,8 @@ nlohmann::json run_relight(const RelightOptions& o) {
     if (s.envmap) j["envmap"] = s.envmap->source();
     if (plan.reference[i] >= 0) {
       const auto m = (images[i].mask & valid[i]).unsqueeze(2).to(torch::kFloat64);
-      const double e = ((images[i].radiance.to(torch::kFloat64) - photos[i].to(torch::kFloat64)).square() * m).sum().item<double>();
+      const auto squared = (images[i].radiance.to(torch::kFloat64) - photos[i].to(torch::kFloat64)).square();
+      const double e = (squared * m).sum().item<double>();
       const double n = 3.0 * m.sum().item<double>();
       sse += e;
       count += n;
@@ -179,7 +180,7 @@ nlohmann::json run_relight(const RelightOptions& o) {
       j["pixels"] = static_cast<int64_t>(n / 3);
       // Like for like with fit_psnr_db: only pixels on surface den fit scored in this image.
       const auto mo = ((m.squeeze(2) > 0) & scene.observed_pixels(plan.reference[i])).unsqueeze(2).to(torch::kFloat64);
-      const double eo = ((images[i].radiance.to(torch::kFloat64) - photos[i].to(torch::kFloat64)).square() * mo).sum().item<double>();
+      const double eo = (squared * mo).sum().item<double>();
       const double no = 3.0 * mo.sum().item<double>();
       j["psnr_observed_db"] = no > 0 ? nlohmann::json(psnr_from_mse(eo / no)) : nlohmann::json();
       j["observed_pixels"] = static_cast<int64_t>(no / 3);

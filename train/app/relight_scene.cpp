@@ -56,6 +56,15 @@ torch::Tensor scatter_mask(const Capture& c, const torch::Tensor& m) {
 
 }  // namespace
 
+FittedTexture fitted_weight_texture(const TriangleMesh& mesh, const Capture& c, const torch::Tensor& z) {
+  // The atlas as the gather rasterised it: its texels the fit left out take their nearest fitted neighbour on the
+  // surface, and the texels outside every chart the UV dilation (so a bilinear lookup at a chart's border reads
+  // the chart).
+  const auto atlas = rasterise_atlas(mesh, c.height);
+  auto all = fill_from_nearest_texels(atlas, c.pixel_index, z.to(torch::kFloat64));
+  return {TextureMap(c.height, atlas.texel, all, -1), atlas.n_p() - c.pixel_index.numel()};
+}
+
 RelightScene::RelightScene(const SavedModel& saved) : saved_(&saved) {
   const auto& c = saved.capture.capture;
   if (const auto* m = tabulated_model(*saved.fit)) model_ = relightable_model(*m, &extrapolated_);
@@ -70,13 +79,9 @@ RelightScene::RelightScene(const SavedModel& saved) : saved_(&saved) {
   scene_ = read_scene(saved.data);
   mesh_ = load_gltf(scene_->resolve(scene_->mesh));
   rays_ = std::make_shared<RayScene>(*mesh_);
-  // The atlas as the gather rasterised it: its texels the fit left out take their nearest fitted neighbour on the
-  // surface, and the texels outside every chart the UV dilation (so a bilinear lookup at a chart's border reads
-  // the chart).
-  const auto atlas = rasterise_atlas(*mesh_, c.height);
-  auto z = fill_from_nearest_texels(atlas, c.pixel_index, saved.fit->weights().to(torch::kFloat64));
-  TextureMap weights(c.height, atlas.texel, z, -1);
-  filled_texels_ = atlas.n_p() - c.pixel_index.numel();
+  const auto fitted = fitted_weight_texture(*mesh_, c, saved.fit->weights());
+  const auto& weights = fitted.weights;
+  filled_texels_ = fitted.filled_texels;
   surface_.mesh = &*mesh_;
   surface_.rays = rays_.get();
   surface_.brdf = tabulated_surface(*model_, weights);

@@ -13,11 +13,21 @@
 #include <den/model/tabulated_svbrdf.h>
 #include <den/render/environment_map.h>
 #include <den/render/mesh_render.h>
+#include <den/scene/texture_map.h>
 #include <den/train/app/run.h>
 
 #include <optional>
 
 namespace den {
+
+/// A mesh capture's fitted weights z [n_p, n_c] (rows at capture.pixel_index) over its whole texture: the fitted
+/// texels as they are, the atlas's other texels from their nearest fitted texel on the surface (den/scene/
+/// atlas_fill.h), the rest by dilation. What den relight samples and den export writes.
+struct FittedTexture {
+  TextureMap weights;
+  int64_t filled_texels = 0;  ///< atlas texels the fit left out
+};
+FittedTexture fitted_weight_texture(const TriangleMesh& mesh, const Capture& capture, const torch::Tensor& z);
 
 /// One image to render.
 struct RelightShot {
