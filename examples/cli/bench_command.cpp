@@ -324,6 +324,7 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   add_gather_bench(*bench, global);
   add_envmap_bench(*bench, global);
   add_relight_bench(*bench, global);
+  add_shadows_bench(*bench, global);
 }
 
 }  // namespace den::cli

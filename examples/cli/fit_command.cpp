@@ -27,6 +27,8 @@ struct FitArgs {
        no_fresnel = !kBrdf.fresnel(), exact_shadowing = kRun.exact_shadowing(), general_model = kRun.general_model();
   int64_t checkpoint_epochs = kTrain.checkpoint_epochs(), texture_size = kRun.texture_size();
   bool no_visibility = !kRun.visibility(), all_images = kRun.all_images();
+  bool keep_faulty = kRun.keep_faulty_images();
+  std::string model = kRun.auto_terms() ? "auto" : "given", test_split = kRun.test_split();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
 };
 int64_t parse_nc(const std::string& text) {
@@ -67,6 +69,9 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .n_c(n_c)
                      .init(a->init == "random" ? InitMethod::Random : InitMethod::KMeans)
                      .test_stride(a->test_stride)
+                     .test_split(a->test_split)
+                     .keep_faulty_images(a->keep_faulty)
+                     .auto_terms(a->model == "auto")
                      .drop_first(a->drop_first)
                      .brdf(BrdfOptions(kBrdf).n_s(a->n_s).shadowing(!a->no_shadowing).fresnel(!a->no_fresnel))
                      .exact_shadowing(a->exact_shadowing)
@@ -114,6 +119,17 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--seed", a->seed, "seed of the initialisation, the batches and synthetic noise");
   cmd->add_option("--test-images", a->test_stride, "hold out every N-th image for evaluation (0: none)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--test-split", a->test_split,
+                  "how the held-out images spread: rotated (one per row of a light grid, the column rotating) or "
+                  "stride (every N-th image, den's split before 2026-12-16)")
+      ->check(CLI::IsMember({"rotated", "stride"}));
+  cmd->add_option("--model", a->model,
+                  "auto: choose visibility, S, F, the co-located form, n_s and n_c for this capture by short fits "
+                  "scored on a validation split of the training images; given: as the other options say")
+      ->check(CLI::IsMember({"auto", "given"}));
+  cmd->add_flag("--keep-faulty-images", a->keep_faulty,
+                "keep images that no model term explains (default: found after a first short fit, reported and "
+                "left out of training and scoring)");
   cmd->add_option("--drop-first", a->drop_first, "drop the first N images (bear: 20)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--batch-size", a->batch_size, "points per mini-batch")->check(CLI::PositiveNumber);
   cmd->add_option("--lr", a->lr, "Adam learning rate of the encoder")->check(CLI::PositiveNumber);
@@ -138,7 +154,8 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--texture-size", a->texture_size, "scene.json captures: texels per side of the UV atlas")
       ->check(CLI::Range(1, 16384));
   cmd->add_flag("--no-visibility", a->no_visibility,
-                "scene.json captures: no ray-traced visibility (measures what it is worth)");
+                "no cast shadows: scene.json captures without Embree visibility, normal maps without the "
+                "height field's shadow rays (measures what they are worth)");
   cmd->add_flag("--all-images", a->all_images, "images/: every image's photo, rendering and error (default: three)");
   cmd->add_option("--checkpoint-epochs", a->checkpoint_epochs, "checkpoint every N epochs (0: not by count)");
   cmd->add_option("--checkpoint-seconds", a->checkpoint_seconds, "checkpoint every S seconds (0: not by time)");

@@ -3,6 +3,7 @@
 #include <den/data/diligent.h>
 #include <den/data/geometry.h>
 #include <den/data/synthetic.h>
+#include <den/scene/normal_map_shadows.h>
 #include <den/train/app/scene_capture.h>
 
 #include <algorithm>
@@ -52,6 +53,22 @@ Capture load_capture(const std::string& data, const CaptureOptions& options) {
   c.normals = d.normals;
   c.light_dirs = d.light_dirs;
   c.saturated = d.saturated;
+  if (options.visibility()) {
+    // Cast shadows from the normals' own height field (den/scene/normal_map_shadows.h).
+    const auto shadows = cast_shadows(d.normals, d.pixel_index, d.height, d.width, d.light_dirs, options.shadows());
+    c.obs.V = shadows.V.to(c.obs.I.scalar_type());
+    c.report = {{"cast_shadows",
+                 {{"method", "height field (least squares over the mask, Cauchy-reweighted at discontinuities), "
+                             "Embree shadow rays"},
+                  {"rays", shadows.rays},
+                  {"rays_per_observation", options.shadows().rays()},
+                  {"penumbra_deg", options.shadows().penumbra_deg()},
+                  {"offset_px", options.shadows().offset()},
+                  {"tolerance_px", options.shadows().tolerance()},
+                  {"integration_rms_residual_px", shadows.field.rms_residual},
+                  {"shadowed_fraction", shadows.shadowed_fraction},
+                  {"seconds", shadows.seconds}}}};
+  }
   return c;
 }
 
@@ -99,11 +116,18 @@ Capture with_dtype(const Capture& capture, torch::ScalarType dtype) {
   return c;
 }
 
-std::vector<int64_t> held_out_images(int64_t m, int64_t stride) {
+bool rotated_split(const std::string& split) {
+  TORCH_CHECK(split == "rotated" || split == "stride", "den: the held-out split must be rotated or stride, got '",
+              split, "'");
+  return split == "rotated";
+}
+
+std::vector<int64_t> held_out_images(int64_t m, int64_t stride, const std::string& split) {
+  const bool rotate = rotated_split(split);
   std::vector<int64_t> out;
   if (stride <= 0) return out;
   for (int64_t j = 0; j < m; ++j)
-    if (j % stride == stride - 1) out.push_back(j);
+    if ((j + (rotate ? j / stride : 0)) % stride == stride - 1) out.push_back(j);
   return out;
 }
 

@@ -3,6 +3,7 @@
 // DiLiGenT folder), with what the outputs need to map points back to an image, and the split into training
 // and held-out images.
 #include <den/data/observations.h>
+#include <den/scene/normal_map_shadows.h>
 
 #include <nlohmann/json.hpp>
 
@@ -43,9 +44,13 @@ struct CaptureOptions {
   TORCH_ARG(int64_t, drop_first) = 0;
   TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
   TORCH_ARG(uint64_t, seed) = 0;
-  /// scene.json captures: atlas size and ray-traced visibility (den/scene/gather.h).
+  /// scene.json captures: atlas size (den/scene/gather.h).
   TORCH_ARG(int64_t, texture_size) = 512;
+  /// Cast shadows: scene.json captures trace the mesh (den/scene/gather.h); DiLiGenT folders the height field of
+  /// their normals (den/scene/normal_map_shadows.h). The built-in sphere is convex and has none.
   TORCH_ARG(bool, visibility) = true;
+  /// How DiLiGenT folders' shadows are cast.
+  TORCH_ARG(CastShadowOptions, shadows) = CastShadowOptions();
 };
 
 /// `data` empty (or "builtin"): the built-in synthetic capture (seeded); "builtin:colocated": the same
@@ -70,8 +75,17 @@ Capture expand_colocated(const Capture& capture);
 /// The capture's observations in another floating dtype (float32 or float64).
 Capture with_dtype(const Capture& capture, torch::ScalarType dtype);
 
-/// Images j with j % stride == stride - 1 are held out (stride 8: every 8th image); stride 0: none.
-std::vector<int64_t> held_out_images(int64_t m, int64_t stride);
+/// How held_out_images spreads the held-out images over a capture.
+///  - "rotated" (the default): in each run of `stride` consecutive images (a row of a light grid) one image is
+///    held out, and its column rotates from row to row: j is held out when (j + j / stride) % stride ==
+///    stride - 1. DiLiGenT's 96 lights are a 12 x 8 grid stored row by row, so every column is held out once
+///    or twice, instead of always the grid's last column.
+///  - "stride": every stride-th image, j % stride == stride - 1 (den before 2026-12-16; kept to compare).
+/// Throws c10::Error for another name.
+bool rotated_split(const std::string& split);
+
+/// The held-out images of a capture of m images: one in every `stride` (0: none), spread as `split` says.
+std::vector<int64_t> held_out_images(int64_t m, int64_t stride, const std::string& split = "rotated");
 
 /// The observations of the images in `images` (0-based, along dim 1).
 Observations select_images(const Observations& obs, const std::vector<int64_t>& images);

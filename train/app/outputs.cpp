@@ -20,12 +20,6 @@ void check_finite_output(const torch::Tensor& t, const std::string& what) {
   TORCH_CHECK(torch::isfinite(t).all().item<bool>(), "refusing to write ", what, ": it holds NaN or Inf");
 }
 
-/// [n_p, K] per-point values to an [H, W, K] image (zero outside the points).
-torch::Tensor to_image(const Capture& c, const torch::Tensor& values) {
-  auto img = torch::zeros({c.height * c.width, values.size(1)}, torch::kFloat32);
-  img.index_copy_(0, c.pixel_index, values.to(torch::kFloat32));
-  return img.view({c.height, c.width, values.size(1)});
-}
 
 void write_weight_map(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c) {
   auto z = fit.weights();
@@ -46,6 +40,13 @@ void write_weight_map(const fs::path& dir, const FittedSvbrdf& fit, const Captur
   write_exr((dir / "albedo.exr").string(), to_image(c, torch::cat({kd, mask.to(torch::kFloat64)}, 1)), kd_names);
 }
 }  // namespace
+
+torch::Tensor to_image(const Capture& c, const torch::Tensor& values) {
+  TORCH_CHECK(c.height > 0 && c.pixel_index.defined(), "to_image: ", c.source, " has no image space");
+  auto img = torch::zeros({c.height * c.width, values.size(1)}, torch::kFloat32);
+  img.index_copy_(0, c.pixel_index, values.to(torch::kFloat32));
+  return img.view({c.height, c.width, values.size(1)});
+}
 
 void write_text(const fs::path& path, const std::string& text) {
   const auto tmp = path.string() + ".tmp";

@@ -10,6 +10,9 @@
 
 namespace den {
 
+/// [n_p, K] per-point values as an [H, W, K] float32 image of the capture (zero outside the points).
+torch::Tensor to_image(const Capture& capture, const torch::Tensor& values);
+
 /// `text` into `path` atomically.
 void write_text(const std::filesystem::path& path, const std::string& text);
 

@@ -4,7 +4,9 @@
 #include <den/io/files.h>
 #include <den/train/app/metrics.h>
 #include <den/train/app/outputs.h>
+#include <den/train/app/faulty_images.h>
 #include <den/train/app/progress.h>
+#include <den/train/app/term_select.h>
 #include <den/train/baselines/acls.h>
 #include <den/train/baselines/dsc.h>
 #include <den/train/baselines/io.h>
@@ -15,6 +17,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 
 namespace den {
 namespace fs = std::filesystem;
@@ -33,8 +36,12 @@ Capture adjust_capture(Capture capture, torch::ScalarType dtype, double noise_de
   return capture;
 }
 
-nlohmann::json model_json(const RunOptions& o, const Capture& c, const std::string& method, int64_t n_c) {
+nlohmann::json model_json(const RunOptions& o, const PreparedCapture& pc, const std::string& method, int64_t n_c) {
+  const auto& c = pc.capture;
   const auto& b = c.brdf;
+  auto excluded = nlohmann::json::array();
+  if (!o.keep_faulty_images() && pc.report.contains("faulty_images"))
+    for (const auto& f : pc.report["faulty_images"]["images"]) excluded.push_back(f["index"]);
   return {{"data", o.data()},      {"method", method},        {"n_c", n_c},
           {"channels", c.obs.channels()},
           {"n_s", b.n_s()},        {"n_t", b.n_t()},          {"shadowing", b.shadowing()},
@@ -42,7 +49,8 @@ nlohmann::json model_json(const RunOptions& o, const Capture& c, const std::stri
           {"test_stride", o.test_stride()}, {"drop_first", o.drop_first()}, {"seed", o.trainer().seed()},
           {"dtype", dtype_name(o.dtype())}, {"exact_shadowing", o.exact_shadowing()},
           {"normal_noise_deg", o.normal_noise_deg()}, {"general_model", o.general_model()},
-          {"texture_size", o.texture_size()}, {"visibility", o.visibility()}};
+          {"texture_size", o.texture_size()}, {"visibility", o.visibility()},
+          {"test_split", o.test_split()}, {"excluded_images", excluded}};
 }
 
 Den make_model(int64_t n_c, const Capture& c, uint64_t seed, bool exact_shadowing, torch::ScalarType dtype) {
@@ -87,6 +95,8 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
     auto fp = trainer.fingerprint();
     fp["init"] = o.init() == InitMethod::KMeans ? "kmeans" : "random";
     fp["test_stride"] = std::to_string(o.test_stride());
+    fp["test_split"] = o.test_split();
+    fp["excluded_images"] = std::to_string(pc.split.train.size() + pc.split.test.size());
     fp["drop_first"] = std::to_string(o.drop_first());
     trainer.fingerprint(fp);
   }
@@ -135,17 +145,42 @@ void describe(nlohmann::json& j, const Capture& c, const CaptureSplit& s, const 
   j["n_points"] = c.obs.n_p();
   j["n_images"] = c.obs.m();
   j["n_test_images"] = static_cast<int64_t>(s.test.size());
+  j["n_train_images"] = static_cast<int64_t>(s.train.size());
 }
 
 void write_outputs(const fs::path& out, const RunOptions& o, const PreparedCapture& pc, const FittedSvbrdf& fit,
                    const nlohmann::json& metrics) {
-  write_text(out / "model.json", model_json(o, pc.capture, o.method(), o.n_c()).dump(1));
+  write_text(out / "model.json", model_json(o, pc, o.method(), o.n_c()).dump(1));
   if (!is_den(o.method())) write_state(out / "fit.pt", fit);
   write_basis(out, fit);
   write_images(out, fit, pc.capture, pc.split, o.all_images());
   write_trace(out / "trace.csv", fit);
   if (!pc.capture.report.is_null()) write_text(out / "capture.json", pc.capture.report.dump(1));
   write_text(out / "metrics.json", metrics.dump(1));
+}
+
+/// Find faulty images (train/app/faulty_images.h), say so on stderr, and leave them out unless kept.
+void screen_images(PreparedCapture& pc) {
+  const auto& o = pc.options;
+  const auto options = FaultyImageOptions().seed(o.trainer().seed());
+  const auto faulty = find_faulty_images(pc.capture, pc.split, options);
+  pc.report["faulty_images"] = faulty_images_json(faulty, pc.capture, pc.split, options, o.keep_faulty_images());
+  if (faulty.images.empty()) return;
+  std::cerr << "den: " << faulty.images.size() << " of " << pc.capture.obs.m() << " images of "
+            << pc.capture.source << " are faulty (robust z of their median misfit above " << options.threshold()
+            << "):";
+  for (int64_t j : faulty.images) std::cerr << " " << pc.capture.image_names.at(j) << " (z " << faulty.z[j] << ")";
+  std::cerr << (o.keep_faulty_images() ? "; kept (--keep-faulty-images)\n"
+                                       : "; left out of training and scoring (--keep-faulty-images keeps them)\n");
+  if (!o.keep_faulty_images()) pc.split = exclude_images(pc.split, faulty.images, pc.capture.source);
+}
+
+/// With auto_terms: the terms chosen for the capture (train/app/term_select.h), into pc.capture and pc.options.
+void choose_terms(PreparedCapture& pc) {
+  auto choice = select_terms(pc.capture, pc.options);
+  pc.report["terms"] = choice.report;
+  pc.capture = std::move(choice.capture);
+  pc.options = choice.options;
 }
 
 RunOptions resolved(const RunOptions& options, const Capture& capture) {
@@ -169,17 +204,23 @@ const std::vector<std::string>& fit_methods() {
 }
 
 PreparedCapture load_prepared_capture(const RunOptions& o) {
-  auto loaded =
-      load_capture(o.data(), CaptureOptions()
-                                 .drop_first(o.drop_first())
-                                 .brdf(o.brdf())
-                                 .seed(o.trainer().seed())
-                                 .texture_size(o.texture_size())
-                                 .visibility(o.visibility()));
+  return prepare_capture(load_capture(o.data(), CaptureOptions()
+                                                    .drop_first(o.drop_first())
+                                                    .brdf(o.brdf())
+                                                    .seed(o.trainer().seed())
+                                                    .texture_size(o.texture_size())
+                                                    .visibility(o.visibility())),
+                         o);
+}
+
+PreparedCapture prepare_capture(Capture loaded, const RunOptions& o) {
   PreparedCapture pc;
   pc.capture = adjust_capture(std::move(loaded), o.dtype(), o.normal_noise_deg(), o.general_model(),
                               o.trainer().seed());
-  pc.split = split_capture(pc.capture, o.test_stride());
+  pc.options = o;
+  if (o.auto_terms()) choose_terms(pc);
+  pc.split = split_capture(pc.capture, o.test_stride(), o.test_split());
+  screen_images(pc);
   return pc;
 }
 
@@ -190,7 +231,10 @@ nlohmann::json run_fit(const RunOptions& options) {
 }
 
 nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
-  const auto o = resolved(options, pc.capture);
+  auto chosen = options;
+  if (options.auto_terms())  // the terms select_terms chose for this capture
+    chosen.n_c(options.n_c() > 0 ? options.n_c() : pc.options.n_c()).brdf(pc.capture.brdf).visibility(pc.options.visibility());
+  const auto o = resolved(chosen, pc.capture);
   const fs::path out = o.out();
   if (!o.out().empty()) fs::create_directories(out);
   auto f = is_den(o.method()) ? fit_den(o, pc, out) : fit_baseline(o, pc);
@@ -205,6 +249,9 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
   j["fresnel"] = pc.capture.brdf.fresnel();
   j["exact_shadowing"] = o.exact_shadowing();
   j["normal_noise_deg"] = o.normal_noise_deg();
+  j["visibility"] = o.visibility() && pc.capture.obs.V.defined();
+  j["test_split"] = o.test_split();
+  j.update(pc.report);
   if (!o.out().empty()) write_outputs(out, o, pc, *f.fit, j);
   j["trace"] = nlohmann::json::array();
   for (const auto& t : f.fit->trace) j["trace"].push_back({t.seconds, t.mse});
@@ -263,7 +310,9 @@ void load_model_capture(SavedModel& s, const std::string& data, const std::strin
         dtype, m.value("normal_noise_deg", 0.0), m.value("general_model", false), m.at("seed"));
     TORCH_CHECK(pc.capture.obs.channels() == m.at("channels").get<int64_t>(), "den: ", s.data, " has ",
                 pc.capture.obs.channels(), " channels; the model was fitted to ", m.at("channels").get<int64_t>());
-    pc.split = split_capture(pc.capture, m.at("test_stride"));
+    // Fits from before the rotated split (2026-12-16) held out every stride-th image.
+    pc.split = split_capture(pc.capture, m.at("test_stride"), m.value("test_split", std::string("stride")),
+                             m.value("excluded_images", std::vector<int64_t>{}));
   } catch (const nlohmann::json::exception& e) {
     TORCH_CHECK(false, "den: ", where, ": a field is missing or of the wrong type: ", e.what());
   }

@@ -24,7 +24,17 @@ struct RunOptions {
   /// capture's materials), else 9.
   TORCH_ARG(int64_t, n_c) = 0;
   TORCH_ARG(InitMethod, init) = InitMethod::KMeans;
-  TORCH_ARG(int64_t, test_stride) = 8;   ///< every test_stride-th image held out (0: none)
+  TORCH_ARG(int64_t, test_stride) = 8;   ///< one in every test_stride images held out (0: none)
+  /// How the held-out images spread: "rotated" (one per row of a light grid, its column rotating) or "stride"
+  /// (every test_stride-th image; den's split before 2026-12-16). See held_out_images.
+  TORCH_ARG(std::string, test_split) = "rotated";
+  /// Faulty images (train/app/faulty_images.h) are found after a first short fit and left out of training and
+  /// scoring (false), or kept (true); metrics.json lists them either way.
+  TORCH_ARG(bool, keep_faulty_images) = false;
+  /// Choose the model's terms for this capture (train/app/term_select.h: visibility, S, F, n_s, n_c) by their
+  /// score on a validation split of the training images, instead of taking brdf(), visibility() and n_c() as
+  /// given.
+  TORCH_ARG(bool, auto_terms) = false;
   TORCH_ARG(int64_t, drop_first) = 0;
   TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
   /// DEN's training (its defaults are den fit's); for a baseline, epochs() caps its iterations and seconds()
@@ -57,8 +67,17 @@ const std::vector<std::string>& fit_methods();
 struct PreparedCapture {
   Capture capture;
   CaptureSplit split;
+  /// What was decided while preparing, for metrics.json: "faulty_images" (train/app/faulty_images.h) and,
+  /// with auto_terms, "terms" (train/app/term_select.h).
+  nlohmann::json report = nlohmann::json::object();
+  /// The options the capture was prepared under (auto_terms resolved: brdf, visibility and n_c as chosen).
+  RunOptions options;
 };
 PreparedCapture load_prepared_capture(const RunOptions& options);
+
+/// The same on a capture loaded already (as load_capture returns it for `options`): adjusted (dtype, noise,
+/// general model), its terms chosen (auto_terms), split, and screened for faulty images.
+PreparedCapture prepare_capture(Capture capture, const RunOptions& options);
 
 /// Everything den fit writes to metrics.json, and "trace": [[seconds, training mse], ...] (DEN: each epoch's
 /// running batch loss; a baseline: its loss after each half-step).

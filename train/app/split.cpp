@@ -4,16 +4,44 @@
 
 namespace den {
 
-CaptureSplit split_capture(const Capture& c, int64_t stride) {
+namespace {
+std::vector<int64_t> without(std::vector<int64_t> images, const std::vector<int64_t>& excluded) {
+  images.erase(std::remove_if(images.begin(), images.end(),
+                              [&](int64_t j) { return std::find(excluded.begin(), excluded.end(), j) != excluded.end(); }),
+               images.end());
+  return images;
+}
+}  // namespace
+
+CaptureSplit split_capture(const Capture& c, int64_t stride, const std::string& split,
+                           const std::vector<int64_t>& excluded) {
   CaptureSplit s;
-  s.test = held_out_images(c.obs.m(), stride);
+  s.test = held_out_images(c.obs.m(), stride, split);
   s.train = other_images(c.obs.m(), s.test);
-  TORCH_CHECK(!s.train.empty(), c.source, ": no training images left after holding out every ", stride,
-              "th image of ", c.obs.m());
+  TORCH_CHECK(!s.train.empty(), c.source, ": no training images left after holding out one in ", stride, " of ",
+              c.obs.m());
   const auto all = prepare(c.obs, c.brdf, c.source);
   s.prep_train = all.select_images(s.train);
   if (!s.test.empty()) s.prep_test = all.select_images(s.test);
-  return s;
+  return excluded.empty() ? s : exclude_images(s, excluded, c.source);
+}
+
+CaptureSplit exclude_images(const CaptureSplit& s, const std::vector<int64_t>& excluded, const std::string& source) {
+  // Positions, within each split, of the images that stay.
+  auto kept = [&](const std::vector<int64_t>& images) {
+    std::vector<int64_t> k;
+    for (size_t i = 0; i < images.size(); ++i)
+      if (std::find(excluded.begin(), excluded.end(), images[i]) == excluded.end()) k.push_back(i);
+    return k;
+  };
+  CaptureSplit r;
+  r.train = without(s.train, excluded);
+  r.test = without(s.test, excluded);
+  TORCH_CHECK(!r.train.empty(), source, ": no training images left after leaving out ", excluded.size(),
+              " faulty ones");
+  r.prep_train = s.prep_train.select_images(kept(s.train));
+  if (!r.test.empty()) r.prep_test = s.prep_test.select_images(kept(s.test));
+  return r;
 }
 
 bool CaptureSplit::held_out(int64_t j) const { return std::find(test.begin(), test.end(), j) != test.end(); }

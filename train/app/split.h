@@ -3,6 +3,7 @@
 // fits the training split, and scoring, per-image metrics, outputs and den eval read the same prepared form.
 #include <den/train/app/capture.h>
 
+#include <string>
 #include <vector>
 
 namespace den {
@@ -17,8 +18,14 @@ struct CaptureSplit {
   bool held_out(int64_t j) const;
 };
 
-/// Prepare the capture under its model options once and split it: every stride-th image held out
-/// (held_out_images; 0: none).
-CaptureSplit split_capture(const Capture& capture, int64_t stride);
+/// Prepare the capture under its model options once and split it: one image in every `stride` held out, spread
+/// as `split` says (held_out_images; stride 0: none). Images in `excluded` (faulty images, train/app/
+/// faulty_images.h) are in neither split.
+CaptureSplit split_capture(const Capture& capture, int64_t stride, const std::string& split = "rotated",
+                           const std::vector<int64_t>& excluded = {});
+
+/// The split without the images in `excluded` (capture indices), without preparing again.
+CaptureSplit exclude_images(const CaptureSplit& split, const std::vector<int64_t>& excluded,
+                            const std::string& source);
 
 }  // namespace den
