@@ -68,3 +68,19 @@ INSTANTIATE_TEST_SUITE_P(Captures, TermSelect,
                          });
 
 }  // namespace
+
+TEST(TermSelectFit, ModelAutoSaysWhatItChoseInTheMetrics) {
+  const auto options = den::RunOptions()
+                           .auto_terms(true)
+                           .trainer(den::TrainerOptions().epochs(2).seconds(0))
+                           .progress(false);
+  const auto j = den::run_fit(options);
+  ASSERT_TRUE(j.contains("terms")) << "metrics.json has no terms";
+  const auto& chosen = j["terms"]["chosen"];
+  EXPECT_EQ(chosen["shadowing"].get<bool>(), j["shadowing"].get<bool>());
+  EXPECT_EQ(chosen["fresnel"].get<bool>(), j["fresnel"].get<bool>());
+  EXPECT_EQ(chosen["n_c"].get<int64_t>(), j["n_c"].get<int64_t>());
+  EXPECT_EQ(chosen["n_s"].get<int64_t>(), j["n_s"].get<int64_t>());
+  EXPECT_GE(j["terms"]["candidates"].size(), 4u);
+  for (const auto& c : j["terms"]["candidates"]) EXPECT_GT(c["rmse_validation"].get<double>(), 0.0);
+}
