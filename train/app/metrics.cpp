@@ -30,7 +30,10 @@ void add_per_image(nlohmann::json& out, const torch::Tensor& rendered, const Pre
 
 nlohmann::json ground_truth_metrics(const FittedSvbrdf& fit, const Capture& c) {
   auto state = fit.state();
-  if (!c.z_true.defined() || c.z_true.size(1) != fit.n_c() || !state.count("B")) return nullptr;
+  // The comparison is row by row: it needs the truth's n_c and n_s (--model auto may choose others).
+  if (!c.z_true.defined() || c.z_true.size(1) != fit.n_c() || !state.count("B") ||
+      state.at("B").size(0) != c.B_true.size(0))
+    return nullptr;
   auto z = fit.weights();
   auto m = match_bases(z, c.z_true, state.at("B"), c.B_true);
   // theta_h <= 20 degrees: the part of the NDF that every point of the built-in capture observes.

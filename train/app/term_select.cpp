@@ -107,7 +107,11 @@ TermChoice select_terms(const Capture& capture, const RunOptions& options, const
   t.shadowing = t.fresnel = true;
   t.colocated = false;
   t.n_s = options.brdf().n_s();
-  t.n_c = options.n_c() > 0 ? options.n_c() : 9;
+  // The given n_c, else the capture's known number of materials (as den fit resolves it), else 9.
+  t.n_c = options.n_c() > 0                  ? options.n_c()
+          : capture.z_true.defined()           ? capture.z_true.size(1)
+          : capture.material_weights.defined() ? capture.material_weights.size(1)
+                                               : 9;
   TermChoice choice;
   auto candidates = nlohmann::json::array();
   auto run = [&](const Terms& c, const std::string& step) {
