@@ -117,7 +117,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--plateau", a->plateau, "stop when PSNR gained < 0.01 dB over this many epochs (0: never)");
   cmd->add_option("--init", a->init, "kmeans (DEN) or random (RDEN)")->check(CLI::IsMember({"kmeans", "random"}));
   cmd->add_option("--seed", a->seed, "seed of the initialisation, the batches and synthetic noise");
-  cmd->add_option("--test-images", a->test_stride, "hold out every N-th image for evaluation (0: none)")
+  cmd->add_option("--test-images", a->test_stride, "hold out one image in N for evaluation, spread as --test-split says (0: none)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--test-split", a->test_split,
                   "how the held-out images spread: rotated (one per row of a light grid, the column rotating) or "
