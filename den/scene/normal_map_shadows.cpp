@@ -16,7 +16,8 @@ torch::Tensor cone_directions(const torch::Tensor& d, int64_t rays, double half_
   // An orthonormal frame (t, b, d): t from the axis least aligned with d.
   const auto a = std::abs(d[0].item<double>()) < 0.9 ? torch::tensor({1.0, 0.0, 0.0}, torch::kFloat64)
                                                       : torch::tensor({0.0, 1.0, 0.0}, torch::kFloat64);
-  const auto t = torch::cross(d, a, 0) / torch::cross(d, a, 0).norm();
+  const auto perpendicular = torch::cross(d, a, 0);
+  const auto t = perpendicular / perpendicular.norm();
   const auto b = torch::cross(d, t, 0);
   std::vector<torch::Tensor> out;
   for (int64_t k = 0; k < rays; ++k) {

@@ -7,6 +7,7 @@
 
 #include <den/io/display.h>
 #include <den/io/png.h>
+#include <den/modules/loss.h>
 #include <den/train/app/outputs.h>
 #include <den/train/app/run.h>
 
@@ -25,12 +26,10 @@ struct ShadowArgs {
   int64_t epochs = kRun.trainer().epochs();
 };
 
-/// PSNR over the valid observations where `where` [n_p, m'] holds.
+/// PSNR over the valid observations where `where` [n_p, m'] holds (0 when there are none).
 double psnr_where(const PreparedObservations& obs, const torch::Tensor& rendered, const torch::Tensor& where) {
-  const auto w = (obs.mask & where).unsqueeze(2).to(torch::kFloat64);
-  const double n = w.sum().item<double>() * obs.channels();
-  const double sse = ((obs.target.to(torch::kFloat64) - rendered.to(torch::kFloat64)).pow(2) * w).sum().item<double>();
-  return n > 0 && sse > 0 ? -10.0 * std::log10(sse / n) : 0.0;
+  const auto e = squared_error(rendered, obs, where);
+  return e.n_values > 0 ? psnr_from_mse(e.mse().item<double>()) : 0.0;
 }
 
 void run_shadows(const ShadowArgs& a, const GlobalOptions& global) {

@@ -36,12 +36,18 @@ Capture adjust_capture(Capture capture, torch::ScalarType dtype, double noise_de
   return capture;
 }
 
-nlohmann::json model_json(const RunOptions& o, const PreparedCapture& pc, const std::string& method, int64_t n_c) {
-  const auto& c = pc.capture;
-  const auto& b = c.brdf;
+/// The faulty images left out of both splits (capture indices).
+nlohmann::json excluded_images(const RunOptions& o, const PreparedCapture& pc) {
   auto excluded = nlohmann::json::array();
   if (!o.keep_faulty_images() && pc.report.contains("faulty_images"))
     for (const auto& f : pc.report["faulty_images"]["images"]) excluded.push_back(f["index"]);
+  return excluded;
+}
+
+nlohmann::json model_json(const RunOptions& o, const PreparedCapture& pc, const std::string& method, int64_t n_c) {
+  const auto& c = pc.capture;
+  const auto& b = c.brdf;
+  const auto excluded = excluded_images(o, pc);
   return {{"data", o.data()},      {"method", method},        {"n_c", n_c},
           {"channels", c.obs.channels()},
           {"n_s", b.n_s()},        {"n_t", b.n_t()},          {"shadowing", b.shadowing()},
@@ -96,7 +102,7 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
     fp["init"] = o.init() == InitMethod::KMeans ? "kmeans" : "random";
     fp["test_stride"] = std::to_string(o.test_stride());
     fp["test_split"] = o.test_split();
-    fp["excluded_images"] = std::to_string(pc.split.train.size() + pc.split.test.size());
+    fp["excluded_images"] = excluded_images(o, pc).dump();
     fp["drop_first"] = std::to_string(o.drop_first());
     trainer.fingerprint(fp);
   }

@@ -1,10 +1,12 @@
 #include <den/train/app/term_select.h>
 
 #include <den/modules/den.h>
+#include <den/modules/loss.h>
 #include <den/train/init.h>
 #include <den/train/tabulated_fit.h>
 #include <den/train/trainer.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -66,9 +68,7 @@ struct Scorer {
     torch::NoGradGuard no_grad;
     const auto z = model->encode(fit_obs);
     const auto rendered = make_tabulated_fit("den", z, model->svbrdf())->render(val);
-    const auto mask = val.mask.unsqueeze(2).to(rendered.scalar_type());
-    const double n = std::max<double>(1.0, static_cast<double>(val.n_values()));
-    return std::sqrt(((val.target - rendered) * mask).pow(2).sum().item<double>() / n);
+    return std::sqrt(reconstruction_loss(rendered, val).item<double>());
   }
 };
 
@@ -78,16 +78,15 @@ TermChoice select_terms(const Capture& capture, const RunOptions& options, const
   const auto start = std::chrono::steady_clock::now();
   const uint64_t seed = options.trainer().seed();
   const int64_t m = capture.obs.m();
+  // The held-out images take part in neither the fits nor the validation.
   const auto train = other_images(m, held_out_images(m, options.test_stride(), options.test_split()));
   Scorer score;
-  for (int64_t k : held_out_images(static_cast<int64_t>(train.size()), select.validation_stride(), "rotated"))
-    score.validation_images.push_back(train[k]);
-  score.fit_images = other_images(m, score.validation_images);
-  // Fitting images: the training images that do not validate (the held-out images take part in neither).
-  const auto test = held_out_images(m, options.test_stride(), options.test_split());
-  score.fit_images.erase(std::remove_if(score.fit_images.begin(), score.fit_images.end(),
-                                        [&](int64_t j) { return std::find(test.begin(), test.end(), j) != test.end(); }),
-                         score.fit_images.end());
+  const auto validating = held_out_images(static_cast<int64_t>(train.size()), select.validation_stride(), "rotated");
+  for (size_t k = 0; k < train.size(); ++k)
+    (std::find(validating.begin(), validating.end(), static_cast<int64_t>(k)) != validating.end()
+         ? score.validation_images
+         : score.fit_images)
+        .push_back(train[k]);
   TORCH_CHECK(!score.validation_images.empty() && !score.fit_images.empty(), "den fit --model auto: ",
               capture.source, " has too few training images (", train.size(), ") to hold one in ",
               select.validation_stride(), " out for validation");
