@@ -63,12 +63,18 @@ if(DEN_BUILD_CLI)
   find_package(CLI11 REQUIRED)
   file(GLOB DEN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/cli/*.cpp)
   add_executable(den_cli ${DEN_CLI_SOURCES})
-  set_target_properties(den_cli PROPERTIES OUTPUT_NAME den RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}
+  set_target_properties(den_cli PROPERTIES OUTPUT_NAME den-core RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}
                                            INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
   target_link_libraries(den_cli PRIVATE den CLI11::CLI11 nlohmann_json::nlohmann_json)
   # Own header precompiled: an executable is built -fPIE, the shared library -fPIC, so one PCH cannot serve both.
   target_precompile_headers(den_cli PRIVATE <torch/torch.h> <CLI/CLI.hpp> <nlohmann/json.hpp>)
   install(TARGETS den_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  # `den`: sets OpenMP's wait policy before LibTorch loads, then runs den-core beside it
+  # (examples/launcher/den_launcher.cpp).
+  add_executable(den_launcher ${PROJECT_SOURCE_DIR}/examples/launcher/den_launcher.cpp)
+  set_target_properties(den_launcher PROPERTIES OUTPUT_NAME den RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+  add_dependencies(den_launcher den_cli)
+  install(TARGETS den_launcher RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 
 if(DEN_BUILD_TESTS)
@@ -95,6 +101,10 @@ if(DEN_BUILD_TESTS)
   if(DEN_BUILD_CLI)
     add_test(NAME CliGradcheckJson COMMAND den_cli gradcheck --json)
     set_tests_properties(CliGradcheckJson PROPERTIES PASS_REGULAR_EXPRESSION "\"passed\":true")
+    # The den command sets OpenMP's wait policy for den-core (examples/launcher), which metrics.json records.
+    add_test(NAME CliLauncherSetsTheWaitPolicy COMMAND den_launcher fit --epochs 1 --seconds 0 --no-progress)
+    set_tests_properties(CliLauncherSetsTheWaitPolicy PROPERTIES PASS_REGULAR_EXPRESSION
+                         "\"openmp_wait\": \"GOMP_SPINCOUNT=1000\"" ENVIRONMENT "GOMP_SPINCOUNT=;OMP_WAIT_POLICY=")
   endif()
 endif()
 

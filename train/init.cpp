@@ -2,6 +2,12 @@
 
 #include <den/util/checks.h>
 
+#include <ATen/Parallel.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
 namespace den {
 
 std::pair<torch::Tensor, torch::Tensor> kmeans(const torch::Tensor& x_in, int64_t k, int64_t iterations,
@@ -49,6 +55,103 @@ std::pair<torch::Tensor, torch::Tensor> kmeans(const torch::Tensor& x_in, int64_
   return {labels, centres};
 }
 
+namespace {
+/// [n_p, C] float64: per point and channel, the q-quantile of `values` [n_p, m, C] over the point's valid
+/// observations (`valid`, bool [n_p, m]) by nearest rank (element round((count - 1) q) of the sorted ones); 0
+/// for a point with none. A selection per point, not a sort of the whole tensor.
+torch::Tensor low_quantile(const torch::Tensor& values, const torch::Tensor& valid, double q) {
+  TORCH_CHECK(values.dim() == 3 && valid.dim() == 2 && valid.size(0) == values.size(0) &&
+                  valid.size(1) == values.size(1) && valid.scalar_type() == torch::kBool,
+              "low_quantile: values has shape ", values.sizes(), " and valid ", valid.sizes(),
+              "; expected [n_p, m, C] and bool [n_p, m]");
+  TORCH_CHECK(q >= 0 && q <= 1, "low_quantile: q must be in [0, 1], got ", q);
+  const int64_t n_p = values.size(0), m = values.size(1), C = values.size(2);
+  auto x = values.contiguous();
+  auto ok = valid.contiguous();
+  auto out = torch::zeros({n_p, C}, torch::kFloat64);
+  AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "low_quantile", [&] {
+    const scalar_t* px = x.data_ptr<scalar_t>();
+    const bool* pv = ok.data_ptr<bool>();
+    double* po = out.data_ptr<double>();
+    at::parallel_for(0, n_p, 256, [&](int64_t begin, int64_t end) {
+      std::vector<scalar_t> buffer(static_cast<size_t>(m));
+      for (int64_t p = begin; p < end; ++p) {
+        for (int64_t c = 0; c < C; ++c) {
+          size_t count = 0;
+          for (int64_t j = 0; j < m; ++j)
+            if (pv[p * m + j]) buffer[count++] = px[(p * m + j) * C + c];
+          if (count == 0) continue;  // no valid observation: 0
+          // Nearest rank, rounded half to even as torch::round does.
+          const auto k = static_cast<size_t>(std::nearbyint(static_cast<double>(count - 1) * q));
+          std::nth_element(buffer.begin(), buffer.begin() + k, buffer.begin() + count);
+          po[p * C + c] = static_cast<double>(buffer[k]);
+        }
+      }
+    });
+  });
+  return out;
+}
+
+/// Per (cluster, NDF sample), the weighted sums of the specular samples D = 4 (i.n)(o.n) (rho~ - k_d / pi) / F
+/// of the valid observations with i.n and o.n at least min_cosine, each split between its two table samples by
+/// the NDF lookup's weight: num [n_c n_s, C] and den [n_c n_s], float64. One pass over the observations (per
+/// thread block its own sums, added in block order, so the result does not depend on the thread count).
+std::pair<torch::Tensor, torch::Tensor> specular_samples(const PreparedObservations& prep, const torch::Tensor& labels,
+                                                         const torch::Tensor& centres, double f0, double min_cosine) {
+  const auto& bo = prep.terms.options;
+  const int64_t n_s = bo.n_s(), n_p = prep.n_p(), m = prep.m(), C = prep.channels(), n_c = centres.size(0);
+  const int64_t K = prep.cosines.size(2), slots = n_c * n_s, width = slots * (C + 1);
+  constexpr int64_t kBlocks = 64;
+  auto partial = torch::zeros({kBlocks, width}, torch::kFloat64);
+  auto rho = prep.rho_obs.contiguous(), cosines = prep.cosines.contiguous(), weight = prep.dm_weight.contiguous();
+  auto index = prep.terms.h.index.contiguous(), frac = prep.terms.h.weight.contiguous();
+  auto schlick = prep.terms.schlick.defined() ? prep.terms.schlick.contiguous() : torch::Tensor();
+  auto lab = labels.to(torch::kInt64).contiguous();
+  auto kd = (centres.to(torch::kFloat64) / M_PI).contiguous();
+  AT_DISPATCH_FLOATING_TYPES(rho.scalar_type(), "specular_samples", [&] {
+    const scalar_t* pr = rho.data_ptr<scalar_t>();
+    const scalar_t* pc = cosines.data_ptr<scalar_t>();
+    const scalar_t* pw = weight.data_ptr<scalar_t>();
+    const scalar_t* pf = frac.data_ptr<scalar_t>();
+    const scalar_t* ps = schlick.defined() ? schlick.data_ptr<scalar_t>() : nullptr;
+    const int64_t* pi = index.data_ptr<int64_t>();
+    const int64_t* pl = lab.data_ptr<int64_t>();
+    const double* pk = kd.data_ptr<double>();
+    double* out = partial.data_ptr<double>();
+    const int64_t per_block = (n_p + kBlocks - 1) / kBlocks;
+    at::parallel_for(0, kBlocks, 1, [&](int64_t b0, int64_t b1) {
+      for (int64_t b = b0; b < b1; ++b) {
+        double* num = out + b * width;
+        double* den = num + slots * C;
+        for (int64_t p = b * per_block; p < std::min(n_p, (b + 1) * per_block); ++p) {
+          const int64_t c = pl[p];
+          if (c < 0) continue;
+          for (int64_t j = 0; j < m; ++j) {
+            const int64_t o = p * m + j;
+            if (!(pw[o] > 0)) continue;
+            const double cos_i = pc[o * K], cos_o = bo.colocated() ? cos_i : static_cast<double>(pc[o * K + 1]);
+            if (cos_i < min_cosine || cos_o < min_cosine) continue;
+            const double scale = 4.0 * cos_i * cos_o / (ps ? f0 + (1.0 - f0) * static_cast<double>(ps[o]) : 1.0);
+            const double t = pf[o];
+            const int64_t k0 = pi[o], k1 = std::min(k0 + 1, n_s - 1);
+            const int64_t s0 = c * n_s + k0, s1 = c * n_s + k1;
+            for (int64_t x = 0; x < C; ++x) {
+              const double spec = (static_cast<double>(pr[o * C + x]) - pk[c * C + x]) * scale;
+              num[s0 * C + x] += (1.0 - t) * spec;
+              num[s1 * C + x] += t * spec;
+            }
+            den[s0] += 1.0 - t;
+            den[s1] += t;
+          }
+        }
+      }
+    });
+  });
+  auto total = partial.sum(0);
+  return {total.narrow(0, 0, slots * C).view({slots, C}), total.narrow(0, slots * C, slots)};
+}
+}  // namespace
+
 InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, double f0,
                             const InitOptions& options) {
   TORCH_CHECK(n_c >= 1, "initialise_basis: n_c must be >= 1, got ", n_c);
@@ -57,19 +160,9 @@ InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, doubl
   const auto dtype = prep.target.scalar_type();
   auto gen = at::detail::createCPUGenerator(options.seed());
   InitResult r;
-  auto rho = prep.rho_obs.to(torch::kFloat64);                    // [n_p, m, C]
   auto valid = (prep.dm_weight > 0);                              // observations with a meaningful rho~
-  // Diffuse: a low quantile of each point's valid reflectance (invalid ones pushed above every valid value).
-  const auto& for_diffuse = valid;
-  auto big = torch::full_like(rho, std::numeric_limits<double>::max());
-  auto masked = torch::where(for_diffuse.unsqueeze(-1), rho, big);
-  auto sorted = std::get<0>(masked.sort(1));
-  auto count = for_diffuse.sum(1);                                // [n_p]
-  auto q_index = (count.to(torch::kFloat64) - 1).clamp_min(0) * options.diffuse_quantile();
-  auto idx = q_index.round().to(torch::kInt64).view({n_p, 1, 1}).expand({n_p, 1, C});
-  auto low = sorted.gather(1, idx).squeeze(1);
-  low = torch::where(count.unsqueeze(1) > 0, low, torch::zeros_like(low));
-  r.diffuse = (low * M_PI).clamp_min(0.0);                          // k_d = pi rho_d
+  // Diffuse: a low quantile of each point's valid reflectance.
+  r.diffuse = (low_quantile(prep.rho_obs, valid, options.diffuse_quantile()) * M_PI).clamp_min(0.0);  // k_d = pi rho_d
   // k-means means are pulled by outliers (a point whose every observation is an artefact: seen only where a
   // bilinear sample mixes in a highlight or a lit neighbour); cap each channel at the points' 99.5th percentile.
   if (n_p >= 200) {
@@ -92,31 +185,7 @@ InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, doubl
   B[n_s].copy_(km.second.clamp_min(0.0));
 
   // Specular samples with S = 1: D = 4 (i.n)(o.n) (rho~ - k_d / pi) / F, binned by the NDF lookup.
-  auto P = prep.cosines.to(torch::kFloat64);
-  auto cos_i = P.select(2, 0);
-  auto cos_o = bo.colocated() ? cos_i : P.select(2, 1);
-  auto use = valid & (cos_i >= options.min_cosine()) & (cos_o >= options.min_cosine());
-  auto kd_pt = km.second.index_select(0, r.labels);                // [n_p, C]
-  auto spec = (rho - kd_pt.unsqueeze(1) / M_PI) * (4.0 * cos_i * cos_o).unsqueeze(-1);
-  if (prep.terms.schlick.defined()) {
-    auto F = f0 + (1.0 - f0) * prep.terms.schlick.to(torch::kFloat64);
-    spec = spec / F.unsqueeze(-1);
-  }
-  auto w = prep.terms.h.weight.to(torch::kFloat64);
-  auto k0 = prep.terms.h.index;
-  auto k1 = (k0 + 1).clamp_max(n_s - 1);
-  auto label_obs = r.labels.view({n_p, 1}).expand_as(k0);
-  auto usef = use.to(torch::kFloat64);
-  // Accumulate per (cluster, sample) a weighted mean of the samples.
-  auto num = torch::zeros({n_c * n_s, C}, torch::kFloat64);
-  auto den = torch::zeros({n_c * n_s}, torch::kFloat64);
-  for (int side = 0; side < 2; ++side) {
-    auto kk = side == 0 ? k0 : k1;
-    auto ww = (side == 0 ? 1.0 - w : w) * usef;
-    auto slot = (label_obs * n_s + kk).reshape({-1});
-    num.index_add_(0, slot, (spec * ww.unsqueeze(-1)).reshape({-1, C}));
-    den.index_add_(0, slot, ww.reshape({-1}));
-  }
+  auto [num, den] = specular_samples(prep, r.labels, km.second, f0, options.min_cosine());
   auto table = (num / den.clamp_min(1e-12).unsqueeze(1)).view({n_c, n_s, C});
   auto seen = (den > 1e-9).view({n_c, n_s});
   // Samples no observation reached: below the first seen sample take its value (near theta_h = 0 the lobe is

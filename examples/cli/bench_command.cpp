@@ -325,6 +325,8 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   add_envmap_bench(*bench, global);
   add_relight_bench(*bench, global);
   add_shadows_bench(*bench, global);
+  add_frontier_bench(*bench, global);
+  add_epoch_bench(*bench, global);
 }
 
 }  // namespace den::cli

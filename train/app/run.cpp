@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -22,6 +23,22 @@
 namespace den {
 namespace fs = std::filesystem;
 namespace {
+
+/// Wall time of a run's phases, for metrics.json's "timings" (seconds, in the order they ran).
+class PhaseClock {
+ public:
+  explicit PhaseClock(nlohmann::json& timings) : timings_(timings) {}
+  /// The time since the last mark (or construction) is `phase`'s.
+  void mark(const std::string& phase) {
+    const auto now = std::chrono::steady_clock::now();
+    timings_[phase + "_s"] = std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+  }
+
+ private:
+  nlohmann::json& timings_;
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
 
 bool is_den(const std::string& method) { return method == "den" || method == "rden"; }
 
@@ -89,13 +106,23 @@ struct Fitted {
 
 Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& out) {
   const auto& split = pc.split;
+  Fitted f;
+  PhaseClock clock(f.run["timings"]);
+  const auto start = std::chrono::steady_clock::now();
+  auto since_start = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
   auto model = make_model(o.n_c(), pc.capture, o.trainer().seed(), o.exact_shadowing(), o.dtype());
   auto init = initialise_basis(split.prep_train, o.n_c(), pc.capture.f0,
                                InitOptions().method(o.init()).seed(o.trainer().seed()));
   model->set_basis(init.B);
-  Fitted f;
+  const double eval_start = since_start();
   f.run["psnr_init_db"] = psnr_from_mse(evaluate_mse(model, split.prep_train));
+  const double pass_s = since_start() - eval_start;  // a full pass: more than the final encoding costs
+  clock.mark("init");
+  const double init_s = since_start();
   auto trainer = o.trainer();
+  // The budget covers the whole fit, as the baselines' do: training gets what the start and the final encoding
+  // leave of it.
+  if (trainer.seconds() > 0) trainer.seconds(std::max(1e-3, trainer.seconds() - init_s - pass_s));
   if (!out.empty()) {
     trainer.checkpoint((out / "checkpoint.pt").string()).resume(o.resume());
     auto fp = trainer.fingerprint();
@@ -109,10 +136,14 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   Progress progress(trainer.epochs(), o.progress() ? -1 : 0);
   auto r = fit(model, split.prep_train, trainer, [&](const EpochLog& l) { progress.update(l); });
   progress.finish();
+  clock.mark("train");
   f.fit = den_result(o.method(), model, split);
-  for (const auto& l : r.history) f.fit->trace.push_back({l.seconds, l.loss});
+  clock.mark("encode");
+  // The curve's clock is the fit's, from its start (the k-means start included), as the baselines' is.
+  for (const auto& l : r.history) f.fit->trace.push_back({init_s + l.seconds, l.loss});
   f.run["epochs"] = r.epochs;
-  f.run["seconds"] = r.seconds;
+  f.run["seconds"] = since_start();
+  f.run["train_seconds"] = r.seconds;
   f.run["stop_reason"] = r.stop_reason;
   f.run["resumed_from"] = r.resumed_from;
   f.run["light_holdout"] = o.trainer().light_holdout();
@@ -129,10 +160,12 @@ Fitted fit_baseline(const RunOptions& o, const PreparedCapture& pc) {
                 .f0(pc.capture.f0);
   const auto start = std::chrono::steady_clock::now();
   Fitted f;
+  PhaseClock clock(f.run["timings"]);
   const auto& train = pc.split.prep_train;
   if (o.method() == "io") f.fit = fit_io(train, bo);
   else if (o.method() == "dsc") f.fit = fit_dsc(train, bo);
   else f.fit = fit_acls(train, bo);
+  clock.mark("train");
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   if (!f.fit->trace.empty()) f.run["psnr_init_db"] = psnr_from_mse(f.fit->trace.front().mse);
   f.run["epochs"] = f.fit->iterations;
@@ -189,6 +222,16 @@ void choose_terms(PreparedCapture& pc) {
   pc.options = choice.options;
 }
 
+/// How OpenMP's threads wait in this process, as libgomp read it at load (the den command sets
+/// GOMP_SPINCOUNT=1000 unless the user chose: examples/launcher/den_launcher.cpp).
+std::string openmp_wait() {
+  const char* p = std::getenv("OMP_WAIT_POLICY");
+  if (p && *p) return std::string("OMP_WAIT_POLICY=") + p;
+  const char* c = std::getenv("GOMP_SPINCOUNT");
+  if (c && *c) return std::string("GOMP_SPINCOUNT=") + c;
+  return "libgomp default";
+}
+
 RunOptions resolved(const RunOptions& options, const Capture& capture) {
   auto o = options;
   TORCH_CHECK(std::find(fit_methods().begin(), fit_methods().end(), o.method()) != fit_methods().end(),
@@ -210,23 +253,34 @@ const std::vector<std::string>& fit_methods() {
 }
 
 PreparedCapture load_prepared_capture(const RunOptions& o) {
-  return prepare_capture(load_capture(o.data(), CaptureOptions()
-                                                    .drop_first(o.drop_first())
-                                                    .brdf(o.brdf())
-                                                    .seed(o.trainer().seed())
-                                                    .texture_size(o.texture_size())
-                                                    .visibility(o.visibility())),
-                         o);
+  const auto start = std::chrono::steady_clock::now();
+  auto capture = load_capture(o.data(), CaptureOptions()
+                                            .drop_first(o.drop_first())
+                                            .brdf(o.brdf())
+                                            .seed(o.trainer().seed())
+                                            .texture_size(o.texture_size())
+                                            .visibility(o.visibility()));
+  const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  auto pc = prepare_capture(std::move(capture), o);
+  pc.report["timings"]["load_s"] = load_s;
+  return pc;
 }
 
 PreparedCapture prepare_capture(Capture loaded, const RunOptions& o) {
   PreparedCapture pc;
+  PhaseClock clock(pc.report["timings"]);
   pc.capture = adjust_capture(std::move(loaded), o.dtype(), o.normal_noise_deg(), o.general_model(),
                               o.trainer().seed());
   pc.options = o;
-  if (o.auto_terms()) choose_terms(pc);
+  clock.mark("adjust");
+  if (o.auto_terms()) {
+    choose_terms(pc);
+    clock.mark("terms");
+  }
   pc.split = split_capture(pc.capture, o.test_stride(), o.test_split());
+  clock.mark("split");
   screen_images(pc);
+  clock.mark("faulty_images");
   return pc;
 }
 
@@ -244,10 +298,15 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
   const fs::path out = o.out();
   if (!o.out().empty()) fs::create_directories(out);
   auto f = is_den(o.method()) ? fit_den(o, pc, out) : fit_baseline(o, pc);
+  auto timings = pc.report.value("timings", nlohmann::json::object());
+  timings.update(f.run["timings"]);
+  PhaseClock clock(timings);
   auto j = fit_metrics(*f.fit, pc.split, pc.capture);
+  clock.mark("metrics");
   j.update(f.run);
   describe(j, pc.capture, pc.split, o.method(), o.n_c());
   j["threads"] = at::get_num_threads();
+  j["openmp_wait"] = openmp_wait();
   j["seed"] = o.trainer().seed();
   j["dtype"] = dtype_name(o.dtype());
   j["n_s"] = pc.capture.brdf.n_s();
@@ -258,7 +317,12 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
   j["visibility"] = o.visibility() && pc.capture.obs.V.defined();
   j["test_split"] = o.test_split();
   j.update(pc.report);
-  if (!o.out().empty()) write_outputs(out, o, pc, *f.fit, j);
+  j["timings"] = timings;
+  if (!o.out().empty()) {
+    write_outputs(out, o, pc, *f.fit, j);
+    clock.mark("outputs");
+    j["timings"] = timings;  // (metrics.json itself cannot hold the time it took to write)
+  }
   j["trace"] = nlohmann::json::array();
   for (const auto& t : f.fit->trace) j["trace"].push_back({t.seconds, t.mse});
   return j;

@@ -20,9 +20,10 @@ CaptureSplit split_capture(const Capture& c, int64_t stride, const std::string& 
   s.train = other_images(c.obs.m(), s.test);
   TORCH_CHECK(!s.train.empty(), c.source, ": no training images left after holding out one in ", stride, " of ",
               c.obs.m());
-  const auto all = prepare(c.obs, c.brdf, c.source);
-  s.prep_train = all.select_images(s.train);
-  if (!s.test.empty()) s.prep_test = all.select_images(s.test);
+  // Each split's images selected, then prepared: the same values as preparing all and selecting (prepare works
+  // per observation), without copying the prepared tensors, which are larger than the observations.
+  s.prep_train = prepare(select_images(c.obs, s.train), c.brdf, c.source);
+  if (!s.test.empty()) s.prep_test = prepare(select_images(c.obs, s.test), c.brdf, c.source);
   return excluded.empty() ? s : exclude_images(s, excluded, c.source);
 }
 

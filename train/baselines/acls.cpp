@@ -12,7 +12,6 @@
 namespace den {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
 // The training (or rendering) data in float64.
@@ -44,12 +43,22 @@ double training_mse(const Data& d, const torch::Tensor& w, const torch::Tensor& 
   return (render_data(d, w, tables) - d.Y).pow(2).sum().item<double>() / n_values;
 }
 
-// w step: per point, min over w >= 0 of sum_{j, k} (y_jk - R_jk sum_c w_c f_ck(j))^2. w0 warm-starts.
-torch::Tensor weight_step(const Data& d, const torch::Tensor& tables, const torch::Tensor& w0) {
+// w step: per point, min over w >= 0 of sum_{j, k} (y_jk - R_jk sum_c w_c f_ck(j))^2. w0 warm-starts. When the
+// budget ends it, the points it reached are solved and the others keep w0 (*complete says which happened).
+torch::Tensor weight_step(const Data& d, const torch::Tensor& tables, const torch::Tensor& w0, const Budget& budget,
+                          bool* complete) {
   const int64_t n_p = d.Y.size(0), n_c = tables.size(0);
   auto H = torch::zeros({n_p, n_c, n_c}, kF64);
   auto g = torch::zeros({n_p, n_c}, kF64);
+  *complete = true;
   for (auto [p0, p1] : point_chunks(n_p, d.Y.size(1))) {
+    if (p0 > 0 && budget.spent()) {
+      *complete = false;
+      auto w = w0.clone();
+      w.narrow(0, 0, p0).copy_(solve_nonnegative_qp(H.narrow(0, 0, p0), g.narrow(0, 0, p0), NonnegativeQp::Bounds,
+                                                    w0.narrow(0, 0, p0)).x);
+      return w;
+    }
     auto A = basis_values(tables, d.lookup, p0, p1) * d.R.narrow(0, p0, p1 - p0).unsqueeze(-1);  // [np,m,C,n_c]
     auto Af = A.reshape({p1 - p0, -1, n_c});
     H.narrow(0, p0, p1 - p0).copy_(torch::bmm(Af.transpose(1, 2), Af));
@@ -83,15 +92,22 @@ torch::Tensor smoothness_matrix(int64_t n_c, int64_t n_h, int64_t n_d) {
 // row of the design matrix has 4 n_c non-zeros u = w_c beta_q at columns c * cells + cell_q, so it adds
 // R_k^2 u u^T to H_k and R_k y_k u to g_k (index_add of the small outer products; duplicate columns, where a
 // lookup sits on the table's edge, add up as they should).
+// The chunks are summed in a random order until `budget` has `reserve` seconds left (at least one chunk): the
+// least squares over a random subset of the points when time runs short.
 torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Tensor& tables0,
-                         const torch::Tensor& S, double smoothness) {
+                         const torch::Tensor& S, double smoothness, const Budget& budget, double reserve,
+                         at::Generator& gen) {
   const int64_t n_c = tables0.size(0), C = tables0.size(1), n_h = tables0.size(2), n_d = tables0.size(3);
   const int64_t cells = n_h * n_d, K = n_c * cells, Q = 4 * n_c;
   auto H = torch::zeros({C, K * K}, kF64);
   auto g = torch::zeros({C, K}, kF64);
   const int64_t m = d.Y.size(1);
   auto col_offset = (torch::arange(n_c, torch::kInt64) * cells).view({1, n_c, 1});
-  for (auto [p0, p1] : point_chunks(d.Y.size(0), m)) {
+  const auto all = point_chunks(d.Y.size(0), m);
+  const auto order = torch::randperm(static_cast<int64_t>(all.size()), gen, torch::kInt64);
+  for (int64_t k = 0; k < order.size(0); ++k) {
+    if (k > 0 && budget.spent(reserve)) break;
+    const auto [p0, p1] = all[order[k].item<int64_t>()];
     const int64_t np = p1 - p0;
     auto valid = d.M.narrow(0, p0, np).reshape({-1}).nonzero().squeeze(1);
     if (valid.numel() == 0) continue;
@@ -137,8 +153,8 @@ void normalise(torch::Tensor& w, torch::Tensor& tables) {
 
 std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const BaselineOptions& options,
                                        const AclsOptions& acls) {
-  const auto start = Clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  const Budget budget(options.seconds());
+  auto elapsed = [&] { return budget.elapsed(); };
   TORCH_CHECK(options.n_c() >= 1, "fit_acls: options.n_c (bases) must be >= 1, got ", options.n_c());
   check_table_size(acls.n_theta_h(), "fit_acls: acls.n_theta_h");
   check_table_size(acls.n_theta_d(), "fit_acls: acls.n_theta_d");
@@ -159,9 +175,13 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   // iterations on the co-located test capture, from all-free a handful).
   torch::Tensor tables = torch::ones({n_c, C, n_h, n_d}, kF64);
   normalise(w, tables);
-  tables = table_step(d, w, tables, S, acls.smoothness());
+  auto gen = at::detail::createCPUGenerator(options.seed());
+  // The first table step has no measured loss pass to reserve time for: it may take the whole budget.
+  tables = table_step(d, w, tables, S, acls.smoothness(), budget, 0.0, gen);
 
+  const double loss_start = elapsed();
   std::vector<TracePoint> trace{{elapsed(), training_mse(d, w, tables)}};
+  const double loss_pass_s = 1.2 * (elapsed() - loss_start);  // what a table step leaves for the loss after it
   if (options.on_iteration()) options.on_iteration()(trace.back());
   std::string stop_reason = "converged";
   int64_t iterations = 0;
@@ -170,13 +190,23 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
       stop_reason = spent;
       break;
     }
-    w = weight_step(d, tables, w);
+    bool complete = true;
+    w = weight_step(d, tables, w, budget, &complete);
+    if (!complete || budget.spent(loss_pass_s)) {  // points solved so far keep their w; the tables stay
+      ++iterations;
+      stop_reason = "seconds";
+      break;
+    }
     normalise(w, tables);
-    tables = table_step(d, w, tables, S, acls.smoothness());
+    tables = table_step(d, w, tables, S, acls.smoothness(), budget, loss_pass_s, gen);
     ++iterations;
     const double previous = trace.back().mse;
     trace.push_back({elapsed(), training_mse(d, w, tables)});
     if (options.on_iteration()) options.on_iteration()(trace.back());
+    if (budget.spent()) {  // (a table step the budget cut short says nothing about convergence)
+      stop_reason = "seconds";
+      break;
+    }
     // Relative change of the training loss; a loss of exactly 0 has converged (1e-300 avoids 0 / 0).
     if (std::abs(previous - trace.back().mse) <= options.tolerance() * std::max(previous, 1e-300)) break;
   }

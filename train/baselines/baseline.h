@@ -4,6 +4,7 @@
 // prepared observations of a capture's training images and returns a FittedSvbrdf (train/fitted_svbrdf.h).
 #include <den/train/fitted_svbrdf.h>
 
+#include <chrono>
 #include <functional>
 
 namespace den {
@@ -23,6 +24,25 @@ struct BaselineOptions {
   TORCH_ARG(double, f0) = 0.04;
   /// Called after each iteration with the newest trace point (optional: progress output).
   TORCH_ARG(std::function<void(const TracePoint&)>, on_iteration) = nullptr;
+};
+
+/// A fit's wall-clock budget (BaselineOptions::seconds, 0: none), counted from the start of the fit call, its
+/// k-means start included. The baselines' steps work in chunks of points and stop at the budget's end keeping
+/// what they finished (a z or w step updates the points it reached; a table step solves the normal equations
+/// of the chunks it accumulated, taken in a random order), so a fit ends within about one chunk of it.
+class Budget {
+ public:
+  explicit Budget(double seconds) : seconds_(seconds), start_(std::chrono::steady_clock::now()) {}
+  double elapsed() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+  /// Whether less than `reserve` seconds are left (never without a budget).
+  bool spent(double reserve = 0.0) const { return seconds_ > 0 && elapsed() + reserve >= seconds_; }
+  double seconds() const { return seconds_; }
+
+ private:
+  double seconds_;
+  std::chrono::steady_clock::time_point start_;
 };
 
 /// Why a baseline must stop after `iterations` iterations and `seconds` of fitting under options' caps

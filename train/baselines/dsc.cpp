@@ -264,13 +264,12 @@ torch::Tensor reassign(const torch::Tensor& E, const torch::Tensor& labels) {
   return torch::where(std::get<0>(best) < current, std::get<1>(best), labels);
 }
 
-using Clock = std::chrono::steady_clock;
 
 }  // namespace
 
 std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const BaselineOptions& options) {
-  const auto start = Clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  const Budget budget(options.seconds());
+  auto elapsed = [&] { return budget.elapsed(); };
   TORCH_CHECK(options.n_c() >= 1, "fit_dsc: options.n_c (clusters) must be >= 1, got ", options.n_c());
   TORCH_CHECK(options.f0() >= 0.0 && options.f0() <= 1.0, "fit_dsc: options.f0 must be in [0, 1], got ",
               options.f0());
@@ -295,7 +294,9 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
   p.kd = torch::zeros({n_c, C}, kF64).index_add_(0, labels, init.diffuse.to(torch::kFloat64)) / counts;
 
   auto record = [&](double mse) { return TracePoint{elapsed(), mse}; };
+  const double errors_start = elapsed();
   std::vector<TracePoint> trace{record(training_mse(d, point_errors(d, p), labels))};
+  const double errors_pass_s = 1.2 * (elapsed() - errors_start);  // what the refits leave for point_errors
   if (options.on_iteration()) options.on_iteration()(trace.back());
 
   std::string stop_reason = "converged";
@@ -309,7 +310,13 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
     q.ks = p.ks.clone();
     q.alpha = p.alpha.clone();
     q.f0 = p.f0.clone();
+    bool cut_short = false;
     for (int64_t c = 0; c < n_c; ++c) {
+      // Out of time: the clusters not refitted keep their BRDF (each refit is its own least squares).
+      if (c > 0 && budget.spent(errors_pass_s)) {
+        cut_short = true;
+        break;
+      }
       auto points = (labels == c).nonzero().squeeze(1);
       if (points.numel() == 0) continue;  // emptied by reassignment: keep its BRDF, it may win points back
       auto fit = fit_cluster(gather_cluster(d, points), options.f0(), C);
@@ -329,6 +336,10 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
     if (improved) {
       best_p = q;
       best_labels = labels;
+    }
+    if (cut_short) {
+      stop_reason = "seconds";
+      break;
     }
     if (!improved || std::abs(previous - mse) <= options.tolerance() * std::max(previous, 1e-300)) break;
     if (const char* spent = budget_spent(options, iterations, elapsed())) {

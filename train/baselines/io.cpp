@@ -40,13 +40,24 @@ double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor&
   return sse / pb.n_values;
 }
 
+struct ZStep {
+  torch::Tensor z;
+  double mse = 0;         ///< valid only when complete
+  bool complete = true;   ///< false: the budget ended it; the points not reached keep z_prev
+};
+
 /// The z step: per point min ||R z - I||^2 over the simplex, R [m C, n_c] the bases' renderings. Returns z and
 /// the MSE it reaches (from the normal equations: ||R z - I||^2 = z^T H z - 2 g^T z + I^T I, no extra pass).
-std::pair<torch::Tensor, double> z_step(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z_prev) {
+ZStep z_step(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z_prev, const Budget& budget) {
   const auto model = pb.model(B);
   std::vector<torch::Tensor> parts;
   double sse = 0;
   for (const auto& idx : chunks(pb.prep.n_p())) {
+    if (!parts.empty() && budget.spent()) {  // each point's solve is its own: the rest keep their z
+      const int64_t done = idx[0].item<int64_t>();
+      parts.push_back(z_prev.narrow(0, done, pb.prep.n_p() - done));
+      return {torch::cat(parts), 0.0, false};
+    }
     auto rho = eval_bases(model, pb.prep.terms.select(idx));                          // [p, m, n_c, C]
     auto R = rho * pb.prep.radiance.index_select(0, idx).unsqueeze(2);              // zero where masked
     auto target = pb.prep.target.index_select(0, idx);                               // [p, m, C]
@@ -57,12 +68,15 @@ std::pair<torch::Tensor, double> z_step(const IoProblem& pb, const torch::Tensor
     sse += (zHz - 2 * (g * z).sum(1)).sum().item<double>() + target.pow(2).sum().item<double>();
     parts.push_back(z);
   }
-  return {torch::cat(parts), std::max(0.0, sse) / pb.n_values};
+  return {torch::cat(parts), std::max(0.0, sse) / pb.n_values, true};
 }
 
 /// The table step's least squares, solved exactly: with z fixed and S, F held at B's, I^ is linear in the
-/// entries of B* (each observation reads two NDF samples and k_d of every basis). Returns the minimiser.
-torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z, double smoothness) {
+/// entries of B* (each observation reads two NDF samples and k_d of every basis). Returns the minimiser. The
+/// normal equations are summed over chunks of points in a random order until `budget` has `reserve` seconds
+/// left (at least one chunk): a least squares over a random subset of the points when time runs short.
+torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z, double smoothness,
+                             const Budget& budget, double reserve, at::Generator& gen) {
   const int64_t n_s = pb.n_s, n_c = pb.n_c, C = pb.C, K3 = 3 * n_c, K = (n_s + 1) * n_c;
   const auto model = pb.model(B);  // S and F held at B's
   // The rendering per unit NDF value: S, F and the cosines of each observation, with D = 1 and k_d = 0.
@@ -71,7 +85,11 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
   // Normal equations grouped by NDF bin: the observations of bin b read the same 3 n_c entries.
   auto Hb = torch::zeros({n_s, C, K3, K3}, torch::kFloat64);
   auto gb = torch::zeros({n_s, C, K3}, torch::kFloat64);
-  for (const auto& idx : chunks(pb.prep.n_p())) {
+  const auto all = chunks(pb.prep.n_p());
+  const auto order = torch::randperm(static_cast<int64_t>(all.size()), gen, torch::kInt64);
+  for (int64_t k = 0; k < order.size(0); ++k) {
+    if (k > 0 && budget.spent(reserve)) break;
+    const auto& idx = all[order[k].item<int64_t>()];
     auto terms = pb.prep.terms.select(idx);
     auto G = eval_bases(B_unit, model, terms, ShadowMode::Held);                     // [p, m, n_c, C]
     auto base = z.index_select(0, idx).unsqueeze(1).unsqueeze(-1) *
@@ -150,35 +168,36 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
 }  // namespace
 
 namespace {
-/// The alternation on float64 prepared observations.
+/// The alternation on float64 prepared observations, within `budget` (started by the caller).
 std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Tensor& B0, const torch::Tensor& z0,
-                                     const BaselineOptions& o, const IoOptions& io);
+                                     const BaselineOptions& o, const IoOptions& io, const Budget& budget);
 }  // namespace
 
 std::unique_ptr<FittedSvbrdf> fit_io(const PreparedObservations& train, const BaselineOptions& o,
                                      const IoOptions& io) {
   TORCH_CHECK(o.n_c() >= 1, "fit_io: n_c must be >= 1, got ", o.n_c());
   torch::NoGradGuard no_grad;
+  const Budget budget(o.seconds());
   auto prep = train.to(torch::kFloat64);
   // The same start as DEN: k-means clusters of the diffuse colour, each with its initial table.
   auto init = kmeans_start(prep, o);
   auto z = torch::one_hot(init.labels.clamp_min(0), o.n_c()).to(torch::kFloat64);
-  return run_io(std::move(prep), init.B, z, o, io);
+  return run_io(std::move(prep), init.B, z, o, io, budget);
 }
 
 std::unique_ptr<FittedSvbrdf> fit_io_from(const PreparedObservations& train, const torch::Tensor& B0,
                                           const torch::Tensor& z0, const BaselineOptions& o, const IoOptions& io) {
   torch::NoGradGuard no_grad;
-  return run_io(train.to(torch::kFloat64), B0, z0, o, io);
+  const Budget budget(o.seconds());
+  return run_io(train.to(torch::kFloat64), B0, z0, o, io, budget);
 }
 
 namespace {
 std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Tensor& B0, const torch::Tensor& z0,
-                                     const BaselineOptions& o, const IoOptions& io) {
+                                     const BaselineOptions& o, const IoOptions& io, const Budget& budget) {
   TORCH_CHECK(io.smoothness() >= 0, "fit_io: smoothness must be >= 0, got ", io.smoothness());
-  // The clock starts here, as DEN's does after the same initialisation, so curves compare the fitting alone.
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  // The clock is the budget's: from the start of the fit, its k-means start included, as DEN's is.
+  auto elapsed = [&] { return budget.elapsed(); };
   IoProblem pb;
   pb.prep = std::move(prep);
   pb.brdf = pb.prep.terms.options;
@@ -198,24 +217,38 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
     trace.push_back({elapsed(), mse});
     if (o.on_iteration()) o.on_iteration()(trace.back());
   };
+  auto gen = at::detail::createCPUGenerator(o.seed());
+  const double loss_start = elapsed();
   double loss = loss_of(pb, B, z);
+  // What a table step must leave for its line search: one loss pass, measured here (with a margin).
+  const double loss_pass_s = 1.2 * (elapsed() - loss_start);
   record(loss);
   std::string stop = "iterations";
   int64_t it = 0;
   while (o.max_iterations() == 0 || it < o.max_iterations()) {
-    ++it;
-    const double before = loss;
-    auto [z_new, z_loss] = z_step(pb, B, z);
-    z = z_new;
-    loss = z_loss;
-    record(loss);
-    // Table step with backtracking: the solution assumes S and F of the current tables; halve the step
-    // towards it until the true loss (S recomputed) does not rise. B + t (X - B) stays non-negative.
-    if (o.seconds() > 0 && elapsed() >= o.seconds()) {
+    if (budget.spent()) {
       stop = "seconds";
       break;
     }
-    auto X = table_solution(pb, B, z, io.smoothness());
+    ++it;
+    const double before = loss;
+    if (io.update_z()) {
+      auto zs = z_step(pb, B, z, budget);
+      z = zs.z;
+      if (!zs.complete) {  // part of the points updated, each to its optimum: a valid state, its loss unmeasured
+        stop = "seconds";
+        break;
+      }
+      loss = zs.mse;
+      record(loss);
+    }
+    if (budget.spent(loss_pass_s)) {
+      stop = "seconds";
+      break;
+    }
+    // Table step with backtracking: the solution assumes S and F of the current tables; halve the step
+    // towards it until the true loss (S recomputed) does not rise. B + t (X - B) stays non-negative.
+    auto X = table_solution(pb, B, z, io.smoothness(), budget, loss_pass_s, gen);
     double t = 1.0;
     for (int k = 0; k < 8; ++k, t *= 0.5) {
       auto B_try = B + t * (X - B);
@@ -225,14 +258,15 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
         loss = l;
         break;
       }
+      if (budget.spent()) break;  // no time for a shorter step: B stays
     }
     record(loss);
-    if (before > 0 && (before - loss) / before < o.tolerance()) {
-      stop = "converged";
+    if (budget.spent()) {  // (a step the budget cut short says nothing about convergence)
+      stop = "seconds";
       break;
     }
-    if (o.seconds() > 0 && elapsed() >= o.seconds()) {
-      stop = "seconds";
+    if (before > 0 && (before - loss) / before < o.tolerance()) {
+      stop = "converged";
       break;
     }
   }

@@ -18,6 +18,9 @@ struct IoOptions {
   /// Weight of the NDF tables' second-difference smoothness in the table step, relative to the normal
   /// matrix's mean diagonal (0: none, the plain alternation). See baseline_io.cpp for the measured effect.
   TORCH_ARG(double, smoothness) = 1e-4;
+  /// Alternate z and table steps (true), or hold z as given and take table steps only (false: the exact
+  /// table solve for another method's z, e.g. DEN's encoder, train/app/run.h).
+  TORCH_ARG(bool, update_z) = true;
 };
 
 /// Fit IO to the prepared training observations (float32 or float64; solved in float64) under the options they

@@ -1,0 +1,224 @@
+// `den bench epoch`: where a DEN epoch's time goes, and how far it is from this machine's bound.
+//
+// One epoch of den fit's training (same batches, light hold-out and optimiser) is run step by step with a clock
+// around each part: the batch gather, DM, the encoder, RP, the loss, the backward pass, Adam and the projection.
+// The machine is measured beside it: memory bandwidth (a triad over 3 x 256 MB), the peak FMA rate (independent
+// AVX2 FMAs, or SSE2 multiply-adds where AVX2 is missing), and the GEMM rate at the encoder's own shapes. The
+// bound of an epoch is the largest of: the training observations' bytes read once at that bandwidth; the
+// layers' multiply-adds (the kernels' inner loops, counted per valid observation, basis and channel) at the peak
+// FMA rate; and the encoder's GEMMs at the measured GEMM rate. The epoch is reported as a multiple of it.
+#include "commands.h"
+
+#include <den/modules/den.h>
+#include <den/train/app/run.h>
+#include <den/train/init.h>
+
+#include <ATen/Parallel.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <iostream>
+#include <map>
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
+namespace den::cli {
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+/// Best of 5 triads a = b + s c over float arrays of 64 M entries each: bytes moved (3 arrays) per second.
+double memory_bandwidth() {
+  const int64_t n = int64_t(64) << 20;
+  auto a = torch::zeros({n}), b = torch::ones({n}), c = torch::ones({n});
+  float* pa = a.data_ptr<float>();
+  const float* pb = b.data_ptr<float>();
+  const float* pc = c.data_ptr<float>();
+  double best = 1e30;
+  for (int r = 0; r < 5; ++r) {
+    const auto t = Clock::now();
+    at::parallel_for(0, n, 1 << 16, [&](int64_t begin, int64_t end) {
+      for (int64_t i = begin; i < end; ++i) pa[i] = pb[i] + 0.5f * pc[i];
+    });
+    best = std::min(best, since(t));
+  }
+  return 3.0 * 4.0 * static_cast<double>(n) / best;
+}
+
+#if defined(__x86_64__)
+__attribute__((target("avx2,fma"))) double fma_loop_avx2(int64_t iterations) {
+  __m256 acc[10];
+  for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(static_cast<float>(k));
+  const __m256 x = _mm256_set1_ps(0.999999f), y = _mm256_set1_ps(1e-7f);
+  for (int64_t i = 0; i < iterations; ++i)
+    for (int k = 0; k < 10; ++k) acc[k] = _mm256_fmadd_ps(acc[k], x, y);
+  float out[8];
+  __m256 s = acc[0];
+  for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
+  _mm256_storeu_ps(out, s);
+  return out[0];
+}
+#endif
+
+/// Peak float multiply-adds per second over the intra-op threads (10 independent 8-wide FMA chains each).
+double fma_rate(bool* avx2) {
+  *avx2 = false;
+#if defined(__x86_64__)
+  *avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#endif
+  if (!*avx2) return 0.0;
+  const int threads = at::get_num_threads();
+  const int64_t iterations = 20'000'000;
+  double best = 1e30, sink = 0;
+  for (int r = 0; r < 3; ++r) {
+    const auto t = Clock::now();
+    at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
+      for (int64_t k = b; k < e; ++k) sink += fma_loop_avx2(iterations);
+    });
+    best = std::min(best, since(t));
+  }
+  if (sink == 1234.5) std::cerr << "";  // keep the loop
+  return 80.0 * static_cast<double>(iterations) * threads / best;
+}
+
+/// Float multiply-adds per second of the encoder's GEMMs at `rows` x its widths (forward shapes).
+double gemm_rate(int64_t rows, int64_t n_c) {
+  static constexpr int64_t kWidths[] = {1, 2, 4, 8, 16, 8, 4, 2, 1};
+  std::vector<torch::Tensor> x, w;
+  double macs = 0;
+  for (size_t k = 0; k + 1 < std::size(kWidths); ++k) {
+    x.push_back(torch::rand({rows, kWidths[k] * n_c}));
+    w.push_back(torch::rand({kWidths[k + 1] * n_c, kWidths[k] * n_c}));
+    macs += static_cast<double>(rows * kWidths[k] * kWidths[k + 1]) * n_c * n_c;
+  }
+  double best = 1e30;
+  for (int r = 0; r < 20; ++r) {
+    const auto t = Clock::now();
+    for (size_t k = 0; k < x.size(); ++k) (void)torch::mm(x[k], w[k].t());
+    best = std::min(best, since(t));
+  }
+  return macs / best;
+}
+
+int64_t bytes_of(const torch::Tensor& t) { return t.defined() ? t.numel() * static_cast<int64_t>(t.element_size()) : 0; }
+
+/// Bytes of what an epoch reads: every per-observation tensor of the training set, once.
+int64_t observation_bytes(const PreparedObservations& p) {
+  const auto& t = p.terms;
+  return bytes_of(p.target) + bytes_of(p.radiance) + bytes_of(p.rho_obs) + bytes_of(p.dm_weight) + bytes_of(p.mask) +
+         bytes_of(t.h.index) + bytes_of(t.h.weight) + bytes_of(t.i.index) + bytes_of(t.i.weight) +
+         bytes_of(t.o.index) + bytes_of(t.o.weight) + bytes_of(t.schlick) + bytes_of(t.inv_cos) + bytes_of(t.cos_h);
+}
+
+struct EpochArgs {
+  std::string data;
+  int64_t epochs = 3;
+};
+
+void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
+  apply_threads(global);
+  const RunOptions defaults = RunOptions().data(a.data);
+  const auto pc = load_prepared_capture(defaults);
+  const auto& train = pc.split.prep_train;
+  const auto& to = defaults.trainer();
+  const int64_t n_c = pc.capture.z_true.defined() ? pc.capture.z_true.size(1) : 9, C = train.channels();
+  torch::manual_seed(to.seed());
+  Den model(DenOptions(n_c, C).brdf(pc.capture.brdf).f0(pc.capture.f0));
+  model->set_basis(initialise_basis(train, n_c, pc.capture.f0, InitOptions().seed(to.seed())).B);
+  const double table_scale = std::max(1e-6, model->svbrdf().ndf().detach().mean().item<double>());
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  groups.emplace_back(model->encoder->parameters(), std::make_unique<torch::optim::AdamOptions>(to.lr()));
+  groups.emplace_back(std::vector<torch::Tensor>{model->rp->B},
+                      std::make_unique<torch::optim::AdamOptions>(to.lr_basis() * table_scale));
+  torch::optim::Adam adam(groups, torch::optim::AdamOptions(to.lr()));
+  auto gen = at::detail::createCPUGenerator(to.seed());
+
+  // The trainer's batch step (train/trainer.cpp, train_batch), with a clock around each part.
+  std::map<std::string, double> part;
+  std::vector<double> epoch_seconds;
+  const int64_t n_p = train.n_p(), bs = to.batch_size();
+  for (int64_t e = 0; e < a.epochs; ++e) {
+    std::map<std::string, double> this_epoch;
+    const auto epoch_start = Clock::now();
+    auto order = torch::randperm(n_p, gen, torch::kInt64);
+    for (int64_t s = 0; s < n_p; s += bs) {
+      auto t = Clock::now();
+      auto lap = [&](const char* name) {
+        this_epoch[name] += since(t);
+        t = Clock::now();
+      };
+      auto batch = train.select(order.narrow(0, s, std::min(bs, n_p - s)));
+      auto hidden = torch::rand({batch.n_p(), batch.m()}, gen, batch.target.options()) < to.light_holdout();
+      PreparedObservations seen = batch;
+      seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
+      lap("gather");
+      auto d = model->dm->forward(seen);
+      lap("dm_forward");
+      auto z = model->encoder->forward(d);
+      lap("encoder_forward");
+      auto rendered = model->rp->forward(z, batch);
+      lap("rp_forward");
+      auto loss = squared_error(rendered, batch, hidden).mse();
+      lap("loss");
+      adam.zero_grad();
+      loss.backward();
+      lap("backward");
+      adam.step();
+      lap("adam");
+      model->project();
+      lap("project");
+    }
+    epoch_seconds.push_back(since(epoch_start));
+    if (e > 0 || a.epochs == 1)  // the first epoch warms caches and the allocator
+      for (const auto& [k, v] : this_epoch) part[k] += v / std::max<int64_t>(1, a.epochs - 1);
+  }
+  std::vector<double> later(epoch_seconds.begin() + (a.epochs > 1 ? 1 : 0), epoch_seconds.end());
+  std::sort(later.begin(), later.end());
+  const double epoch = later[later.size() / 2];
+
+  bool avx2 = false;
+  const double bandwidth = memory_bandwidth(), fma = fma_rate(&avx2), gemm = gemm_rate(bs, n_c);
+  const double bytes = static_cast<double>(observation_bytes(train));
+  const double valid = train.mask.sum().item<double>();
+  // Inner-loop multiply-adds per valid observation, basis and channel: DM forward 3 (interpolate, S F, squared
+  // difference), RP forward 3 (interpolate, S F, the z-weighted sum), RP backward 6 (z's gradient, the two
+  // interpolation weights of the NDF, k_d, and the shading re-evaluated).
+  const double kernel_macs = 12.0 * valid * static_cast<double>(n_c * C);
+  // The encoder: forward, and backward twice its cost (the gradients of the inputs and of the weights).
+  static constexpr int64_t kWidths[] = {1, 2, 4, 8, 16, 8, 4, 2, 1};
+  double per_point = 0;
+  for (size_t k = 0; k + 1 < std::size(kWidths); ++k) per_point += static_cast<double>(kWidths[k] * kWidths[k + 1]);
+  const double encoder_macs = 3.0 * per_point * static_cast<double>(n_c * n_c * n_p);
+  const double t_bytes = bytes / bandwidth, t_fma = avx2 ? kernel_macs / fma : 0.0, t_gemm = encoder_macs / gemm;
+  const double bound = std::max({t_bytes, t_fma, t_gemm});
+  nlohmann::json parts;
+  double parts_sum = 0;
+  for (const auto& [k, v] : part) parts[k + "_s"] = v, parts_sum += v;
+  nlohmann::json out = {
+      {"data", pc.capture.name}, {"threads", at::get_num_threads()}, {"n_points", n_p}, {"n_images", train.m()},
+      {"n_c", n_c}, {"batch_size", bs}, {"epoch_s", epoch}, {"epochs_s", epoch_seconds}, {"parts", parts},
+      {"parts_sum_s", parts_sum},
+      {"machine", {{"memory_bandwidth_gb_s", bandwidth / 1e9}, {"fma_gmacs", fma / 1e9}, {"fma_avx2", avx2},
+                   {"encoder_gemm_gmacs", gemm / 1e9}}},
+      {"bound", {{"observation_bytes", bytes}, {"bytes_s", t_bytes}, {"kernel_macs", kernel_macs},
+                 {"kernel_fma_s", t_fma}, {"encoder_macs", encoder_macs}, {"encoder_gemm_s", t_gemm},
+                 {"bound_s", bound}}},
+      {"epoch_over_bound", epoch / bound}};
+  std::cout << out.dump() << std::endl;
+}
+}  // namespace
+
+void add_epoch_bench(CLI::App& bench, const GlobalOptions& global) {
+  auto a = std::make_shared<EpochArgs>();
+  auto* cmd = bench.add_subcommand("epoch", "Where a DEN epoch's time goes, against this machine's bound");
+  cmd->add_option("--data", a->data, "DiLiGenT folder or scene.json (default: the built-in synthetic capture)");
+  cmd->add_option("--epochs", a->epochs, "epochs to time (the first is a warm-up)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->callback([a, &global] { run_epoch_bench(*a, global); });
+}
+
+}  // namespace den::cli
