@@ -113,7 +113,7 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--epochs", a->epochs, "training epochs (total, a resumed run included); a baseline's iteration cap")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--seconds", a->seconds, "training time budget in seconds (0: none)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seconds", a->seconds, "time budget of the whole fit in seconds, k-means start and final encoding included (0: none)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--plateau", a->plateau, "stop when PSNR gained < 0.01 dB over this many epochs (0: never)");
   cmd->add_option("--init", a->init, "kmeans (DEN) or random (RDEN)")->check(CLI::IsMember({"kmeans", "random"}));
   cmd->add_option("--seed", a->seed, "seed of the initialisation, the batches and synthetic noise");

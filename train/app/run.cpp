@@ -116,13 +116,14 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   model->set_basis(init.B);
   const double eval_start = since_start();
   f.run["psnr_init_db"] = psnr_from_mse(evaluate_mse(model, split.prep_train));
-  const double pass_s = since_start() - eval_start;  // a full pass: more than the final encoding costs
+  const double pass_s = since_start() - eval_start;  // a full forward pass
   clock.mark("init");
   const double init_s = since_start();
   auto trainer = o.trainer();
-  // The budget covers the whole fit, as the baselines' do: training gets what the start and the final encoding
-  // leave of it.
-  if (trainer.seconds() > 0) trainer.seconds(std::max(1e-3, trainer.seconds() - init_s - pass_s));
+  // The budget covers the whole fit, as the baselines' do: training gets what the start leaves of it, less
+  // three full passes: the trainer's closing evaluation (measured on pot1 at up to twice the pass above, its
+  // memory no longer warm) and the final encoding (less than one).
+  if (trainer.seconds() > 0) trainer.seconds(std::max(1e-3, trainer.seconds() - init_s - 3 * pass_s));
   if (!out.empty()) {
     trainer.checkpoint((out / "checkpoint.pt").string()).resume(o.resume());
     auto fp = trainer.fingerprint();

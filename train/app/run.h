@@ -37,8 +37,9 @@ struct RunOptions {
   TORCH_ARG(bool, auto_terms) = false;
   TORCH_ARG(int64_t, drop_first) = 0;
   TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
-  /// DEN's training (its defaults are den fit's); for a baseline, epochs() caps its iterations and seconds()
-  /// its time.
+  /// DEN's training (its defaults are den fit's); for a baseline, epochs() caps its iterations. seconds() is the
+  /// budget of the whole fit for every method: the k-means start, the training and DEN's final encoding (DEN's
+  /// trainer gets what the start and one full pass leave of it); metrics.json's "seconds" is that wall time.
   TORCH_ARG(TrainerOptions, trainer) = TrainerOptions();
   /// DEN's exact forward (autograd through S) instead of the Eq. 11 backward: slower, the trade table's row.
   TORCH_ARG(bool, exact_shadowing) = false;

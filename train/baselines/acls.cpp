@@ -139,6 +139,19 @@ torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Ten
   return x.view({C, n_c, n_h, n_d}).permute({1, 0, 2, 3}).contiguous();
 }
 
+// Seconds of a training_mse pass, from the time of rendering its first chunk (with a margin of a fifth).
+double estimated_pass_seconds(const Data& d, const torch::Tensor& w, const torch::Tensor& tables) {
+  const auto chunks = point_chunks(d.Y.size(0), d.Y.size(1));
+  if (chunks.empty()) return 0.0;
+  const auto [p0, p1] = chunks.front();
+  const auto start = std::chrono::steady_clock::now();
+  auto f = basis_values(tables, d.lookup, p0, p1);
+  auto rho = (f * w.narrow(0, p0, p1 - p0).view({p1 - p0, 1, 1, -1})).sum(-1);
+  (void)(rho * d.R.narrow(0, p0, p1 - p0) - d.Y.narrow(0, p0, p1 - p0)).pow(2).sum().item<double>();
+  const double one = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return 1.2 * one * static_cast<double>(chunks.size());
+}
+
 // The w-f scale: each basis's weights rescaled to mean 1 over the points and its tables by the inverse, so the
 // product (the fit) is unchanged and neither drifts towards 0 or infinity over the alternation. An unused basis
 // (all weights 0) is left as it is.
@@ -176,8 +189,8 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   torch::Tensor tables = torch::ones({n_c, C, n_h, n_d}, kF64);
   normalise(w, tables);
   auto gen = at::detail::createCPUGenerator(options.seed());
-  // The first table step has no measured loss pass to reserve time for: it may take the whole budget.
-  tables = table_step(d, w, tables, S, acls.smoothness(), budget, 0.0, gen);
+  // The first table step leaves time for the loss after it: a pass estimated from one chunk's rendering.
+  tables = table_step(d, w, tables, S, acls.smoothness(), budget, estimated_pass_seconds(d, w, tables), gen);
 
   const double loss_start = elapsed();
   std::vector<TracePoint> trace{{elapsed(), training_mse(d, w, tables)}};

@@ -14,7 +14,7 @@ struct BaselineOptions {
   /// Number of bases (IO, ACLS) or clusters (DSC), >= 1.
   TORCH_ARG(int64_t, n_c) = 3;
   TORCH_ARG(uint64_t, seed) = 0;
-  /// Wall-clock budget of fitting in seconds (0: none), checked after each iteration.
+  /// Wall-clock budget of the whole fit in seconds, its k-means start included (0: none); see Budget.
   TORCH_ARG(double, seconds) = 0.0;
   /// Iteration cap (0: none).
   TORCH_ARG(int64_t, max_iterations) = 100;

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <vector>
 #include <limits>
 
 namespace den {
@@ -302,9 +303,14 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
   std::string stop_reason = "converged";
   int64_t iterations = 0;
   double previous = trace.back().mse;
+  std::vector<double> refit_s(static_cast<size_t>(n_c), 0.0);  // each cluster's last refit, seconds
   CookTorranceClusters best_p = p;
   torch::Tensor best_labels = labels;
   while (true) {
+    if (budget.spent(errors_pass_s)) {  // not even one refit and its errors fit in what is left
+      stop_reason = "seconds";
+      break;
+    }
     CookTorranceClusters q = p;
     q.kd = p.kd.clone();
     q.ks = p.ks.clone();
@@ -312,14 +318,17 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
     q.f0 = p.f0.clone();
     bool cut_short = false;
     for (int64_t c = 0; c < n_c; ++c) {
-      // Out of time: the clusters not refitted keep their BRDF (each refit is its own least squares).
-      if (c > 0 && budget.spent(errors_pass_s)) {
+      // Out of time: the clusters not refitted keep their BRDF (each refit is its own least squares). A refit is
+      // expected to take as long as the same cluster's last one (the first pass: as long as nothing).
+      if ((c > 0 || iterations > 0) && budget.spent(errors_pass_s + refit_s[c])) {
         cut_short = true;
         break;
       }
       auto points = (labels == c).nonzero().squeeze(1);
       if (points.numel() == 0) continue;  // emptied by reassignment: keep its BRDF, it may win points back
+      const double refit_start = elapsed();
       auto fit = fit_cluster(gather_cluster(d, points), options.f0(), C);
+      refit_s[c] = elapsed() - refit_start;
       q.kd[c].copy_(fit.kd);
       q.ks[c].copy_(fit.ks);
       q.alpha[c] = fit.alpha;
