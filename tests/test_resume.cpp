@@ -31,9 +31,10 @@ fs::path scratch(const std::string& name) {
   return p;
 }
 
-den::RunOptions options(const fs::path& out, int64_t epochs, double light_holdout = 0.0) {
+den::RunOptions options(const fs::path& out, int64_t epochs, double light_holdout = 0.0,
+                        double lr_decay = den::TrainerOptions().lr_decay()) {
   return den::RunOptions().out(out.string()).n_c(3).progress(false).trainer(
-      den::TrainerOptions().epochs(epochs).batch_size(256).seed(5).light_holdout(light_holdout));
+      den::TrainerOptions().epochs(epochs).batch_size(256).seed(5).light_holdout(light_holdout).lr_decay(lr_decay));
 }
 
 /// The model tensors of a finished run's checkpoint.
@@ -65,10 +66,13 @@ class Resume : public ::testing::Test {
 };
 
 TEST_F(Resume, StopAndResumeEqualsUninterrupted) {
+  // The resumed part raises the epoch count from 3 to 6: with a rate schedule over the run (lr_decay) the first
+  // part would have decayed over its own 3 epochs, so this test runs constant rates; the kill test below
+  // resumes the same run, schedule included.
   auto whole = scratch("whole"), parts = scratch("parts");
-  auto ref = den::run_fit(options(whole, 6));
-  den::run_fit(options(parts, 3));
-  auto resumed = den::run_fit(options(parts, 6).resume(true));
+  auto ref = den::run_fit(options(whole, 6, 0.0, 0.0));
+  den::run_fit(options(parts, 3, 0.0, 0.0));
+  auto resumed = den::run_fit(options(parts, 6, 0.0, 0.0).resume(true));
   EXPECT_EQ(resumed["resumed_from"], 3);
   EXPECT_EQ(resumed["epochs"], 6);
   expect_identical(model_tensors(whole), model_tensors(parts));

@@ -1,5 +1,6 @@
 #include <den/train/trainer.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -37,6 +38,7 @@ Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data,
   f["seed"] = std::to_string(o.seed());
   f["smoothness"] = str(o.smoothness());
   if (o.light_holdout() > 0) f["light_holdout"] = str(o.light_holdout());  // absent: old checkpoints resume
+  if (o.lr_decay() > 0) f["lr_decay"] = str(o.lr_decay());
   return f;
 }
 }  // namespace
@@ -59,6 +61,8 @@ void check_options(const TrainerOptions& options) {
   TORCH_CHECK(options.epochs() >= 0, "fit: epochs must be >= 0, got ", options.epochs());
   TORCH_CHECK(options.light_holdout() >= 0.0 && options.light_holdout() < 1.0,
               "fit: light_holdout must be in [0, 1), got ", options.light_holdout());
+  TORCH_CHECK(options.lr_decay() >= 0.0 && options.lr_decay() <= 1.0, "fit: lr_decay must be in [0, 1], got ",
+              options.lr_decay());
   TORCH_CHECK(!options.resume() || !options.checkpoint().empty(), "fit: resume needs a checkpoint path");
 }
 
@@ -125,13 +129,14 @@ SquaredError train_batch(Den& model, const PreparedObservations& batch, const Tr
 /// which out_of_time() turns true (the time budget ends the pass, not only the run; *completed says which).
 double train_epoch(Den& model, const PreparedObservations& data, const TrainerOptions& options,
                    torch::optim::Adam& optimiser, at::Generator& gen, const std::function<bool()>& out_of_time,
-                   bool* completed) {
+                   const std::function<void(double)>& set_rates, bool* completed) {
   *completed = true;
   const int64_t n_p = data.n_p();
   auto order = torch::randperm(n_p, gen, torch::kInt64);
   double sse = 0;
   int64_t values = 0;
   for (int64_t s = 0; s < n_p; s += options.batch_size()) {
+    set_rates(static_cast<double>(s) / static_cast<double>(n_p));
     auto batch = data.select(order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
     auto e = train_batch(model, batch, options, optimiser, gen);
     if (e.n_values == 0) continue;
@@ -191,6 +196,19 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
   };
 
   auto out_of_time = [&] { return options.seconds() > 0 && elapsed() >= options.seconds(); };
+  // The rates of the schedule (TrainerOptions::lr_decay): the run's progress in [0, 1] by epochs or by the
+  // budget, whichever is further on; full rates before the last lr_decay of it, then a half cosine to 2 %.
+  const double base_rates[2] = {options.lr(), meta.basis_lr};
+  int64_t current_epoch = meta.epoch + 1;
+  auto set_rates = [&](double within_epoch) {
+    if (options.lr_decay() <= 0) return;
+    double progress = (static_cast<double>(current_epoch - 1) + within_epoch) / static_cast<double>(std::max<int64_t>(1, options.epochs()));
+    if (options.seconds() > 0) progress = std::max(progress, elapsed() / options.seconds());
+    const double start = 1.0 - options.lr_decay(), x = std::clamp((progress - start) / options.lr_decay(), 0.0, 1.0);
+    const double factor = progress <= start ? 1.0 : 0.02 + 0.98 * 0.5 * (1.0 + std::cos(M_PI * x));
+    for (int g = 0; g < 2; ++g)
+      static_cast<torch::optim::AdamOptions&>(optimiser->param_groups()[g].options()).lr(base_rates[g] * factor);
+  };
   model->sync_dm();
   result.stop_reason = "epochs";
   for (int64_t epoch = meta.epoch + 1; epoch <= options.epochs(); ++epoch) {
@@ -203,7 +221,8 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
     // The epoch's loss: the batches' losses as they were trained on (a full pass afterwards would cost another
     // forward over all points; the final metrics are evaluated separately).
     bool completed = true;
-    log.loss = train_epoch(model, data, options, *optimiser, gen, out_of_time, &completed);
+    current_epoch = epoch;
+    log.loss = train_epoch(model, data, options, *optimiser, gen, out_of_time, set_rates, &completed);
     TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
                 "; the last checkpoint (if any) is left as it was");
     log.psnr_db = psnr_from_mse(log.loss);

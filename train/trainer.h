@@ -40,6 +40,10 @@ struct TrainerOptions {
   /// Against over-fitting where per-point weights can fit each training light's own errors (the balls of
   /// DiLiGenT gain 1.2-2.7 dB held out; README, "Light hold-out").
   TORCH_ARG(double, light_holdout) = 0.5;
+  /// Over the last lr_decay of the run (its progress by epochs or by the budget, whichever is further on), both
+  /// rates fall along a half cosine to 2 % of their value, so that a fit ends on small steps instead of a noisy
+  /// sample of Adam at full rate (0: constant rates, the paper's). Measured: README, "Learning-rate decay".
+  TORCH_ARG(double, lr_decay) = 0.5;
   /// Checkpoint file ("" : none), written every checkpoint_epochs epochs (0: not by count), every
   /// checkpoint_seconds seconds (0: not by time), and at the end.
   TORCH_ARG(std::string, checkpoint) = "";

@@ -20,7 +20,7 @@ struct FitArgs {
   int64_t n_s = kBrdf.n_s(), epochs = kTrain.epochs(), batch_size = kTrain.batch_size();
   int64_t test_stride = kRun.test_stride(), drop_first = kRun.drop_first(), plateau = kTrain.plateau_epochs();
   double seconds = kTrain.seconds(), lr = kTrain.lr(), lr_basis = kTrain.lr_basis();
-  double smoothness = kTrain.smoothness(), light_holdout = kTrain.light_holdout();
+  double smoothness = kTrain.smoothness(), light_holdout = kTrain.light_holdout(), lr_decay = kTrain.lr_decay();
   double normal_noise = kRun.normal_noise_deg(), nc_tolerance = NcSweepOptions().tolerance();
   uint64_t seed = kTrain.seed();
   bool resume = kRun.resume(), json = false, no_progress = !kRun.progress(), no_shadowing = !kBrdf.shadowing(),
@@ -57,6 +57,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .lr_basis(a->lr_basis)
                      .smoothness(a->smoothness)
                      .light_holdout(a->light_holdout)
+                     .lr_decay(a->lr_decay)
                      .seed(a->seed)
                      .checkpoint_epochs(a->checkpoint_epochs)
                      .checkpoint_seconds(a->checkpoint_seconds);
@@ -135,6 +136,10 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--lr", a->lr, "Adam learning rate of the encoder")->check(CLI::PositiveNumber);
   cmd->add_option("--lr-basis", a->lr_basis, "Adam learning rate of B*, relative to its mean NDF value")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--lr-decay", a->lr_decay,
+                  "fraction of the run (by epochs or budget) over which both rates decay to 2 % (0: constant)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   cmd->add_option("--light-holdout", a->light_holdout,
                   "DEN: hide each observation from the encoder with this probability per batch and score only the "
                   "hidden ones, so the weights must predict lights they did not see (0: the paper's loss)")
