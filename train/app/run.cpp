@@ -34,10 +34,14 @@ class PhaseClock {
     timings_[phase + "_s"] = std::chrono::duration<double>(now - last_).count();
     last_ = now;
   }
+  /// Seconds since construction.
+  double total() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
 
  private:
   nlohmann::json& timings_;
-  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now(), last_ = start_;
 };
 
 bool is_den(const std::string& method) { return method == "den" || method == "rden"; }
@@ -108,17 +112,15 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   const auto& split = pc.split;
   Fitted f;
   PhaseClock clock(f.run["timings"]);
-  const auto start = std::chrono::steady_clock::now();
-  auto since_start = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
   auto model = make_model(o.n_c(), pc.capture, o.trainer().seed(), o.exact_shadowing(), o.dtype());
   auto init = initialise_basis(split.prep_train, o.n_c(), pc.capture.f0,
                                InitOptions().method(o.init()).seed(o.trainer().seed()));
   model->set_basis(init.B);
-  const double eval_start = since_start();
+  const double eval_start = clock.total();
   f.run["psnr_init_db"] = psnr_from_mse(evaluate_mse(model, split.prep_train));
-  const double pass_s = since_start() - eval_start;  // a full forward pass
+  const double pass_s = clock.total() - eval_start;  // a full forward pass
   clock.mark("init");
-  const double init_s = since_start();
+  const double init_s = clock.total();
   auto trainer = o.trainer();
   // The budget covers the whole fit, as the baselines' do: training gets what the start leaves of it, less
   // three full passes: the trainer's closing evaluation (measured on pot1 at up to twice the pass above, its
@@ -143,7 +145,7 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   // The curve's clock is the fit's, from its start (the k-means start included), as the baselines' is.
   for (const auto& l : r.history) f.fit->trace.push_back({init_s + l.seconds, l.loss});
   f.run["epochs"] = r.epochs;
-  f.run["seconds"] = since_start();
+  f.run["seconds"] = clock.total();
   f.run["train_seconds"] = r.seconds;
   f.run["stop_reason"] = r.stop_reason;
   f.run["resumed_from"] = r.resumed_from;
@@ -159,7 +161,6 @@ Fitted fit_baseline(const RunOptions& o, const PreparedCapture& pc) {
                 .seconds(o.trainer().seconds())
                 .max_iterations(o.trainer().epochs())
                 .f0(pc.capture.f0);
-  const auto start = std::chrono::steady_clock::now();
   Fitted f;
   PhaseClock clock(f.run["timings"]);
   const auto& train = pc.split.prep_train;
@@ -167,7 +168,7 @@ Fitted fit_baseline(const RunOptions& o, const PreparedCapture& pc) {
   else if (o.method() == "dsc") f.fit = fit_dsc(train, bo);
   else f.fit = fit_acls(train, bo);
   clock.mark("train");
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds = clock.total();
   if (!f.fit->trace.empty()) f.run["psnr_init_db"] = psnr_from_mse(f.fit->trace.front().mse);
   f.run["epochs"] = f.fit->iterations;
   f.run["seconds"] = seconds;
@@ -254,16 +255,17 @@ const std::vector<std::string>& fit_methods() {
 }
 
 PreparedCapture load_prepared_capture(const RunOptions& o) {
-  const auto start = std::chrono::steady_clock::now();
+  nlohmann::json timings;
+  PhaseClock clock(timings);
   auto capture = load_capture(o.data(), CaptureOptions()
                                             .drop_first(o.drop_first())
                                             .brdf(o.brdf())
                                             .seed(o.trainer().seed())
                                             .texture_size(o.texture_size())
                                             .visibility(o.visibility()));
-  const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  clock.mark("load");
   auto pc = prepare_capture(std::move(capture), o);
-  pc.report["timings"]["load_s"] = load_s;
+  pc.report["timings"].update(timings);
   return pc;
 }
 
