@@ -9,6 +9,9 @@ endif()
 
 option(DEN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DEN_BUILD_CLI "Build the den command-line program" ON)
+# libFuzzer harnesses for every file den reads (tests/fuzz): a separate clang build with AddressSanitizer and
+# UndefinedBehaviorSanitizer, e.g. cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DDEN_BUILD_FUZZERS=ON
+option(DEN_BUILD_FUZZERS "Build the libFuzzer harnesses, den instrumented with ASan and UBSan (clang)" OFF)
 
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 include(GNUInstallDirs)
@@ -25,6 +28,9 @@ pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 # and libembree-dev (Embree 3 ray queries). Private as well.
 find_package(TinyGLTF CONFIG REQUIRED)
 find_package(embree 3 CONFIG REQUIRED)
+if(DEN_BUILD_FUZZERS)
+  include(${PROJECT_SOURCE_DIR}/cmake/sanitizers.cmake)  # before any target: den itself is instrumented
+endif()
 
 file(GLOB DEN_SOURCES CONFIGURE_DEPENDS
   ${PROJECT_SOURCE_DIR}/den/*.cpp ${PROJECT_SOURCE_DIR}/den/*/*.cpp
@@ -97,6 +103,10 @@ if(DEN_BUILD_TESTS)
            COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR} -P
                    ${PROJECT_SOURCE_DIR}/cmake/test_consumer.cmake)
   set_tests_properties(ConsumerFindPackage PROPERTIES TIMEOUT 900)
+  # Every loader fuzzed for a short smoke time (tests/fuzz; clang with ASan and UBSan, its own build folder).
+  add_test(NAME FuzzSmoke COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR}
+                                  -DSECONDS=15 -P ${PROJECT_SOURCE_DIR}/cmake/test_fuzz.cmake)
+  set_tests_properties(FuzzSmoke PROPERTIES TIMEOUT 2700)
   # The program's checks, run as a user would.
   if(DEN_BUILD_CLI)
     add_test(NAME CliGradcheckJson COMMAND den_cli gradcheck --json)
@@ -106,6 +116,10 @@ if(DEN_BUILD_TESTS)
     set_tests_properties(CliLauncherSetsTheWaitPolicy PROPERTIES PASS_REGULAR_EXPRESSION
                          "\"openmp_wait\": \"GOMP_SPINCOUNT=1000\"" ENVIRONMENT "GOMP_SPINCOUNT=;OMP_WAIT_POLICY=")
   endif()
+endif()
+
+if(DEN_BUILD_FUZZERS)
+  include(${PROJECT_SOURCE_DIR}/tests/fuzz/fuzzers.cmake)
 endif()
 
 # Install and export den::den so that another project's find_package(den) works.

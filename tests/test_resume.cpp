@@ -1,12 +1,16 @@
 // Checkpoints: N epochs, stop, resume, N more gives the same tensors as 2N epochs uninterrupted, also after the
 // process was killed with SIGKILL mid-run; resuming with other options is refused with what differs; a checkpoint
 // write that fails leaves the previous checkpoint intact.
+#include "checkpoint_support.h"
+
 #include <gtest/gtest.h>
 
 #include <den/util/blas.h>
 
 #include <den/train/checkpoint.h>
 #include <den/train/app/run.h>
+
+#include <ATen/CPUGeneratorImpl.h>
 
 #include <signal.h>
 #include <spawn.h>
@@ -34,28 +38,12 @@ fs::path scratch(const std::string& name) {
 den::RunOptions options(const fs::path& out, int64_t epochs, double light_holdout = 0.0,
                         double lr_decay = den::TrainerOptions().lr_decay()) {
   return den::RunOptions().out(out.string()).n_c(3).progress(false).trainer(
-      den::TrainerOptions().epochs(epochs).batch_size(256).seed(5).light_holdout(light_holdout).lr_decay(lr_decay));
+      den::TrainerOptions().epochs(epochs).seconds(0).batch_size(256).seed(5).light_holdout(light_holdout).lr_decay(lr_decay));
 }
 
-/// The model tensors of a finished run's checkpoint.
-std::vector<torch::Tensor> model_tensors(const fs::path& out) {
-  auto model = den::Den(den::DenOptions(3, 3));
-  den::load_model_state((out / "checkpoint.pt").string(), model);
-  std::vector<torch::Tensor> t;
-  for (const auto& p : model->named_parameters()) t.push_back(p.value().clone());
-  for (const auto& b : model->named_buffers()) t.push_back(b.value().clone());
-  return t;
-}
-
-std::string file_bytes(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
-void expect_identical(const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (size_t k = 0; k < a.size(); ++k) EXPECT_TRUE(torch::equal(a[k], b[k])) << "tensor " << k << " differs";
-}
+using den::test::expect_identical;
+using den::test::file_bytes;
+const auto& model_tensors = den::test::checkpoint_tensors;
 
 class Resume : public ::testing::Test {
  protected:
@@ -91,7 +79,7 @@ TEST_F(Resume, ResumeAfterSigkillEqualsUninterrupted) {
   den::run_fit(options(whole, epochs, 0.5));
   fs::create_directories(killed);
   std::vector<std::string> args = {DEN_CLI_PATH, "--threads", "2", "fit", "--out", killed.string(), "--nc", "3",
-                                   "--epochs", std::to_string(epochs), "--batch-size", "256", "--seed", "5",
+                                   "--epochs", std::to_string(epochs), "--seconds", "0", "--batch-size", "256", "--seed", "5",
                                    "--no-progress", "--test-images", "8"};
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -172,6 +160,77 @@ TEST_F(Resume, CheckpointWriteIsAtomic) {
   EXPECT_NE(file_bytes(ckpt), before);
   EXPECT_FALSE(fs::exists(tmp));
   fs::remove_all(out);
+}
+
+}  // namespace
+
+namespace {
+
+struct SmallRun {
+  den::Den model;
+  std::unique_ptr<torch::optim::Adam> optimiser;
+  at::Generator generator = at::detail::createCPUGenerator(3);
+  explicit SmallRun(int64_t n_c) : model(den::DenOptions(n_c, 3)) {
+    optimiser = std::make_unique<torch::optim::Adam>(model->parameters(), torch::optim::AdamOptions(1e-3));
+    auto loss = torch::zeros({});
+    for (auto& p : model->parameters()) loss = loss + p.square().sum();
+    loss.backward();
+    optimiser->step();
+  }
+  std::vector<torch::Tensor> tensors() {
+    std::vector<torch::Tensor> t;
+    for (const auto& p : model->named_parameters()) t.push_back(p.value().clone());
+    for (const auto& b : model->named_buffers()) t.push_back(b.value().clone());
+    return t;
+  }
+};
+
+TEST(CheckpointLoad, AnotherModelsCheckpointIsRefusedAndNothingLoaded) {
+  auto dir = scratch("other_model");
+  fs::create_directories(dir);
+  const auto path = (dir / "checkpoint.pt").string();
+  const den::Fingerprint fp{{"data", "x"}};
+  SmallRun three(3), four(4);
+  den::CheckpointMeta meta;
+  meta.fingerprint = fp;
+  den::save_checkpoint(path, three.model, *three.optimiser, three.generator, meta);
+  const auto before = four.tensors();
+  const auto rng_before = four.generator.get_state();
+  try {
+    den::load_checkpoint(path, four.model, *four.optimiser, four.generator, fp);
+    FAIL() << "a checkpoint of 3 bases was loaded into a model of 4";
+  } catch (const c10::Error& e) {
+    const std::string msg = e.what_without_backtrace();
+    EXPECT_NE(msg.find(path), std::string::npos) << msg;
+    EXPECT_NE(msg.find("nothing was loaded"), std::string::npos) << msg;
+  }
+  expect_identical(four.tensors(), before);
+  EXPECT_TRUE(torch::equal(four.generator.get_state(), rng_before));
+  EXPECT_THROW(den::load_model_state(path, four.model), c10::Error);
+  expect_identical(four.tensors(), before);
+  fs::remove_all(dir);
+}
+
+TEST(CheckpointLoad, TruncatedCheckpointIsRefusedNamingIt) {
+  auto dir = scratch("truncated");
+  fs::create_directories(dir);
+  const auto path = (dir / "checkpoint.pt").string();
+  SmallRun run(3);
+  den::CheckpointMeta meta;
+  den::save_checkpoint(path, run.model, *run.optimiser, run.generator, meta);
+  const std::string whole = file_bytes(path);
+  const auto before = run.tensors();
+  for (size_t keep : {size_t(0), size_t(10), whole.size() / 2, whole.size() - 1}) {
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << whole.substr(0, keep);
+    try {
+      den::load_checkpoint(path, run.model, *run.optimiser, run.generator, {});
+      FAIL() << "a checkpoint cut to " << keep << " bytes was loaded";
+    } catch (const c10::Error& e) {
+      EXPECT_NE(std::string(e.what_without_backtrace()).find(path), std::string::npos);
+    }
+    expect_identical(run.tensors(), before);
+  }
+  fs::remove_all(dir);
 }
 
 }  // namespace

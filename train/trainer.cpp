@@ -1,5 +1,7 @@
 #include <den/train/trainer.h>
 
+#include <den/util/interrupt.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -125,29 +127,41 @@ SquaredError train_batch(Den& model, const PreparedObservations& batch, const Tr
   return error;
 }
 
-/// One pass over the points in a random order: the batches' MSE as each was trained on. Stops after the batch at
-/// which out_of_time() turns true (the time budget ends the pass, not only the run; *completed says which).
+/// How a pass over the points ended.
+enum class EpochEnd { Completed, Budget, StopRequest };
+
+/// One pass over the points in a random order (or the rest of the pass `cursor` holds, from a checkpoint): the
+/// batches' MSE as each was trained on. After each batch but the last, a spent budget ends the pass (it counts:
+/// EpochEnd::Budget) and a stop request suspends it (EpochEnd::StopRequest: `cursor` then holds what resumes
+/// it exactly); otherwise the pass completes and `cursor` is cleared.
 double train_epoch(Den& model, const PreparedObservations& data, const TrainerOptions& options,
                    torch::optim::Adam& optimiser, at::Generator& gen, const std::function<bool()>& out_of_time,
-                   const std::function<void(double)>& set_rates, bool* completed) {
-  *completed = true;
+                   const std::function<void(double)>& set_rates, EpochCursor& cursor, EpochEnd* end) {
+  *end = EpochEnd::Completed;
   const int64_t n_p = data.n_p();
-  auto order = torch::randperm(n_p, gen, torch::kInt64);
-  double sse = 0;
-  int64_t values = 0;
-  for (int64_t s = 0; s < n_p; s += options.batch_size()) {
+  if (!cursor.active()) cursor = EpochCursor{torch::randperm(n_p, gen, torch::kInt64)};
+  TORCH_CHECK(cursor.order.numel() == n_p, "fit: the checkpoint's part-way epoch orders ", cursor.order.numel(),
+              " points, the data has ", n_p);
+  for (int64_t s = cursor.next; s < n_p; s += options.batch_size()) {
     set_rates(static_cast<double>(s) / static_cast<double>(n_p));
-    auto batch = data.select(order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
+    auto batch = data.select(cursor.order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
     auto e = train_batch(model, batch, options, optimiser, gen);
+    cursor.next = s + options.batch_size();
     if (e.n_values == 0) continue;
-    sse += e.sse.item<double>() * static_cast<double>(e.n_values);
-    values += e.n_values;
-    if (s + options.batch_size() < n_p && out_of_time()) {
-      *completed = false;
+    cursor.sse += e.sse.item<double>() * static_cast<double>(e.n_values);
+    cursor.values += e.n_values;
+    if (cursor.next < n_p && stop_requested()) {
+      *end = EpochEnd::StopRequest;
+      return 0;
+    }
+    if (cursor.next < n_p && out_of_time()) {
+      *end = EpochEnd::Budget;
       break;
     }
   }
-  return sse / static_cast<double>(std::max<int64_t>(1, values));
+  const double loss = cursor.sse / static_cast<double>(std::max<int64_t>(1, cursor.values));
+  cursor = EpochCursor();
+  return loss;
 }
 
 bool on_plateau(const FitResult& result, const TrainerOptions& options) {
@@ -211,7 +225,20 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
   };
   model->sync_dm();
   result.stop_reason = "epochs";
+  // A stop request (den/util/interrupt.h): the run so far saved, then Interrupted says how to go on.
+  auto stop = [&](int64_t epoch) {
+    write_checkpoint();
+    std::ostringstream m;
+    m << "fit: stopped by " << stop_reason_name() << " in epoch " << epoch;
+    if (meta.cursor.active()) m << " after " << meta.cursor.next << " of " << data.n_p() << " points";
+    if (options.checkpoint().empty())
+      m << "; no checkpoint was asked for, so the run cannot be resumed";
+    else
+      m << "; " << options.checkpoint() << " holds the run, and resuming it (den fit --resume) continues exactly";
+    throw Interrupted(m.str(), stop_signal());
+  };
   for (int64_t epoch = meta.epoch + 1; epoch <= options.epochs(); ++epoch) {
+    if (stop_requested()) stop(epoch);
     if (out_of_time()) {
       result.stop_reason = "seconds";
       break;
@@ -220,9 +247,11 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
     log.epoch = epoch;
     // The epoch's loss: the batches' losses as they were trained on (a full pass afterwards would cost another
     // forward over all points; the final metrics are evaluated separately).
-    bool completed = true;
     current_epoch = epoch;
-    log.loss = train_epoch(model, data, options, *optimiser, gen, out_of_time, set_rates, &completed);
+    EpochEnd end = EpochEnd::Completed;
+    log.loss = train_epoch(model, data, options, *optimiser, gen, out_of_time, set_rates, meta.cursor, &end);
+    if (end == EpochEnd::StopRequest) stop(epoch);
+    const bool completed = end == EpochEnd::Completed;
     TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
                 "; the last checkpoint (if any) is left as it was");
     log.psnr_db = psnr_from_mse(log.loss);

@@ -75,7 +75,10 @@ struct FitResult {
 /// MSE (Eq. 10) of the model over all of `data`, evaluated in batches without gradients.
 double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size = 4096);
 
-/// Train `model` on `data`; `on_epoch` (optional) sees each epoch's log as it ends.
+/// Train `model` on `data`; `on_epoch` (optional) sees each epoch's log as it ends. A stop request
+/// (den/util/interrupt.h: SIGINT or SIGTERM once den::install_stop_handlers() is called, or den::request_stop())
+/// ends the run after the batch it is on: the checkpoint, if one is set, is written holding the epoch part-way
+/// (a resumed run finishes it exactly), then den::Interrupted is thrown.
 FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions& options,
               const std::function<void(const EpochLog&)>& on_epoch = {});
 

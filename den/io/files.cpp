@@ -9,6 +9,9 @@
 #include <filesystem>
 #include <fstream>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 namespace den {
 namespace {
 
@@ -90,13 +93,69 @@ torch::Tensor read_numeric_table(const std::string& path, int64_t columns, torch
 
 std::string temporary_path(const std::string& path) { return path + ".tmp"; }
 
+namespace {
+
+/// fsync of the file or folder at `path`; errno's message on failure ("" on success).
+std::string sync_path(const std::string& path, bool folder) {
+  const int fd = ::open(path.c_str(), (folder ? O_DIRECTORY : 0) | O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return std::strerror(errno);
+  const int rc = ::fsync(fd);
+  const int error = errno;
+  ::close(fd);
+  // A folder's fsync may be refused (EINVAL) on file systems that do not support it: nothing to make durable.
+  if (rc != 0 && !(folder && error == EINVAL)) return std::strerror(error);
+  return "";
+}
+
+std::string kept_note(const std::string& path) {
+  return is_regular_file(path) ? "; the previous " + path + " is left as it was" : "; nothing was written";
+}
+
+}  // namespace
+
 void commit_file(const std::string& temporary, const std::string& path) {
+  const std::string synced = sync_path(temporary, false);
+  if (!synced.empty()) {
+    discard_file(temporary);
+    TORCH_CHECK(false, path, ": cannot make the finished temporary ", temporary, " durable (fsync): ", synced,
+                kept_note(path));
+  }
   std::error_code ec;
   std::filesystem::rename(temporary, path, ec);
   if (ec) {
     discard_file(temporary);
-    TORCH_CHECK(false, path, ": cannot move the finished temporary ", temporary, " into place: ", ec.message());
+    TORCH_CHECK(false, path, ": cannot move the finished temporary ", temporary, " into place: ", ec.message(),
+                kept_note(path));
   }
+  auto folder = std::filesystem::path(path).parent_path().string();
+  sync_path(folder.empty() ? "." : folder, true);  // the rename itself durable; the file is whole either way
+}
+
+void write_file_atomically(const std::string& path, const std::string& bytes) {
+  const std::string temporary = temporary_path(path);
+  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  TORCH_CHECK(fd >= 0, path, ": cannot create ", temporary, ": ", std::strerror(errno), kept_note(path));
+  const char* p = bytes.data();
+  size_t left = bytes.size();
+  while (left > 0) {
+    const ssize_t n = ::write(fd, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const std::string reason = n < 0 ? std::strerror(errno) : "the write made no progress";
+      ::close(fd);
+      discard_file(temporary);
+      TORCH_CHECK(false, path, ": cannot write ", temporary, " (", bytes.size() - left, " of ", bytes.size(),
+                  " bytes written): ", reason, kept_note(path));
+    }
+    p += n;
+    left -= static_cast<size_t>(n);
+  }
+  if (::close(fd) != 0) {
+    const std::string reason = std::strerror(errno);
+    discard_file(temporary);
+    TORCH_CHECK(false, path, ": cannot close ", temporary, ": ", reason, kept_note(path));
+  }
+  commit_file(temporary, path);
 }
 
 void discard_file(const std::string& temporary) noexcept {

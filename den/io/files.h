@@ -37,9 +37,15 @@ std::string lower_extension(const std::string& path);
 /// rename stays on one file system and is atomic).
 std::string temporary_path(const std::string& path);
 
-/// Rename `temporary` over `path` (atomically replacing an existing file). On failure the temporary is removed
-/// and c10::Error names both paths.
+/// Make `temporary` durable (fsync), rename it over `path` (atomically replacing an existing file) and sync the
+/// folder, so that neither a crash nor a power cut can leave a partial `path`. On failure the temporary is
+/// removed and c10::Error names both paths and says that the previous `path` is left as it was.
 void commit_file(const std::string& temporary, const std::string& path);
+
+/// Write `bytes` to `path` atomically and durably: into temporary_path(path) with every write checked (a full
+/// disk, ENOSPC, is an error, not a short file), then commit_file. On failure the temporary is removed, any
+/// previous `path` is left whole, and c10::Error names the file, the system's reason and what was kept.
+void write_file_atomically(const std::string& path, const std::string& bytes);
 
 /// Remove `temporary` if it exists; never throws (for clean-up on an error path).
 void discard_file(const std::string& temporary) noexcept;

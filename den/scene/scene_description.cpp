@@ -152,18 +152,7 @@ void write_scene(const SceneDescription& scene, const std::string& path) {
   for (const auto& image : scene.images) images.push_back(image_json(image));
   json doc = {{"format", "den-scene"}, {"version", 1}, {"mesh", scene.mesh}, {"images", images}};
   if (!scene.ground_truth.empty()) doc["ground_truth"] = scene.ground_truth;
-  const std::string tmp = temporary_path(path);
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    TORCH_CHECK(out.good(), path, ": cannot write (", tmp, ")");
-    out << doc.dump(1) << "\n";
-    out.flush();
-    if (!out.good()) {
-      discard_file(tmp);
-      TORCH_CHECK(false, path, ": write failed");
-    }
-  }
-  commit_file(tmp, path);
+  write_file_atomically(path, doc.dump(1) + "\n");
 }
 
 }  // namespace den

@@ -68,18 +68,7 @@ nlohmann::json material_ground_truth(const SynthMaterial& material) {
 }
 
 void write_json_file(const std::string& path, const nlohmann::json& value) {
-  const std::string tmp = temporary_path(path);
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    TORCH_CHECK(out.good(), "cannot write ", tmp);
-    out << value.dump(2) << "\n";
-    out.close();
-    if (!out.good()) {
-      discard_file(tmp);
-      TORCH_CHECK(false, "writing ", tmp, " failed");
-    }
-  }
-  commit_file(tmp, path);
+  write_file_atomically(path, value.dump(2) + "\n");
 }
 
 std::string write_ground_truth(const std::string& folder, const std::vector<SynthMaterial>& materials,

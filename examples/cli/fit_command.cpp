@@ -3,6 +3,7 @@
 
 #include <den/train/app/nc_select.h>
 #include <den/train/app/run.h>
+#include <den/util/interrupt.h>
 
 #include <iostream>
 
@@ -47,6 +48,10 @@ int64_t parse_nc(const std::string& text) {
 void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
   const FitArgs* a = &args;
   apply_threads(global);
+  // Ctrl-C and SIGTERM stop the fit cleanly (den/util/interrupt.h): DEN after its current batch, with a
+  // checkpoint that resumes exactly; a baseline after its current step, with its outputs. A second one ends the
+  // process at once. The other commands keep the signals' default action.
+  install_stop_handlers();
   TORCH_CHECK(!a->resume || !a->out.empty(), "den fit: --resume needs --out (the folder holding the checkpoint)");
   auto trainer = TrainerOptions(kTrain)
                      .epochs(a->epochs)

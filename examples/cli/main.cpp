@@ -3,6 +3,7 @@
 
 #include <den/util/allocator.h>
 #include <den/util/blas.h>
+#include <den/util/interrupt.h>
 
 #include <torch/torch.h>
 
@@ -30,16 +31,26 @@ int main(int argc, char** argv) {
   den::cli::add_export_command(app, global);
   den::cli::add_synth_command(app, global);
   den::cli::add_bench_command(app, global);
+  // A command stopped by SIGINT or SIGTERM (den fit handles them: den/util/interrupt.h) exits with the shell's
+  // status for the signal, 128 + its number.
+  auto signal_status = [] { return den::stop_signal() > 0 ? 128 + den::stop_signal() : 1; };
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const den::Interrupted& e) {
+    std::cerr << "den: " << e.what() << "\n";
+    return signal_status();
   } catch (const c10::Error& e) {
     std::cerr << "den: error: " << e.what_without_backtrace() << "\n";
     return 1;
   } catch (const std::exception& e) {
     std::cerr << "den: error: " << e.what() << "\n";
     return 1;
+  }
+  if (den::stop_requested()) {  // the command finished early at the request, with what it had
+    std::cerr << "den: stopped by " << den::stop_reason_name() << "; what was written is whole\n";
+    return signal_status();
   }
   return 0;
 }

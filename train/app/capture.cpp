@@ -132,9 +132,12 @@ std::vector<int64_t> held_out_images(int64_t m, int64_t stride, const std::strin
 }
 
 std::vector<int64_t> other_images(int64_t m, const std::vector<int64_t>& images) {
+  std::vector<char> listed(static_cast<size_t>(std::max<int64_t>(m, 0)), 0);  // linear: captures of 1e6 images
+  for (int64_t j : images)
+    if (j >= 0 && j < m) listed[static_cast<size_t>(j)] = 1;
   std::vector<int64_t> out;
   for (int64_t j = 0; j < m; ++j)
-    if (std::find(images.begin(), images.end(), j) == images.end()) out.push_back(j);
+    if (!listed[static_cast<size_t>(j)]) out.push_back(j);
   return out;
 }
 

@@ -19,9 +19,11 @@ double mse_of(const torch::Tensor& rendered, const PreparedObservations& obs) {
 void add_per_image(nlohmann::json& out, const torch::Tensor& rendered, const PreparedObservations& obs,
                    const std::vector<int64_t>& images, const char* split) {
   auto [sse_t, n_t] = squared_error_per_image(rendered, obs);
-  auto sse = sse_t.contiguous(), n = n_t.contiguous();
+  auto sse = sse_t.to(torch::kFloat64).contiguous(), n = n_t.to(torch::kFloat64).contiguous();
+  const double* sse_k = sse.data_ptr<double>();  // raw reads: a capture may hold a million images
+  const double* n_k = n.data_ptr<double>();
   for (size_t k = 0; k < images.size(); ++k) {
-    const double count = n[k].item<double>(), mse = count > 0 ? sse[k].item<double>() / count : 0.0;
+    const double count = n_k[k], mse = count > 0 ? sse_k[k] / count : 0.0;
     out.push_back({{"image", images[k]}, {"split", split}, {"n_values", static_cast<int64_t>(count)},
                    {"rmse", std::sqrt(mse)},
                    {"psnr_db", count > 0 ? nlohmann::json(psnr_from_mse(mse)) : nlohmann::json()}});
@@ -71,6 +73,17 @@ nlohmann::json fit_metrics(const FittedSvbrdf& fit, const CaptureSplit& s, const
     const double mse_test = mse_of(rendered_test, s.prep_test);
     j["psnr_test_db"] = psnr_from_mse(mse_test);
     j["rmse_test"] = std::sqrt(mse_test);
+  }
+  // Every image up to kPerImageListed of them; beyond, the kPerImageListed worst (metrics.json stays a few
+  // hundred KB: a million images' entries were 133 MB), and per_image_listed says so.
+  constexpr size_t kPerImageListed = 4096;
+  if (per_image.size() > kPerImageListed) {
+    std::vector<nlohmann::json> all(per_image.begin(), per_image.end());
+    std::nth_element(all.begin(), all.begin() + kPerImageListed, all.end(),
+                     [](const nlohmann::json& a, const nlohmann::json& b) { return a.at("rmse") > b.at("rmse"); });
+    j["per_image_listed"] = "the " + std::to_string(kPerImageListed) + " of " + std::to_string(all.size()) +
+                            " images with the highest RMSE";
+    per_image = nlohmann::json(std::vector<nlohmann::json>(all.begin(), all.begin() + kPerImageListed));
   }
   std::sort(per_image.begin(), per_image.end(),
             [](const nlohmann::json& a, const nlohmann::json& b) { return a.at("image") < b.at("image"); });

@@ -1,5 +1,7 @@
 #include <den/train/app/nc_select.h>
 
+#include <den/io/files.h>
+#include <den/io/folder_lock.h>
 #include <den/io/plot.h>
 
 #include <filesystem>
@@ -15,6 +17,8 @@ NcSweepResult sweep_nc(const RunOptions& options, const NcSweepOptions& sweep) {
   TORCH_CHECK(!sweep.candidates().empty(), "sweep_nc: no candidate n_c");
   NcSweepResult r;
   std::vector<nlohmann::json> results;
+  FolderLock lock;  // the sweep's folder, claimed before the capture loads (den/io/folder_lock.h)
+  if (!options.out().empty()) lock = FolderLock::acquire(options.out(), "den fit");
   const auto capture = load_prepared_capture(options);  // loaded and prepared once for every candidate
   for (int64_t n_c : sweep.candidates()) {
     TORCH_CHECK(n_c >= 1, "sweep_nc: candidate n_c must be >= 1, got ", n_c);
@@ -61,11 +65,7 @@ NcSweepResult sweep_nc(const RunOptions& options, const NcSweepOptions& sweep) {
     for (const auto& row : r.rows)
       csv << row.n_c << "," << row.psnr_db << "," << row.psnr_test_db << "," << row.rmse << "," << row.rmse_test
           << "," << row.seconds << "," << (row.n_c == r.chosen ? 1 : 0) << "\n";
-    {
-      std::ofstream f(out / "nc_sweep.csv");
-      f << csv.str();
-      TORCH_CHECK(f.good(), "cannot write ", (out / "nc_sweep.csv").string());
-    }
+    write_file_atomically((out / "nc_sweep.csv").string(), csv.str());
     const auto why = plot_png((out / "nc_sweep.png").string(),
                               {{"training", (out / "nc_sweep.csv").string(), 1, 2},
                                {"held out", (out / "nc_sweep.csv").string(), 1, 3}},
@@ -76,13 +76,7 @@ NcSweepResult sweep_nc(const RunOptions& options, const NcSweepOptions& sweep) {
     for (const auto& entry : fs::directory_iterator(chosen))
       fs::copy(entry.path(), out / entry.path().filename(),
                fs::copy_options::recursive | fs::copy_options::overwrite_existing);
-    const auto tmp = (out / "metrics.json.tmp").string();
-    {
-      std::ofstream m(tmp);
-      m << r.chosen_metrics.dump(1);
-      TORCH_CHECK(m.good(), "cannot write ", tmp);
-    }
-    fs::rename(tmp, out / "metrics.json");
+    write_file_atomically((out / "metrics.json").string(), r.chosen_metrics.dump(1));
   }
   return r;
 }

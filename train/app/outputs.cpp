@@ -2,6 +2,7 @@
 
 #include <den/io/display.h>
 #include <den/io/exr.h>
+#include <den/io/files.h>
 #include <den/io/png.h>
 #include <den/modules/loss.h>
 #include <den/train/tabulated_fit.h>
@@ -48,16 +49,7 @@ torch::Tensor to_image(const Capture& c, const torch::Tensor& values) {
   return img.view({c.height, c.width, values.size(1)});
 }
 
-void write_text(const fs::path& path, const std::string& text) {
-  const auto tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp);
-    TORCH_CHECK(f.good(), "cannot write ", tmp);
-    f << text;
-    TORCH_CHECK(f.good(), "writing ", tmp, " failed");
-  }
-  fs::rename(tmp, path);
-}
+void write_text(const fs::path& path, const std::string& text) { write_file_atomically(path.string(), text); }
 
 void write_basis(const fs::path& dir, const FittedSvbrdf& fit) {
   auto state = fit.state();
@@ -69,9 +61,9 @@ void write_basis(const fs::path& dir, const FittedSvbrdf& fit) {
 void write_state(const fs::path& path, const FittedSvbrdf& fit) {
   torch::serialize::OutputArchive archive;
   for (const auto& [name, t] : fit.state()) archive.write(name, t);
-  const auto tmp = path.string() + ".tmp";
-  archive.save_to(tmp);
-  fs::rename(tmp, path);
+  std::ostringstream bytes;
+  archive.save_to(bytes);
+  write_file_atomically(path.string(), bytes.str());
 }
 
 std::map<std::string, torch::Tensor> read_state(const fs::path& path) {

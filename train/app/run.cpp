@@ -1,5 +1,8 @@
 #include <den/train/app/run.h>
 
+#include <den/io/folder_lock.h>
+#include <den/util/interrupt.h>
+
 #include <den/export/gltf_writer.h>
 #include <den/io/files.h>
 #include <den/train/app/metrics.h>
@@ -19,6 +22,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 
 namespace den {
 namespace fs = std::filesystem;
@@ -269,7 +273,35 @@ PreparedCapture load_prepared_capture(const RunOptions& o) {
   return pc;
 }
 
+namespace {
+/// A capture must hold something to fit: some valid observation, and some valid observation with light on it.
+/// Otherwise den fit refuses, saying how many observations were masked and why, instead of "fitting" nothing
+/// (an RMSE of 0 over no values, outputs of an untrained model).
+void check_observable(const Capture& c) {
+  const auto& o = c.obs;
+  const int64_t total = o.M.numel(), valid = o.M.sum().item<int64_t>();
+  if (valid == 0) {
+    std::ostringstream why;
+    why << c.source << ": no valid observation: all " << total << " (" << o.n_p() << " points x " << o.m()
+        << " images) are masked";
+    if (c.saturated.defined() && c.saturated.numel() == total) {
+      const int64_t saturated = c.saturated.sum().item<int64_t>();
+      if (saturated > 0) why << "; " << saturated << " of them saturated (a channel at or above the saturation level)";
+    }
+    const int64_t below = (o.P.select(2, 0) <= kMinDmCosine).sum().item<int64_t>();
+    if (below > 0) why << "; " << below << " with the light at or below the horizon (i.n <= " << kMinDmCosine << ")";
+    TORCH_CHECK(false, why.str());
+  }
+  auto lit = (o.L.expand_as(o.I) > 0).any(2) & o.M;
+  if (o.V.defined()) lit &= o.V > 0;
+  TORCH_CHECK(lit.any().item<bool>(), c.source, ": no valid observation is lit: the irradiance L",
+              o.V.defined() ? " times the visibility V" : "", " is zero at all ", valid,
+              " valid observations, so there is no reflectance to fit");
+}
+}  // namespace
+
 PreparedCapture prepare_capture(Capture loaded, const RunOptions& o) {
+  check_observable(loaded);
   PreparedCapture pc;
   PhaseClock clock(pc.report["timings"]);
   pc.capture = adjust_capture(std::move(loaded), o.dtype(), o.normal_noise_deg(), o.general_model(),
@@ -287,9 +319,17 @@ PreparedCapture prepare_capture(Capture loaded, const RunOptions& o) {
   return pc;
 }
 
+namespace {
+/// The output folder claimed for this process (den/io/folder_lock.h); nothing to claim without one.
+FolderLock claim_output(const std::string& out) {
+  return out.empty() ? FolderLock() : FolderLock::acquire(out, "den fit");
+}
+}  // namespace
+
 nlohmann::json run_fit(const RunOptions& options) {
   TORCH_CHECK(std::find(fit_methods().begin(), fit_methods().end(), options.method()) != fit_methods().end(),
               "den fit: unknown method '", options.method(), "'; expected den, rden, io, dsc or acls");
+  const auto lock = claim_output(options.out());  // before the capture loads: a second run refuses at once
   return run_fit(options, load_prepared_capture(options));
 }
 
@@ -299,7 +339,7 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
     chosen.n_c(options.n_c() > 0 ? options.n_c() : pc.options.n_c()).brdf(pc.capture.brdf).visibility(pc.options.visibility());
   const auto o = resolved(chosen, pc.capture);
   const fs::path out = o.out();
-  if (!o.out().empty()) fs::create_directories(out);
+  const auto lock = claim_output(o.out());
   auto f = is_den(o.method()) ? fit_den(o, pc, out) : fit_baseline(o, pc);
   auto timings = pc.report.value("timings", nlohmann::json::object());
   timings.update(f.run["timings"]);
@@ -307,6 +347,7 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
   auto j = fit_metrics(*f.fit, pc.split, pc.capture);
   clock.mark("metrics");
   j.update(f.run);
+  if (stop_requested()) j["stopped_by"] = stop_reason_name();  // a baseline ended early at the request
   describe(j, pc.capture, pc.split, o.method(), o.n_c());
   j["threads"] = at::get_num_threads();
   j["openmp_wait"] = openmp_wait();
@@ -322,7 +363,14 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
   j.update(pc.report);
   j["timings"] = timings;
   if (!o.out().empty()) {
-    write_outputs(out, o, pc, *f.fit, j);
+    try {
+      write_outputs(out, o, pc, *f.fit, j);
+    } catch (const c10::Error& e) {
+      TORCH_CHECK(false, "den fit: writing the outputs to ", out.string(), " failed: ", e.what_without_backtrace(),
+                  ". Every file there is whole: each is written to a temporary and renamed into place only when "
+                  "complete, so those not yet replaced are the previous ones",
+                  is_den(o.method()) ? ", and checkpoint.pt holds this fit (den fit --resume writes them again)" : "");
+    }
     clock.mark("outputs");
     j["timings"] = timings;  // (metrics.json itself cannot hold the time it took to write)
   }
@@ -349,15 +397,26 @@ std::unique_ptr<FittedSvbrdf> load_fit(const fs::path& dir, const nlohmann::json
   if (is_den(method)) {
     const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
     auto model = make_model(m.at("n_c"), pc.capture, 0, m.value("exact_shadowing", false), dtype);
-    load_model_state((dir / "checkpoint.pt").string(), model);
+    try {
+      load_model_state((dir / "checkpoint.pt").string(), model);
+    } catch (const c10::Error& e) {  // which of the two files is wrong cannot be told: name both
+      TORCH_CHECK(false, "den: ", (dir / "model.json").string(), " describes a model that ",
+                  (dir / "checkpoint.pt").string(), " does not hold: ", e.what_without_backtrace());
+    }
     return den_result(method, model, pc.split);
   }
+  TORCH_CHECK(method == "io" || method == "dsc" || method == "acls", "den: ", (dir / "model.json").string(),
+              ": unknown method '", method, "'");
   auto state = read_state(dir / "fit.pt");
   std::unique_ptr<FittedSvbrdf> fit;
-  if (method == "io") fit = load_tabulated_fit("io", state);
-  else if (method == "dsc") fit = load_dsc(state);
-  else if (method == "acls") fit = load_acls(state);
-  else TORCH_CHECK(false, "den: ", (dir / "model.json").string(), ": unknown method '", method, "'");
+  try {
+    if (method == "io") fit = load_tabulated_fit("io", state);
+    else if (method == "dsc") fit = load_dsc(state);
+    else fit = load_acls(state);
+  } catch (const c10::Error& e) {
+    TORCH_CHECK(false, "den: ", (dir / "fit.pt").string(), " does not hold the ", method, " fit ",
+                (dir / "model.json").string(), " describes: ", e.what_without_backtrace());
+  }
   TORCH_CHECK(fit->weights().size(0) == pc.capture.obs.n_p(), "den: ", pc.capture.source, " has ",
               pc.capture.obs.n_p(), " points; the fit in ", dir.string(), " has ", fit->weights().size(0));
   return fit;
@@ -388,6 +447,9 @@ void load_model_capture(SavedModel& s, const std::string& data, const std::strin
                              m.value("excluded_images", std::vector<int64_t>{}));
   } catch (const nlohmann::json::exception& e) {
     TORCH_CHECK(false, "den: ", where, ": a field is missing or of the wrong type: ", e.what());
+  } catch (const c10::Error& e) {  // a value of model.json the capture refuses: name model.json too
+    TORCH_CHECK(false, "den: ", where, ": the capture it describes cannot be loaded as it says: ",
+                e.what_without_backtrace());
   }
 }
 
@@ -426,7 +488,15 @@ SavedModel load_saved_model(const std::string& model_dir, const std::string& dat
   s.dir = model_dir;
   s.model = read_model_json(dir);
   load_model_capture(s, data, (dir / "model.json").string());
-  s.fit = load_fit(dir, s.model, s.capture);
+  try {
+    s.fit = load_fit(dir, s.model, s.capture);
+  } catch (const nlohmann::json::exception& e) {
+    TORCH_CHECK(false, "den: ", (dir / "model.json").string(), ": a field is missing or of the wrong type: ", e.what());
+  } catch (const c10::Error& e) {  // a value of model.json the model refuses (n_c 0, ...): name model.json
+    const std::string what = e.what_without_backtrace();
+    if (what.find((dir / "model.json").string()) != std::string::npos) throw;
+    TORCH_CHECK(false, "den: ", (dir / "model.json").string(), ": the fit it describes cannot be loaded: ", what);
+  }
   return s;
 }
 

@@ -5,10 +5,17 @@
 namespace den {
 
 namespace {
+/// Whether `j` is in `sorted` (ascending), in log time: captures may hold a million images.
+bool listed(const std::vector<int64_t>& sorted, int64_t j) { return std::binary_search(sorted.begin(), sorted.end(), j); }
+
+std::vector<int64_t> sorted(std::vector<int64_t> v) {
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
 std::vector<int64_t> without(std::vector<int64_t> images, const std::vector<int64_t>& excluded) {
-  images.erase(std::remove_if(images.begin(), images.end(),
-                              [&](int64_t j) { return std::find(excluded.begin(), excluded.end(), j) != excluded.end(); }),
-               images.end());
+  const auto ex = sorted(excluded);
+  images.erase(std::remove_if(images.begin(), images.end(), [&](int64_t j) { return listed(ex, j); }), images.end());
   return images;
 }
 }  // namespace
@@ -29,10 +36,11 @@ CaptureSplit split_capture(const Capture& c, int64_t stride, const std::string& 
 
 CaptureSplit exclude_images(const CaptureSplit& s, const std::vector<int64_t>& excluded, const std::string& source) {
   // Positions, within each split, of the images that stay.
+  const auto ex = sorted(excluded);
   auto kept = [&](const std::vector<int64_t>& images) {
     std::vector<int64_t> k;
     for (size_t i = 0; i < images.size(); ++i)
-      if (std::find(excluded.begin(), excluded.end(), images[i]) == excluded.end()) k.push_back(i);
+      if (!listed(ex, images[i])) k.push_back(static_cast<int64_t>(i));
     return k;
   };
   CaptureSplit r;
@@ -45,12 +53,12 @@ CaptureSplit exclude_images(const CaptureSplit& s, const std::vector<int64_t>& e
   return r;
 }
 
-bool CaptureSplit::held_out(int64_t j) const { return std::find(test.begin(), test.end(), j) != test.end(); }
+bool CaptureSplit::held_out(int64_t j) const { return listed(test, j); }
 
 PreparedObservations CaptureSplit::image(int64_t j) const {
   const auto& images = held_out(j) ? test : train;
-  auto it = std::find(images.begin(), images.end(), j);
-  TORCH_CHECK(it != images.end(), "CaptureSplit::image: image ", j, " is in neither split");
+  auto it = std::lower_bound(images.begin(), images.end(), j);
+  TORCH_CHECK(it != images.end() && *it == j, "CaptureSplit::image: image ", j, " is in neither split");
   const int64_t k = it - images.begin();
   return (held_out(j) ? prep_test : prep_train).select_images({k});
 }

@@ -9,12 +9,13 @@
 namespace den {
 
 struct CaptureSplit {
-  std::vector<int64_t> train, test;   ///< the capture's image indices of each split
+  std::vector<int64_t> train, test;   ///< the capture's image indices of each split, ascending
   PreparedObservations prep_train;    ///< [n_p, |train|, ...]
   PreparedObservations prep_test;     ///< [n_p, |test|, ...]; undefined tensors when nothing is held out
 
   /// Image j of the capture (in train or test), prepared: a selection from the split that holds it.
   PreparedObservations image(int64_t j) const;
+  /// Whether image j is in test (a binary search: test must be ascending, as split_capture makes it).
   bool held_out(int64_t j) const;
 };
 

@@ -82,8 +82,8 @@ TermChoice select_terms(const Capture& capture, const RunOptions& options, const
   const auto train = other_images(m, held_out_images(m, options.test_stride(), options.test_split()));
   Scorer score;
   const auto validating = held_out_images(static_cast<int64_t>(train.size()), select.validation_stride(), "rotated");
-  for (size_t k = 0; k < train.size(); ++k)
-    (std::find(validating.begin(), validating.end(), static_cast<int64_t>(k)) != validating.end()
+  for (size_t k = 0; k < train.size(); ++k)  // validating is ascending: a binary search, not a scan
+    (std::binary_search(validating.begin(), validating.end(), static_cast<int64_t>(k))
          ? score.validation_images
          : score.fit_images)
         .push_back(train[k]);

@@ -1,6 +1,7 @@
 #include <den/train/baselines/baseline.h>
 
 #include <den/train/init.h>
+#include <den/util/interrupt.h>
 
 namespace den {
 
@@ -9,6 +10,7 @@ InitResult kmeans_start(const PreparedObservations& train, const BaselineOptions
 }
 
 const char* budget_spent(const BaselineOptions& options, int64_t iterations, double seconds) {
+  if (stop_requested()) return "stop request";
   if (options.max_iterations() > 0 && iterations >= options.max_iterations()) return "iterations";
   if (options.seconds() > 0 && seconds >= options.seconds()) return "seconds";
   return nullptr;

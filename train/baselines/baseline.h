@@ -3,6 +3,7 @@
 // (discrete spatial clustering, Cook-Torrance per cluster) and ACLS (Alldrin et al. 2008). Each fits the
 // prepared observations of a capture's training images and returns a FittedSvbrdf (train/fitted_svbrdf.h).
 #include <den/train/fitted_svbrdf.h>
+#include <den/util/interrupt.h>
 
 #include <chrono>
 #include <functional>
@@ -36,8 +37,11 @@ class Budget {
   double elapsed() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   }
-  /// Whether less than `reserve` seconds are left (never without a budget).
-  bool spent(double reserve = 0.0) const { return seconds_ > 0 && elapsed() + reserve >= seconds_; }
+  /// Whether less than `reserve` seconds are left (never without a budget), or a stop was requested
+  /// (den/util/interrupt.h): the baselines end their step there as at the end of the budget.
+  bool spent(double reserve = 0.0) const {
+    return stop_requested() || (seconds_ > 0 && elapsed() + reserve >= seconds_);
+  }
   double seconds() const { return seconds_; }
 
  private:

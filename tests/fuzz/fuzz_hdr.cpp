@@ -1,0 +1,13 @@
+// Radiance RGBE .hdr images (den/io/rgbe.h) and the environment maps read from them.
+#include "fuzz_support.h"
+
+#include <den/io/rgbe.h>
+#include <den/render/environment_map.h>
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const auto path = den::fuzz::scratch() / "input.hdr";
+  den::fuzz::write_bytes(path, data, size);
+  den::fuzz::expect_clean(path, [&] { den::read_rgbe(path.string()); });
+  den::fuzz::expect_clean(path, [&] { den::EnvironmentMap::read(path.string()); });
+  return 0;
+}

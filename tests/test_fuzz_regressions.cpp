@@ -1,0 +1,184 @@
+// Inputs the fuzzers (tests/fuzz) found faults with, rebuilt by hand (byte for byte what matters), kept so that
+// the faults stay fixed: each is refused with an error naming the file, before anything large is allocated.
+#include "rgl_test_support.h"
+#include "test_support.h"
+
+#include <den/io/exr.h>
+#include <den/io/tensor_file.h>
+#include <den/train/app/run.h>
+
+#include <cstdint>
+#include <cstring>
+
+namespace {
+
+/// An OpenEXR header attribute: name NUL, type NUL, int32 size, value (value may be shorter than `size`).
+std::string attribute(const std::string& name, const std::string& type, int32_t size, const std::string& value) {
+  std::string a = name + '\0' + type + '\0';
+  a.append(reinterpret_cast<const char*>(&size), 4);
+  return a + value;
+}
+
+std::string int32s(std::initializer_list<int32_t> v) {
+  std::string s;
+  for (int32_t x : v) s.append(reinterpret_cast<const char*>(&x), 4);
+  return s;
+}
+
+const std::string kMagicAndVersion = std::string("\x76\x2f\x31\x01\x02\x00\x00\x00", 8);
+
+/// One FLOAT channel "R" (chlist: name NUL, int32 type 2, uint8 pLinear, 3 reserved, int32 x and y sampling; NUL).
+std::string channels_r() {
+  const std::string list = std::string("R\0", 2) + int32s({2}) + std::string(4, '\0') + int32s({1, 1}) + '\0';
+  return attribute("channels", "chlist", static_cast<int32_t>(list.size()), list);
+}
+
+void write(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+void expect_refused(const std::string& path, const std::string& reason) {
+  try {
+    den::read_exr(path);
+    FAIL() << path << " was read";
+  } catch (const c10::Error& e) {
+    const std::string msg = e.what_without_backtrace();
+    EXPECT_NE(msg.find(path), std::string::npos) << msg;
+    EXPECT_NE(msg.find(reason), std::string::npos) << msg;
+  }
+}
+
+TEST(FuzzRegression, ExrAttributeClaimingGigabytesIsRefused) {
+  // fuzz_exr, 2026-12-17: 876 bytes whose "channels" attribute claimed 1.8 GB; OpenEXR allocated it
+  // (libFuzzer: out-of-memory, malloc(1879048192)).
+  den::test::TempDir dir;
+  const auto path = dir.file("huge_attribute.exr");
+  write(path, kMagicAndVersion + attribute("channels", "chlist", 0x70000000, std::string(40, 'x')) + '\0');
+  expect_refused(path, "attribute 'channels' claims 1879048192 bytes");
+}
+
+TEST(FuzzRegression, ExrDataWindowBeyondTheFileIsRefused) {
+  // A well-formed header whose data window holds 10^10 pixels, in an 800 KB file: refused before the 40 GB
+  // tensor is allocated.
+  den::test::TempDir dir;
+  const auto path = dir.file("huge_window.exr");
+  const std::string box = int32s({0, 0, 99999, 99999});
+  const std::string header = channels_r() + attribute("compression", "compression", 1, std::string(1, '\0')) +
+                             attribute("dataWindow", "box2i", 16, box) +
+                             attribute("displayWindow", "box2i", 16, box) +
+                             attribute("lineOrder", "lineOrder", 1, std::string(1, '\0')) +
+                             attribute("pixelAspectRatio", "float", 4, std::string("\x00\x00\x80\x3f", 4)) +
+                             attribute("screenWindowCenter", "v2f", 8, std::string(8, '\0')) +
+                             attribute("screenWindowWidth", "float", 4, std::string("\x00\x00\x80\x3f", 4)) + '\0';
+  write(path, kMagicAndVersion + header + std::string(100000 * 8 + 64, '\0'));  // and a line-offset table
+  expect_refused(path, "a corrupt header");
+}
+
+TEST(FuzzRegression, ExrAttributeStatingAnotherSizeThanItsTypeIsRefused) {
+  // fuzz_exr, 2026-12-17: a "compression" attribute stating 292 bytes. OpenEXR reads its 1 byte and goes on
+  // 291 bytes early, where an attribute of unknown type claimed 2 GB (malloc(2003763712)).
+  den::test::TempDir dir;
+  const auto path = dir.file("misaligned.exr");
+  const std::string inner = attribute("junk", "opaque_type", 0x77000000, "");
+  write(path, kMagicAndVersion + channels_r() +
+                  attribute("compression", "compression", static_cast<int32_t>(1 + inner.size() + 8),
+                            std::string(1, '\0') + inner + std::string(8, 'x')) + '\0');
+  expect_refused(path, "attribute 'compression' of type compression states");
+}
+
+TEST(FuzzRegression, ExrDataWindowFarFromTheOriginReads) {
+  // fuzz_exr, 2026-12-17 (UBSan): a data window far from (0, 0) made den's frame-buffer origin a pointer gigabytes
+  // outside the tensor. A 1 x 1 image at (1e9, 1e9), uncompressed: its one value must read back (under UBSan,
+  // tests/fuzz, without undefined behaviour).
+  den::test::TempDir dir;
+  const auto path = dir.file("far.exr");
+  const int32_t at = 1000000000;  // OpenEXR refuses windows beyond 2^30
+  const std::string window = int32s({at, at, at, at}), display = int32s({0, 0, 0, 0});
+  const std::string header = channels_r() + attribute("compression", "compression", 1, std::string(1, '\0')) +
+                             attribute("dataWindow", "box2i", 16, window) +
+                             attribute("displayWindow", "box2i", 16, display) +
+                             attribute("lineOrder", "lineOrder", 1, std::string(1, '\0')) +
+                             attribute("pixelAspectRatio", "float", 4, std::string("\x00\x00\x80\x3f", 4)) +
+                             attribute("screenWindowCenter", "v2f", 8, std::string(8, '\0')) +
+                             attribute("screenWindowWidth", "float", 4, std::string("\x00\x00\x80\x3f", 4)) + '\0';
+  const uint64_t chunk = kMagicAndVersion.size() + header.size() + 8;  // after the one-entry offset table
+  const float value = 0.625f;
+  std::string file = kMagicAndVersion + header;
+  file.append(reinterpret_cast<const char*>(&chunk), 8);
+  file += int32s({at, 4});
+  file.append(reinterpret_cast<const char*>(&value), 4);
+  write(path, file);
+  const auto image = den::read_exr(path);
+  ASSERT_EQ(image.pixels.sizes(), (std::vector<int64_t>{1, 1, 1}));
+  EXPECT_EQ(image.pixels.item<float>(), value);
+}
+
+TEST(FuzzRegression, ExrHeaderEndingInsideAnAttributeIsRefused) {
+  den::test::TempDir dir;
+  const auto path = dir.file("cut.exr");
+  write(path, kMagicAndVersion + std::string("channels\0chl", 12));
+  expect_refused(path, "the header ends inside");
+}
+
+TEST(FuzzRegression, TensorFileShapeWithAHugeSizeAfterAZeroIsRefused) {
+  // fuzz_tensor_file, 2026-12-17: a field of shape [0, 128, 1238481442832388, 2^64 - 3088432267580020726]: the
+  // product stayed 0, the last size turned negative as int64 and LibTorch's error named no file.
+  den::test::TempDir dir;
+  const auto path = dir.file("huge_shape.bsdf");
+  den::test::write_bytes(path, den::test::encode_tensor_file(
+                                   {{"ndf", 10, {0, 128, 1238481442832388ull, 15358311806129530890ull}, {}}}));
+  try {
+    den::read_tensor_file(path);
+    FAIL() << "read";
+  } catch (const c10::Error& e) {
+    const std::string msg = e.what_without_backtrace();
+    EXPECT_NE(msg.find(path), std::string::npos) << msg;
+    EXPECT_NE(msg.find("shape is larger than the file"), std::string::npos) << msg;
+  }
+}
+
+TEST(FuzzRegression, ModelJsonWhoseCaptureDoesNotMatchIsNamed) {
+  // fuzz_saved_model, 2026-12-17: model.json's "channels" changed (3 to 1): the error named the capture only...
+  den::test::TempDir dir;
+  const auto out = dir.path / "fit";
+  den::run_fit(den::RunOptions().out(out.string()).n_c(2).progress(false).trainer(
+      den::TrainerOptions().epochs(1).seconds(0)));
+  auto model = nlohmann::json::parse(std::ifstream(out / "model.json"));
+  const auto original = model;
+  // ... and its "n_c" set to 0: the error came from DistanceMeasure, naming no file.
+  for (const auto& [field, value] : std::vector<std::pair<std::string, int>>{{"channels", 1}, {"n_c", 0}}) {
+    model = original;
+    model[field] = value;
+    std::ofstream(out / "model.json") << model.dump();
+    try {
+      den::load_saved_model(out.string());
+      FAIL() << "loaded with " << field << " " << value;
+    } catch (const c10::Error& e) {
+      const std::string msg = e.what_without_backtrace();
+      EXPECT_NE(msg.find((out / "model.json").string()), std::string::npos) << msg;
+      EXPECT_NE(msg.find(field), std::string::npos) << msg;
+    }
+  }
+}
+
+TEST(FuzzRegression, ModelJsonThatTheCheckpointDoesNotMatchIsNamed) {
+  // fuzz_saved_model, 2026-12-17: model.json's n_s changed (90 to 91); the checkpoint's refusal named only
+  // checkpoint.pt, though model.json may be the file that is wrong. Now both are named.
+  den::test::TempDir dir;
+  const auto out = dir.path / "fit";
+  den::run_fit(den::RunOptions().out(out.string()).n_c(2).progress(false).trainer(
+      den::TrainerOptions().epochs(1).seconds(0)));
+  auto model = nlohmann::json::parse(std::ifstream(out / "model.json"));
+  model["n_s"] = model.at("n_s").get<int64_t>() + 1;
+  std::ofstream(out / "model.json") << model.dump();
+  try {
+    den::load_saved_model(out.string());
+    FAIL() << "loaded";
+  } catch (const c10::Error& e) {
+    const std::string msg = e.what_without_backtrace();
+    EXPECT_NE(msg.find((out / "model.json").string()), std::string::npos) << msg;
+    EXPECT_NE(msg.find((out / "checkpoint.pt").string()), std::string::npos) << msg;
+  }
+}
+
+}  // namespace
