@@ -397,12 +397,7 @@ std::unique_ptr<FittedSvbrdf> load_fit(const fs::path& dir, const nlohmann::json
   if (is_den(method)) {
     const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
     auto model = make_model(m.at("n_c"), pc.capture, 0, m.value("exact_shadowing", false), dtype);
-    try {
-      load_model_state((dir / "checkpoint.pt").string(), model);
-    } catch (const c10::Error& e) {  // which of the two files is wrong cannot be told: name both
-      TORCH_CHECK(false, "den: ", (dir / "model.json").string(), " describes a model that ",
-                  (dir / "checkpoint.pt").string(), " does not hold: ", e.what_without_backtrace());
-    }
+    load_model_state((dir / "checkpoint.pt").string(), model);  // refusals name it; load_saved_model adds model.json
     return den_result(method, model, pc.split);
   }
   TORCH_CHECK(method == "io" || method == "dsc" || method == "acls", "den: ", (dir / "model.json").string(),
