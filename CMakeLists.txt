@@ -28,6 +28,12 @@ pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 # and libembree-dev (Embree 3 ray queries). Private as well.
 find_package(TinyGLTF CONFIG REQUIRED)
 find_package(embree 3 CONFIG REQUIRED)
+# Data-parallel fits (train/distributed) use LibTorch's c10d Gloo process group, whose header includes Gloo's:
+# Debian's libgloo-dev (libtorch links libgloo itself).
+find_path(GLOO_INCLUDE_DIR gloo/context.h)
+if(NOT GLOO_INCLUDE_DIR)
+  message(FATAL_ERROR "den: Gloo's headers (gloo/context.h) are missing: apt install libgloo-dev")
+endif()
 if(DEN_BUILD_FUZZERS)
   include(${PROJECT_SOURCE_DIR}/cmake/sanitizers.cmake)  # before any target: den itself is instrumented
 endif()
@@ -56,6 +62,7 @@ target_include_directories(den PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # The imported target, not ${TORCH_LIBRARIES}: no absolute library path leaks into the exported targets.
 target_link_libraries(den PUBLIC torch nlohmann_json::nlohmann_json)
+target_include_directories(den PRIVATE ${GLOO_INCLUDE_DIR})
 target_link_libraries(den PRIVATE PNG::PNG OpenEXR::OpenEXR PkgConfig::MATIO TinyGLTF::TinyGLTF embree
                       ${CMAKE_DL_LIBS})
 if(OpenMP_CXX_FOUND)

@@ -30,8 +30,10 @@ struct Child {
   }
 };
 
-/// Start `args` (args[0] the program), stdout to /dev/null and stderr to `stderr_path`; pid -1 on failure.
-inline Child spawn_child(std::vector<std::string> args, const std::string& stderr_path) {
+/// Start `args` (args[0] the program), stdout to /dev/null and stderr to `stderr_path`, in this process's
+/// environment plus `extra_env` ("NAME=value" entries, which win); pid -1 on failure.
+inline Child spawn_child(std::vector<std::string> args, const std::string& stderr_path,
+                         const std::vector<std::string>& extra_env = {}) {
   Child child;
   child.stderr_path = stderr_path;
   posix_spawn_file_actions_t actions;
@@ -41,7 +43,17 @@ inline Child spawn_child(std::vector<std::string> args, const std::string& stder
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
-  if (posix_spawn(&child.pid, argv[0], &actions, nullptr, argv.data(), environ) != 0) child.pid = -1;
+  std::vector<std::string> env_text = extra_env;
+  for (char** e = environ; *e; ++e) {
+    const std::string entry = *e, name = entry.substr(0, entry.find('='));
+    bool replaced = false;
+    for (const auto& x : extra_env) replaced = replaced || x.substr(0, x.find('=')) == name;
+    if (!replaced) env_text.push_back(entry);
+  }
+  std::vector<char*> envp;
+  for (auto& e : env_text) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  if (posix_spawn(&child.pid, argv[0], &actions, nullptr, argv.data(), envp.data()) != 0) child.pid = -1;
   posix_spawn_file_actions_destroy(&actions);
   return child;
 }

@@ -161,31 +161,41 @@ InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, doubl
   auto gen = at::detail::createCPUGenerator(options.seed());
   InitResult r;
   auto valid = (prep.dm_weight > 0);                              // observations with a meaningful rho~
-  // Diffuse: a low quantile of each point's valid reflectance.
-  r.diffuse = (low_quantile(prep.rho_obs, valid, options.diffuse_quantile()) * M_PI).clamp_min(0.0);  // k_d = pi rho_d
+  const auto& par = options.parallel();
+  const auto& comm = par.communicator;
+  // Diffuse: a low quantile of each point's valid reflectance; in a data-parallel fit, every rank's points.
+  auto diffuse = comm.all_gather_rows(
+      (low_quantile(prep.rho_obs, valid, options.diffuse_quantile()) * M_PI).clamp_min(0.0));  // k_d = pi rho_d
+  const int64_t n_all = diffuse.size(0);
   // k-means means are pulled by outliers (a point whose every observation is an artefact: seen only where a
   // bilinear sample mixes in a highlight or a lit neighbour); cap each channel at the points' 99.5th percentile.
-  if (n_p >= 200) {
-    auto cap = std::get<0>(r.diffuse.sort(0)).select(0, static_cast<int64_t>(0.995 * static_cast<double>(n_p - 1)));
-    r.diffuse = torch::minimum(r.diffuse, cap.unsqueeze(0));
+  if (n_all >= 200) {
+    auto cap = std::get<0>(diffuse.sort(0)).select(0, static_cast<int64_t>(0.995 * static_cast<double>(n_all - 1)));
+    diffuse = torch::minimum(diffuse, cap.unsqueeze(0));
   }
+  const int64_t first_point = par.distributed() ? par.shard.begin : 0;
+  r.diffuse = diffuse.narrow(0, first_point, n_p);
 
   auto B = torch::zeros({n_s + 1, n_c, C}, torch::kFloat64);
   if (options.method() == InitMethod::Random) {
     // RDEN: random tables and albedos of the data's scale.
-    const double kd_scale = r.diffuse.mean().item<double>() + 1e-3;
+    const double kd_scale = diffuse.mean().item<double>() + 1e-3;
     B.narrow(0, 0, n_s).copy_(torch::rand({n_s, n_c, C}, gen, torch::dtype(torch::kFloat64)));
     B[n_s].copy_(torch::rand({n_c, C}, gen, torch::dtype(torch::kFloat64)) * 2 * kd_scale);
     r.labels = torch::full({n_p}, -1, torch::kInt64);
     r.B = B.to(dtype);
     return r;
   }
-  auto km = kmeans(r.diffuse, n_c, options.kmeans_iterations(), gen);
-  r.labels = km.first;
+  auto km = kmeans(diffuse, n_c, options.kmeans_iterations(), gen);
+  r.labels = km.first.narrow(0, first_point, n_p);
   B[n_s].copy_(km.second.clamp_min(0.0));
 
   // Specular samples with S = 1: D = 4 (i.n)(o.n) (rho~ - k_d / pi) / F, binned by the NDF lookup.
   auto [num, den] = specular_samples(prep, r.labels, km.second, f0, options.min_cosine());
+  num = num.contiguous();
+  den = den.contiguous();
+  comm.sum(num);  // the sums of all ranks' points
+  comm.sum(den);
   auto table = (num / den.clamp_min(1e-12).unsqueeze(1)).view({n_c, n_s, C});
   auto seen = (den > 1e-9).view({n_c, n_s});
   // Samples no observation reached: below the first seen sample take its value (near theta_h = 0 the lobe is

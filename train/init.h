@@ -2,6 +2,7 @@
 // Initialisation of B* (paper Sec. 4.3, DESIGN.md 5): a per-point diffuse estimate, k-means++ on it in RGB, and
 // per cluster an initial NDF table from the cluster's specular residuals with S = 1, excluding grazing samples.
 #include <den/data/observations.h>
+#include <den/train/distributed/data_parallel.h>
 
 namespace den {
 
@@ -17,12 +18,16 @@ struct InitOptions {
   /// Samples with cos(theta_i) or cos(theta_o) below this are left out of the initial tables (paper: 0.2).
   TORCH_ARG(double, min_cosine) = 0.2;
   TORCH_ARG(int64_t, kmeans_iterations) = 30;
+  /// A data-parallel fit: `prepared` is this rank's shard; the diffuse estimates of all ranks' points are
+  /// gathered for k-means (every rank clusters all of them, identically) and the specular sums are summed over
+  /// the ranks, so every rank starts from the B* of one process. Default: one process.
+  TORCH_ARG(DataParallel, parallel) = DataParallel();
 };
 
 struct InitResult {
   torch::Tensor B;        ///< [n_s + 1, n_c, C]
-  torch::Tensor labels;   ///< [n_p] int64: k-means cluster of each point (KMeans), or -1
-  torch::Tensor diffuse;  ///< [n_p, C]: the per-point k_d estimate
+  torch::Tensor labels;   ///< [n_p] int64: k-means cluster of each point (KMeans), or -1 (this rank's points)
+  torch::Tensor diffuse;  ///< [n_p, C]: the per-point k_d estimate (this rank's points)
 };
 
 /// Initial B* for n_c bases from the prepared observations (their reflectance, cosines and NDF lookups). f0 is

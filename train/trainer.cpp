@@ -19,8 +19,7 @@ std::string str(double v) {
 
 Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data, const TrainerOptions& o) {
   Fingerprint f = o.fingerprint();
-  f["data"] = hash_tensors({data.target, data.radiance, data.rho_obs, data.dm_weight, data.mask,
-                            data.terms.h.index, data.terms.h.weight});
+  f["data"] = !o.parallel().data_hash.empty() ? o.parallel().data_hash : hash_observations(data);
   const auto& m = model->options;
   f["n_c"] = std::to_string(m.n_c());
   f["channels"] = std::to_string(m.channels());
@@ -45,7 +44,13 @@ Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data,
 }
 }  // namespace
 
-double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size) {
+std::string hash_observations(const PreparedObservations& data) {
+  return hash_tensors({data.target, data.radiance, data.rho_obs, data.dm_weight, data.mask, data.terms.h.index,
+                       data.terms.h.weight});
+}
+
+double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size,
+                    const Communicator& communicator) {
   torch::NoGradGuard no_grad;
   double sse = 0;
   const int64_t n_p = data.n_p();
@@ -54,7 +59,14 @@ double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_
     auto batch = data.select(idx);
     sse += squared_error(model->forward(batch).rendered, batch).sse.item<double>();
   }
-  return sse / static_cast<double>(std::max<int64_t>(1, data.n_values()));
+  double n_values = static_cast<double>(data.n_values());
+  if (communicator.distributed()) {
+    auto sums = torch::tensor({sse, n_values}, torch::kFloat64);
+    communicator.sum(sums);
+    sse = sums[0].item<double>();
+    n_values = sums[1].item<double>();
+  }
+  return sse / std::max(1.0, n_values);
 }
 
 namespace {
@@ -101,29 +113,116 @@ torch::Tensor smoothness_prior(Den& model, double weight) {
   return weight * d2.pow(2).mean() / D.detach().pow(2).mean().clamp_min(1e-12);
 }
 
+/// The run's clock and stop request as the ranks see them. One process: its own clock and stop_requested().
+/// A data-parallel fit: the values all ranks agreed on at the last batch (the mean of their clocks, any rank's
+/// request), so that every rank decays its rates, stops and checkpoints at the same batch.
+class RunClock {
+ public:
+  RunClock(double seconds_before, bool distributed)
+      : before_(seconds_before), distributed_(distributed), agreed_elapsed_(seconds_before) {}
+  double local_elapsed() const {
+    return before_ + std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+  double elapsed() const { return distributed_ ? agreed_elapsed_ : local_elapsed(); }
+  bool stop() const { return distributed_ ? agreed_stop_ : stop_requested(); }
+  void agree(double elapsed, bool stop) {
+    agreed_elapsed_ = elapsed;
+    agreed_stop_ = stop;
+  }
+
+ private:
+  const std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+  const double before_;
+  const bool distributed_;
+  double agreed_elapsed_;
+  bool agreed_stop_ = false;
+};
+
+/// What one step works on: the model, its optimiser and generator, the options, the run's clock, and in a
+/// data-parallel fit the width m of the whole capture's layout (the hold-out pattern is drawn over it).
+struct StepContext {
+  Den& model;
+  torch::optim::Adam& optimiser;
+  at::Generator& gen;
+  const TrainerOptions& options;
+  RunClock& clock;
+  int64_t m_all = 0;
+};
+
+/// The smoothness prior's gradient added to the gradients in place (TrainerOptions::smoothness).
+void add_prior(StepContext& c) {
+  if (c.options.smoothness() > 0) smoothness_prior(c.model, c.options.smoothness()).backward();
+}
+
 /// One optimiser step on `batch`; returns the batch's loss (Eq. 10, over the hidden observations with the
 /// light hold-out) with the count of values it averages (0: nothing to fit, no step taken).
-SquaredError train_batch(Den& model, const PreparedObservations& batch, const TrainerOptions& options,
-                         torch::optim::Adam& optimiser, at::Generator& gen) {
+SquaredError train_batch(StepContext& c, const PreparedObservations& batch) {
   SquaredError error;
   if (batch.n_values() == 0) return error;  // nothing to fit in an all-masked batch
+  const auto& options = c.options;
   if (options.light_holdout() > 0) {
     // z must predict the observations hidden from DM from the others.
-    auto hidden = torch::rand({batch.n_p(), batch.m()}, gen, batch.target.options()) < options.light_holdout();
+    auto hidden = torch::rand({batch.n_p(), batch.m()}, c.gen, batch.target.options()) < options.light_holdout();
     PreparedObservations seen = batch;
     seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
-    error = squared_error(model->forward(seen, batch).rendered, batch, hidden);
+    error = squared_error(c.model->forward(seen, batch).rendered, batch, hidden);
   } else {
-    error = squared_error(model->forward(batch).rendered, batch);
+    error = squared_error(c.model->forward(batch).rendered, batch);
   }
   if (error.n_values == 0) return error;
   auto loss = error.mse();
-  auto objective = options.smoothness() > 0 ? loss + smoothness_prior(model, options.smoothness()) : loss;
-  optimiser.zero_grad();
+  auto objective = options.smoothness() > 0 ? loss + smoothness_prior(c.model, options.smoothness()) : loss;
+  c.optimiser.zero_grad();
   objective.backward();
-  optimiser.step();
-  model->project();  // D >= 0, k_d >= 0, and DM's copy of B* refreshed
+  c.optimiser.step();
+  c.model->project();  // D >= 0, k_d >= 0, and DM's copy of B* refreshed
   error.sse = loss.detach();  // from here on: the batch's MSE, as logged
+  return error;
+}
+
+/// The same step in a data-parallel fit, on the batch `rows` (global point indices) of which this rank holds
+/// some or none. Each rank draws the hold-out pattern of the whole batch (the generators agree), renders its own
+/// points, and back-propagates its sum of squared errors; one all-reduce then sums the gradients, the errors and
+/// their counts, the ranks' stop requests and clocks, and every rank divides by the batch's count and takes the
+/// same Adam step. The pattern is drawn for every batch, an all-masked one included (no rank can tell).
+SquaredError train_batch_parallel(StepContext& c, const PreparedObservations& data, const torch::Tensor& rows) {
+  const auto& par = c.options.parallel();
+  const auto& shard = par.shard;
+  auto inside = ((rows >= shard.begin) & (rows < shard.end)).nonzero().squeeze(1);
+  auto batch = data.select(rows.index_select(0, inside) - shard.begin);
+  torch::Tensor hidden;
+  if (c.options.light_holdout() > 0)
+    hidden = (torch::rand({rows.numel(), c.m_all}, c.gen, data.target.options()) < c.options.light_holdout())
+                 .index_select(0, inside)
+                 .narrow(1, 0, batch.m());
+  c.optimiser.zero_grad();
+  SquaredError local;
+  if (batch.n_p() > 0 && batch.n_values() > 0) {
+    if (hidden.defined()) {
+      PreparedObservations seen = batch;
+      seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
+      local = squared_error(c.model->forward(seen, batch).rendered, batch, hidden);
+    } else {
+      local = squared_error(c.model->forward(batch).rendered, batch);
+    }
+    if (local.n_values > 0) local.sse.backward();
+  }
+  std::vector<torch::Tensor> params;
+  for (auto& group : c.optimiser.param_groups())
+    for (auto& p : group.params()) params.push_back(p);
+  const double sse = local.n_values > 0 ? local.sse.item<double>() : 0.0;
+  auto sums = reduce_step(par.communicator, params,
+                          {sse, static_cast<double>(local.n_values), stop_requested() ? 1.0 : 0.0, c.clock.local_elapsed()});
+  const int64_t world = par.communicator.world_size();
+  c.clock.agree(sums[3] / world, sums[2] > 0);
+  SquaredError error;
+  error.n_values = static_cast<int64_t>(std::llround(sums[1]));
+  if (error.n_values == 0) return error;
+  for (auto& p : params) p.mutable_grad().div_(sums[1]);  // d(sse / n) over all ranks' points
+  add_prior(c);
+  c.optimiser.step();
+  c.model->project();
+  error.sse = torch::tensor(sums[0] / sums[1], torch::kFloat64);
   return error;
 }
 
@@ -133,24 +232,29 @@ enum class EpochEnd { Completed, Budget, StopRequest };
 /// One pass over the points in a random order (or the rest of the pass `cursor` holds, from a checkpoint): the
 /// batches' MSE as each was trained on. After each batch but the last, a spent budget ends the pass (it counts:
 /// EpochEnd::Budget) and a stop request suspends it (EpochEnd::StopRequest: `cursor` then holds what resumes
-/// it exactly); otherwise the pass completes and `cursor` is cleared.
-double train_epoch(Den& model, const PreparedObservations& data, const TrainerOptions& options,
-                   torch::optim::Adam& optimiser, at::Generator& gen, const std::function<bool()>& out_of_time,
-                   const std::function<void(double)>& set_rates, EpochCursor& cursor, EpochEnd* end) {
+/// it exactly); otherwise the pass completes and `cursor` is cleared. In a data-parallel fit the order is of all
+/// ranks' points (the same on every rank) and each rank trains on its part of each batch.
+double train_epoch(StepContext& c, const PreparedObservations& data, const std::function<void(double)>& set_rates,
+                   EpochCursor& cursor, EpochEnd* end) {
   *end = EpochEnd::Completed;
-  const int64_t n_p = data.n_p();
-  if (!cursor.active()) cursor = EpochCursor{torch::randperm(n_p, gen, torch::kInt64)};
+  const auto& options = c.options;
+  const bool parallel = options.parallel().distributed();
+  const int64_t n_p = parallel ? options.parallel().shard.total : data.n_p();
+  if (!cursor.active()) cursor = EpochCursor{torch::randperm(n_p, c.gen, torch::kInt64)};
   TORCH_CHECK(cursor.order.numel() == n_p, "fit: the checkpoint's part-way epoch orders ", cursor.order.numel(),
               " points, the data has ", n_p);
+  auto out_of_time = [&] { return options.seconds() > 0 && c.clock.elapsed() >= options.seconds(); };
   for (int64_t s = cursor.next; s < n_p; s += options.batch_size()) {
     set_rates(static_cast<double>(s) / static_cast<double>(n_p));
-    auto batch = data.select(cursor.order.narrow(0, s, std::min(options.batch_size(), n_p - s)));
-    auto e = train_batch(model, batch, options, optimiser, gen);
+    auto rows = cursor.order.narrow(0, s, std::min(options.batch_size(), n_p - s));
+    auto e = parallel ? train_batch_parallel(c, data, rows) : train_batch(c, data.select(rows));
     cursor.next = s + options.batch_size();
-    if (e.n_values == 0) continue;
-    cursor.sse += e.sse.item<double>() * static_cast<double>(e.n_values);
-    cursor.values += e.n_values;
-    if (cursor.next < n_p && stop_requested()) {
+    if (e.n_values == 0 && !parallel) continue;
+    if (e.n_values > 0) {
+      cursor.sse += e.sse.item<double>() * static_cast<double>(e.n_values);
+      cursor.values += e.n_values;
+    }
+    if (cursor.next < n_p && c.clock.stop()) {
       *end = EpochEnd::StopRequest;
       return 0;
     }
@@ -175,37 +279,80 @@ bool on_plateau(const FitResult& result, const TrainerOptions& options) {
 namespace {
 /// A multi-view capture sees each point in a fraction of the images: train on each point's valid observations
 /// only when that drops at least a quarter of the columns (the sums, and so the fit, are the same; DiLiGenT's
-/// directional rigs keep their layout).
-PreparedObservations training_layout(const PreparedObservations& data) {
-  const int64_t m_kept = data.mask.sum(1).max().item<int64_t>();
-  return 4 * m_kept <= 3 * data.m() ? data.compacted() : data;
+/// directional rigs keep their layout). In a data-parallel fit the ranks decide together, on the largest count of
+/// any rank's points; `m_all` is the width of that layout over all ranks.
+PreparedObservations training_layout(const PreparedObservations& data, const Communicator& comm, int64_t* m_all) {
+  auto kept = torch::full({1}, data.n_p() > 0 ? data.mask.sum(1).max().item<int64_t>() : 0, torch::kInt64);
+  comm.max(kept);
+  const int64_t m_kept = kept.item<int64_t>();
+  const bool compact = 4 * m_kept <= 3 * data.m();
+  *m_all = compact ? m_kept : data.m();
+  return compact ? data.compacted() : data;
+}
+
+/// A data-parallel fit: the ranks hold the same data hash and options, and they still hold the same model
+/// (every step is the same on all of them; this checks it, at the cost of one small all-reduce).
+void check_ranks_agree(Den& model, const Communicator& comm, const std::string& what) {
+  if (!comm.distributed()) return;
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> parts{model->rp->B.to(torch::kFloat64).sum().view({1})};
+  for (const auto& p : model->encoder->parameters()) parts.push_back(p.to(torch::kFloat64).sum().view({1}));
+  auto sums = torch::cat(parts);
+  auto both = torch::cat({sums, -sums});
+  comm.max(both);  // max and -min of each sum over the ranks
+  const int64_t n = sums.numel();
+  const bool same = torch::equal(both.narrow(0, 0, n), -both.narrow(0, n, n));
+  TORCH_CHECK(same, "fit: rank ", comm.rank(), " of ", comm.world_size(), ": the ranks' models differ ", what,
+              " (B* and the encoder's parameters must be the same on every rank): a rank started from another ",
+              "model or runs other code, options or thread counts");
+}
+
+/// The first 60 bits of a hex digest, as an integer the ranks can compare.
+int64_t hash_prefix(const std::string& hex) { return static_cast<int64_t>(std::stoull(hex.substr(0, 15), nullptr, 16)); }
+
+std::string fingerprint_hash(const Fingerprint& f) {
+  std::string text;
+  for (const auto& [key, value] : f) text += key + "=" + value + "\n";
+  auto bytes = torch::from_blob(text.data(), {static_cast<int64_t>(text.size())}, torch::kUInt8).clone();
+  return hash_tensors({bytes});
 }
 }  // namespace
 
 FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOptions& options,
               const std::function<void(const EpochLog&)>& on_epoch) {
   check_options(options);
-  const PreparedObservations data = training_layout(data_in);
+  const auto& par = options.parallel();
+  const auto& comm = par.communicator;
+  TORCH_CHECK(!par.distributed() || (par.shard.total > 0 && par.shard.size() == data_in.n_p()),
+              "fit: rank ", comm.rank(), " holds ", data_in.n_p(), " points, its shard says ", par.shard.size(),
+              " of ", par.shard.total);
+  int64_t m_all = 0;
+  const PreparedObservations data = training_layout(data_in, comm, &m_all);
   auto gen = at::detail::createCPUGenerator(options.seed());
   const double table_scale = std::max(1e-6, model->svbrdf().ndf().detach().mean().item<double>());
   CheckpointMeta meta;
   meta.basis_lr = options.lr_basis() * table_scale;
   auto optimiser = make_optimiser(model, options, meta.basis_lr);
   meta.fingerprint = full_fingerprint(model, data, options);
+  if (comm.distributed() && par.data_hash.empty()) {
+    // Without a hash of all the data, the shards' hashes in rank order (a resumed run then needs the same ranks).
+    auto hashes = comm.all_gather_rows(torch::full({1}, hash_prefix(meta.fingerprint["data"]), torch::kInt64));
+    meta.fingerprint["data"] = hash_tensors({hashes});
+  }
+  comm.check_same(hash_prefix(fingerprint_hash(meta.fingerprint)), "the fit's fingerprint (options and data)");
+  check_ranks_agree(model, comm, "at the start");
   FitResult result;
   if (options.resume() && std::ifstream(options.checkpoint()).good())
     resume_run(options, model, *optimiser, gen, meta, result);
 
-  const auto start = std::chrono::steady_clock::now();
-  const double seconds_before = meta.seconds;
-  auto elapsed = [&] {
-    return seconds_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  };
+  RunClock clock(meta.seconds, comm.distributed());
+  StepContext step{model, *optimiser, gen, options, clock, m_all};
+  auto elapsed = [&] { return clock.elapsed(); };
   double last_checkpoint_time = elapsed();
   auto write_checkpoint = [&] {
     if (options.checkpoint().empty()) return;
     meta.seconds = elapsed();
-    save_checkpoint(options.checkpoint(), model, *optimiser, gen, meta);
+    if (comm.is_root()) save_checkpoint(options.checkpoint(), model, *optimiser, gen, meta);
     last_checkpoint_time = meta.seconds;
   };
 
@@ -230,7 +377,7 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
     write_checkpoint();
     std::ostringstream m;
     m << "fit: stopped by " << stop_reason_name() << " in epoch " << epoch;
-    if (meta.cursor.active()) m << " after " << meta.cursor.next << " of " << data.n_p() << " points";
+    if (meta.cursor.active()) m << " after " << meta.cursor.next << " of " << meta.cursor.order.numel() << " points";
     if (options.checkpoint().empty())
       m << "; no checkpoint was asked for, so the run cannot be resumed";
     else
@@ -238,7 +385,7 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
     throw Interrupted(m.str(), stop_signal());
   };
   for (int64_t epoch = meta.epoch + 1; epoch <= options.epochs(); ++epoch) {
-    if (stop_requested()) stop(epoch);
+    if (clock.stop()) stop(epoch);
     if (out_of_time()) {
       result.stop_reason = "seconds";
       break;
@@ -249,13 +396,14 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
     // forward over all points; the final metrics are evaluated separately).
     current_epoch = epoch;
     EpochEnd end = EpochEnd::Completed;
-    log.loss = train_epoch(model, data, options, *optimiser, gen, out_of_time, set_rates, meta.cursor, &end);
+    log.loss = train_epoch(step, data, set_rates, meta.cursor, &end);
     if (end == EpochEnd::StopRequest) stop(epoch);
     const bool completed = end == EpochEnd::Completed;
     TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
                 "; the last checkpoint (if any) is left as it was");
     log.psnr_db = psnr_from_mse(log.loss);
     log.seconds = elapsed();
+    check_ranks_agree(model, comm, "after epoch " + std::to_string(epoch));
     result.history.push_back(log);
     meta.epoch = epoch;
     meta.loss_history.push_back(log.loss);
@@ -275,8 +423,8 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
   }
   write_checkpoint();
   result.epochs = meta.epoch;
-  result.seconds = elapsed();
-  result.loss = evaluate_mse(model, data);
+  result.seconds = clock.local_elapsed();
+  result.loss = evaluate_mse(model, data, 4096, comm);
   result.psnr_db = psnr_from_mse(result.loss);
   return result;
 }

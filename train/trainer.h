@@ -4,6 +4,7 @@
 // plateau; checkpoints with exact resume. Deterministic under a seed and a thread count.
 #include <den/modules/den.h>
 #include <den/train/checkpoint.h>
+#include <den/train/distributed/data_parallel.h>
 
 #include <functional>
 #include <vector>
@@ -53,6 +54,11 @@ struct TrainerOptions {
   TORCH_ARG(bool, resume) = false;
   /// What a resumed run must match; the trainer adds its own options and a hash of the data.
   TORCH_ARG(Fingerprint, fingerprint) = Fingerprint();
+  /// A data-parallel fit (train/distributed/data_parallel.h): `data` is this rank's shard of the points, the
+  /// batches are drawn over all of them, and the losses and gradients are summed over the ranks, so that every
+  /// rank steps to the same model; only rank 0 writes the checkpoint, and every rank reads it to resume (any
+  /// world size). Not part of the fingerprint. Default: one process.
+  TORCH_ARG(DataParallel, parallel) = DataParallel();
 };
 
 struct EpochLog {
@@ -72,10 +78,16 @@ struct FitResult {
   std::string stop_reason;   ///< "epochs", "seconds" or "plateau"
 };
 
-/// MSE (Eq. 10) of the model over all of `data`, evaluated in batches without gradients.
-double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size = 4096);
+/// The hash of prepared observations a checkpoint's fingerprint holds ("data"): what a resumed run must match.
+std::string hash_observations(const PreparedObservations& data);
 
-/// Train `model` on `data`; `on_epoch` (optional) sees each epoch's log as it ends. A stop request
+/// MSE (Eq. 10) of the model over all of `data`, evaluated in batches without gradients; with a communicator
+/// of several ranks, over every rank's `data` (each its shard), the same value on all of them.
+double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size = 4096,
+                    const Communicator& communicator = Communicator());
+
+/// Train `model` on `data` (in a data-parallel fit, this rank's shard: TrainerOptions::parallel); `on_epoch`
+/// (optional) sees each epoch's log as it ends (every rank sees the same logs). A stop request
 /// (den/util/interrupt.h: SIGINT or SIGTERM once den::install_stop_handlers() is called, or den::request_stop())
 /// ends the run after the batch it is on: the checkpoint, if one is set, is written holding the epoch part-way
 /// (a resumed run finishes it exactly), then den::Interrupted is thrown.

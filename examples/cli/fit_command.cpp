@@ -31,6 +31,7 @@ struct FitArgs {
   bool keep_faulty = kRun.keep_faulty_images();
   std::string model = kRun.auto_terms() ? "auto" : "given", test_split = kRun.test_split();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
+  double dist_timeout = CommunicatorOptions().timeout_seconds();
 };
 int64_t parse_nc(const std::string& text) {
   if (text == "default" || text == "auto") return 0;
@@ -53,6 +54,8 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
   // process at once. The other commands keep the signals' default action.
   install_stop_handlers();
   TORCH_CHECK(!a->resume || !a->out.empty(), "den fit: --resume needs --out (the folder holding the checkpoint)");
+  // Under torchrun (WORLD_SIZE > 1) den fit joins the process group its environment describes.
+  const auto communicator = Communicator::from_process(CommunicatorOptions().timeout_seconds(a->dist_timeout));
   auto trainer = TrainerOptions(kTrain)
                      .epochs(a->epochs)
                      .seconds(a->seconds)
@@ -89,14 +92,17 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .all_images(a->all_images)
                      .trainer(trainer)
                      .resume(a->resume)
-                     .progress(!a->no_progress);
+                     .progress(!a->no_progress)
+                     .communicator(communicator);
   nlohmann::json j;
   if (automatic) {
     TORCH_CHECK(!a->resume, "den fit: --resume does not apply to --nc auto");
+    TORCH_CHECK(!communicator.distributed(), "den fit: --nc auto runs in one process (not under torchrun)");
     j = sweep_nc(options, NcSweepOptions().tolerance(a->nc_tolerance)).chosen_metrics;
   } else {
     j = run_fit(options);
   }
+  if (!communicator.is_root()) return;  // rank 0 prints the metrics of the data-parallel fit
   j.erase("trace");
   j.erase("per_image");  // in metrics.json: one entry per image is too long for a line
   std::cout << (a->json ? j.dump() : j.dump(2)) << std::endl;
@@ -170,6 +176,9 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--checkpoint-epochs", a->checkpoint_epochs, "checkpoint every N epochs (0: not by count)");
   cmd->add_option("--checkpoint-seconds", a->checkpoint_seconds, "checkpoint every S seconds (0: not by time)");
   cmd->add_flag("--resume", a->resume, "continue from the checkpoint in --out");
+  cmd->add_option("--dist-timeout", a->dist_timeout,
+                  "under torchrun: seconds a rank waits for the others before the fit fails (a dead or hung rank)")
+      ->check(CLI::PositiveNumber);
   cmd->add_flag("--json", a->json, "print the metrics as one JSON line");
   cmd->add_flag("--no-progress", a->no_progress, "no progress output");
   cmd->callback([a, &global] { run_fit_command(*a, global); });

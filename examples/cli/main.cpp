@@ -7,12 +7,17 @@
 
 #include <torch/torch.h>
 
+#include <cstdlib>
 #include <iostream>
 #include <thread>
 
 namespace den::cli {
 void apply_threads(const GlobalOptions& global) {
-  const int n = global.threads > 0 ? global.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  // Default: all cores, shared among the ranks torchrun starts on this machine (LOCAL_WORLD_SIZE).
+  const char* local = std::getenv("LOCAL_WORLD_SIZE");
+  const int ranks_here = local && std::atoi(local) > 0 ? std::atoi(local) : 1;
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int n = global.threads > 0 ? global.threads : std::max(1, cores / ranks_here);
   at::set_num_threads(n);
 }
 }  // namespace den::cli

@@ -112,24 +112,50 @@ struct Fitted {
   nlohmann::json run;  // how the fit went
 };
 
+/// What a rank of a data-parallel fit trains on: its shard of the training points (all of them in one process),
+/// with the hash of all of them, so that a run resumes under any world size.
+struct TrainingShard {
+  DataParallel parallel;
+  PreparedObservations own;  // this rank's points (a data-parallel fit only)
+  const PreparedObservations& data(const CaptureSplit& s) const { return parallel.distributed() ? own : s.prep_train; }
+};
+
+TrainingShard training_shard(const RunOptions& o, const CaptureSplit& split) {
+  TrainingShard t;
+  t.parallel.communicator = o.communicator();
+  t.parallel.data_hash = hash_observations(split.prep_train);
+  const auto& comm = o.communicator();
+  if (comm.distributed()) {
+    t.parallel.shard = PointShard::of(split.prep_train.n_p(), comm.rank(), comm.world_size());
+    t.own = split.prep_train.select(t.parallel.shard.indices());
+  }
+  return t;
+}
+
 Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& out) {
   const auto& split = pc.split;
+  const auto& comm = o.communicator();
+  const auto shard = training_shard(o, split);
+  const auto& train = shard.data(split);
   Fitted f;
   PhaseClock clock(f.run["timings"]);
   auto model = make_model(o.n_c(), pc.capture, o.trainer().seed(), o.exact_shadowing(), o.dtype());
-  auto init = initialise_basis(split.prep_train, o.n_c(), pc.capture.f0,
-                               InitOptions().method(o.init()).seed(o.trainer().seed()));
+  auto init = initialise_basis(train, o.n_c(), pc.capture.f0,
+                               InitOptions().method(o.init()).seed(o.trainer().seed()).parallel(shard.parallel));
   model->set_basis(init.B);
   const double eval_start = clock.total();
-  f.run["psnr_init_db"] = psnr_from_mse(evaluate_mse(model, split.prep_train));
-  const double pass_s = clock.total() - eval_start;  // a full forward pass
+  f.run["psnr_init_db"] = psnr_from_mse(evaluate_mse(model, train, 4096, comm));
+  // The ranks' budgets agree: each takes the slowest rank's start and pass.
+  auto times = torch::tensor({clock.total(), clock.total() - eval_start}, torch::kFloat64);  // init, a full pass
+  comm.max(times);
+  const double init_s = times[0].item<double>(), pass_s = times[1].item<double>();
   clock.mark("init");
-  const double init_s = clock.total();
   auto trainer = o.trainer();
   // The budget covers the whole fit, as the baselines' do: training gets what the start leaves of it, less
   // three full passes: the trainer's closing evaluation (measured on pot1 at up to twice the pass above, its
   // memory no longer warm) and the final encoding (less than one).
   if (trainer.seconds() > 0) trainer.seconds(std::max(1e-3, trainer.seconds() - init_s - 3 * pass_s));
+  trainer.parallel(shard.parallel);
   if (!out.empty()) {
     trainer.checkpoint((out / "checkpoint.pt").string()).resume(o.resume());
     auto fp = trainer.fingerprint();
@@ -141,23 +167,30 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
     trainer.fingerprint(fp);
   }
   Progress progress(trainer.epochs(), o.progress() ? -1 : 0);
-  auto r = fit(model, split.prep_train, trainer, [&](const EpochLog& l) { progress.update(l); });
+  auto r = fit(model, train, trainer, [&](const EpochLog& l) {
+    if (comm.is_root()) progress.update(l);  // one log for the ranks of a data-parallel fit
+  });
   progress.finish();
   clock.mark("train");
-  f.fit = den_result(o.method(), model, split);
-  clock.mark("encode");
-  // The curve's clock is the fit's, from its start (the k-means start included), as the baselines' is.
-  for (const auto& l : r.history) f.fit->trace.push_back({init_s + l.seconds, l.loss});
   f.run["epochs"] = r.epochs;
-  f.run["seconds"] = clock.total();
   f.run["train_seconds"] = r.seconds;
   f.run["stop_reason"] = r.stop_reason;
   f.run["resumed_from"] = r.resumed_from;
   f.run["light_holdout"] = o.trainer().light_holdout();
+  f.run["world_size"] = comm.world_size();
+  if (!comm.is_root()) return f;  // rank 0 encodes every point, evaluates and writes
+  f.fit = den_result(o.method(), model, split);
+  clock.mark("encode");
+  // The curve's clock is the fit's, from its start (the k-means start included), as the baselines' is.
+  for (const auto& l : r.history) f.fit->trace.push_back({init_s + l.seconds, l.loss});
+  f.run["seconds"] = clock.total();
   return f;
 }
 
 Fitted fit_baseline(const RunOptions& o, const PreparedCapture& pc) {
+  TORCH_CHECK(!o.communicator().distributed(), "den fit --method ", o.method(), ": a data-parallel run (",
+              o.communicator().world_size(), " ranks) fits den or rden; run ", o.method(),
+              " in one process (without torchrun)");
   TORCH_CHECK(!o.resume(), "den fit: --resume applies to den and rden; ", o.method(), " refits in one go");
   auto bo = BaselineOptions()
                 .n_c(o.n_c())
@@ -320,16 +353,17 @@ PreparedCapture prepare_capture(Capture loaded, const RunOptions& o) {
 }
 
 namespace {
-/// The output folder claimed for this process (den/io/folder_lock.h); nothing to claim without one.
-FolderLock claim_output(const std::string& out) {
-  return out.empty() ? FolderLock() : FolderLock::acquire(out, "den fit");
+/// The output folder claimed for this process (den/io/folder_lock.h); nothing to claim without one, nor on the
+/// ranks but 0 of a data-parallel fit (they never write there).
+FolderLock claim_output(const RunOptions& o) {
+  return o.out().empty() || !o.communicator().is_root() ? FolderLock() : FolderLock::acquire(o.out(), "den fit");
 }
 }  // namespace
 
 nlohmann::json run_fit(const RunOptions& options) {
   TORCH_CHECK(std::find(fit_methods().begin(), fit_methods().end(), options.method()) != fit_methods().end(),
               "den fit: unknown method '", options.method(), "'; expected den, rden, io, dsc or acls");
-  const auto lock = claim_output(options.out());  // before the capture loads: a second run refuses at once
+  const auto lock = claim_output(options);  // before the capture loads: a second run refuses at once
   return run_fit(options, load_prepared_capture(options));
 }
 
@@ -339,8 +373,12 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
     chosen.n_c(options.n_c() > 0 ? options.n_c() : pc.options.n_c()).brdf(pc.capture.brdf).visibility(pc.options.visibility());
   const auto o = resolved(chosen, pc.capture);
   const fs::path out = o.out();
-  const auto lock = claim_output(o.out());
+  const auto lock = claim_output(o);
   auto f = is_den(o.method()) ? fit_den(o, pc, out) : fit_baseline(o, pc);
+  if (!f.fit) {  // a rank but 0 of a data-parallel fit: rank 0 reports
+    f.run["rank"] = o.communicator().rank();
+    return f.run;
+  }
   auto timings = pc.report.value("timings", nlohmann::json::object());
   timings.update(f.run["timings"]);
   PhaseClock clock(timings);
@@ -350,6 +388,7 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
   if (stop_requested()) j["stopped_by"] = stop_reason_name();  // a baseline ended early at the request
   describe(j, pc.capture, pc.split, o.method(), o.n_c());
   j["threads"] = at::get_num_threads();
+  j["world_size"] = o.communicator().world_size();
   j["openmp_wait"] = openmp_wait();
   j["seed"] = o.trainer().seed();
   j["dtype"] = dtype_name(o.dtype());

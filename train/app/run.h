@@ -58,6 +58,10 @@ struct RunOptions {
   TORCH_ARG(bool, all_images) = false;
   TORCH_ARG(bool, resume) = false;
   TORCH_ARG(bool, progress) = true;
+  /// A data-parallel fit (train/distributed/communicator.h; den fit joins one under torchrun): every rank loads
+  /// and prepares the capture, trains DEN on its shard of the points, and rank 0 alone claims the output folder,
+  /// writes the checkpoints and outputs and computes the metrics over all points. Default: one process.
+  TORCH_ARG(Communicator, communicator) = Communicator();
 };
 
 /// The methods run_fit knows.
