@@ -4,6 +4,8 @@
 // leaves either the previous checkpoint or the new one, never a half-written file.
 #include <den/modules/den.h>
 
+#include <den/util/hash.h>
+
 #include <map>
 #include <string>
 #include <vector>
@@ -14,8 +16,6 @@ namespace den {
 /// optimisation (n_c, n_s, learning rates, batch size, seed, ...), as strings.
 using Fingerprint = std::map<std::string, std::string>;
 
-/// A hash of the observation tensors' bytes and shapes (FNV-1a, 64 bit, as hex).
-std::string hash_tensors(const std::vector<torch::Tensor>& tensors);
 
 /// An epoch that a stop request (den/util/interrupt.h) ended part-way: its order of the points, where the next
 /// batch starts and the loss sums so far, so that a resumed run finishes that epoch exactly as an uninterrupted

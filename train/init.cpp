@@ -5,6 +5,7 @@
 #include <ATen/Parallel.h>
 
 #include <algorithm>
+#include <functional>
 #include <cmath>
 #include <vector>
 
@@ -152,20 +153,38 @@ std::pair<torch::Tensor, torch::Tensor> specular_samples(const PreparedObservati
 }
 }  // namespace
 
-InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, double f0,
-                            const InitOptions& options) {
+namespace {
+/// Points per range when a source is read in ranges (an observation file): 16 Ki points (about 150 MB of
+/// rows at 100 images), what bounds the start's memory.
+constexpr int64_t kInitRange = int64_t{1} << 14;
+
+/// `f(part)` over the source's points: all at once in memory, else range by range.
+void for_each_range(const ObservationSource& source, const std::function<void(const PreparedObservations&, int64_t)>& f) {
+  if (const auto* all = source.in_memory()) return f(*all, 0);
+  for (int64_t s = 0; s < source.n_p(); s += kInitRange) f(source.range(s, std::min(source.n_p(), s + kInitRange)), s);
+}
+}  // namespace
+
+InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, double f0, const InitOptions& options) {
+  return initialise_basis(InMemoryObservations(prep), n_c, f0, options);
+}
+
+InitResult initialise_basis(const ObservationSource& source, int64_t n_c, double f0, const InitOptions& options) {
   TORCH_CHECK(n_c >= 1, "initialise_basis: n_c must be >= 1, got ", n_c);
-  const auto& bo = prep.terms.options;
-  const int64_t n_s = bo.n_s(), n_p = prep.n_p(), C = prep.channels();
-  const auto dtype = prep.target.scalar_type();
+  const auto& bo = source.options();
+  const int64_t n_s = bo.n_s(), n_p = source.n_p(), C = source.channels();
+  const auto dtype = source.dtype();
   auto gen = at::detail::createCPUGenerator(options.seed());
   InitResult r;
-  auto valid = (prep.dm_weight > 0);                              // observations with a meaningful rho~
   const auto& par = options.parallel();
   const auto& comm = par.communicator;
-  // Diffuse: a low quantile of each point's valid reflectance; in a data-parallel fit, every rank's points.
-  auto diffuse = comm.all_gather_rows(
-      (low_quantile(prep.rho_obs, valid, options.diffuse_quantile()) * M_PI).clamp_min(0.0));  // k_d = pi rho_d
+  // Diffuse: a low quantile of each point's valid reflectance (valid: a meaningful rho~); in a data-parallel
+  // fit, every rank's points.
+  std::vector<torch::Tensor> parts;
+  for_each_range(source, [&](const PreparedObservations& p, int64_t) {
+    parts.push_back((low_quantile(p.rho_obs, p.dm_weight > 0, options.diffuse_quantile()) * M_PI).clamp_min(0.0));
+  });
+  auto diffuse = comm.all_gather_rows(parts.size() == 1 ? parts[0] : torch::cat(parts));  // k_d = pi rho_d
   const int64_t n_all = diffuse.size(0);
   // k-means means are pulled by outliers (a point whose every observation is an artefact: seen only where a
   // bilinear sample mixes in a highlight or a lit neighbour); cap each channel at the points' 99.5th percentile.
@@ -191,9 +210,12 @@ InitResult initialise_basis(const PreparedObservations& prep, int64_t n_c, doubl
   B[n_s].copy_(km.second.clamp_min(0.0));
 
   // Specular samples with S = 1: D = 4 (i.n)(o.n) (rho~ - k_d / pi) / F, binned by the NDF lookup.
-  auto [num, den] = specular_samples(prep, r.labels, km.second, f0, options.min_cosine());
-  num = num.contiguous();
-  den = den.contiguous();
+  auto num = torch::zeros({n_c * n_s, C}, torch::kFloat64), den = torch::zeros({n_c * n_s}, torch::kFloat64);
+  for_each_range(source, [&](const PreparedObservations& p, int64_t first) {
+    auto [n, d] = specular_samples(p, r.labels.narrow(0, first, p.n_p()), km.second, f0, options.min_cosine());
+    num += n;
+    den += d;
+  });
   comm.sum(num);  // the sums of all ranks' points
   comm.sum(den);
   auto table = (num / den.clamp_min(1e-12).unsqueeze(1)).view({n_c, n_s, C});

@@ -1,6 +1,7 @@
 #pragma once
 // Initialisation of B* (paper Sec. 4.3, DESIGN.md 5): a per-point diffuse estimate, k-means++ on it in RGB, and
 // per cluster an initial NDF table from the cluster's specular residuals with S = 1, excluding grazing samples.
+#include <den/data/observation_source.h>
 #include <den/data/observations.h>
 #include <den/train/distributed/data_parallel.h>
 
@@ -34,6 +35,9 @@ struct InitResult {
 /// the model's Schlick F0, divided out of the initial tables.
 InitResult initialise_basis(const PreparedObservations& prepared, int64_t n_c, double f0,
                             const InitOptions& options);
+/// The same from any source (an observation file), read in ranges of 16 Ki points: the specular sums are then
+/// formed range by range (float64; the same to rounding).
+InitResult initialise_basis(const ObservationSource& source, int64_t n_c, double f0, const InitOptions& options);
 
 /// k-means++ seeding then Lloyd iterations on x [n, d]; deterministic under the generator; a cluster that
 /// empties is re-seeded at the point farthest from its centre. Returns labels [n] and centres [k, d].

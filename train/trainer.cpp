@@ -17,9 +17,9 @@ std::string str(double v) {
   return os.str();
 }
 
-Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data, const TrainerOptions& o) {
+Fingerprint full_fingerprint(const Den& model, const ObservationSource& data, const TrainerOptions& o) {
   Fingerprint f = o.fingerprint();
-  f["data"] = !o.parallel().data_hash.empty() ? o.parallel().data_hash : hash_observations(data);
+  f["data"] = !o.parallel().data_hash.empty() ? o.parallel().data_hash : data.hash();
   const auto& m = model->options;
   f["n_c"] = std::to_string(m.n_c());
   f["channels"] = std::to_string(m.channels());
@@ -44,19 +44,20 @@ Fingerprint full_fingerprint(const Den& model, const PreparedObservations& data,
 }
 }  // namespace
 
-std::string hash_observations(const PreparedObservations& data) {
-  return hash_tensors({data.target, data.radiance, data.rho_obs, data.dm_weight, data.mask, data.terms.h.index,
-                       data.terms.h.weight});
-}
+std::string hash_observations(const PreparedObservations& data) { return InMemoryObservations(data).hash(); }
 
 double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size,
+                    const Communicator& communicator) {
+  return evaluate_mse(model, InMemoryObservations(data), batch_size, communicator);
+}
+
+double evaluate_mse(Den& model, const ObservationSource& data, int64_t batch_size,
                     const Communicator& communicator) {
   torch::NoGradGuard no_grad;
   double sse = 0;
   const int64_t n_p = data.n_p();
   for (int64_t start = 0; start < n_p; start += batch_size) {
-    auto idx = torch::arange(start, std::min(n_p, start + batch_size), torch::kInt64);
-    auto batch = data.select(idx);
+    auto batch = data.range(start, std::min(n_p, start + batch_size));
     sse += squared_error(model->forward(batch).rendered, batch).sse.item<double>();
   }
   double n_values = static_cast<double>(data.n_values());
@@ -147,6 +148,8 @@ struct StepContext {
   const TrainerOptions& options;
   RunClock& clock;
   int64_t m_all = 0;
+  int64_t steps = 0;              ///< optimiser steps taken
+  double allreduce_seconds = 0;  ///< time in reduce_step
 };
 
 /// The smoothness prior's gradient added to the gradients in place (TrainerOptions::smoothness).
@@ -175,6 +178,7 @@ SquaredError train_batch(StepContext& c, const PreparedObservations& batch) {
   c.optimiser.zero_grad();
   objective.backward();
   c.optimiser.step();
+  ++c.steps;
   c.model->project();  // D >= 0, k_d >= 0, and DM's copy of B* refreshed
   error.sse = loss.detach();  // from here on: the batch's MSE, as logged
   return error;
@@ -185,14 +189,14 @@ SquaredError train_batch(StepContext& c, const PreparedObservations& batch) {
 /// points, and back-propagates its sum of squared errors; one all-reduce then sums the gradients, the errors and
 /// their counts, the ranks' stop requests and clocks, and every rank divides by the batch's count and takes the
 /// same Adam step. The pattern is drawn for every batch, an all-masked one included (no rank can tell).
-SquaredError train_batch_parallel(StepContext& c, const PreparedObservations& data, const torch::Tensor& rows) {
+SquaredError train_batch_parallel(StepContext& c, const ObservationSource& data, const torch::Tensor& rows) {
   const auto& par = c.options.parallel();
   const auto& shard = par.shard;
   auto inside = ((rows >= shard.begin) & (rows < shard.end)).nonzero().squeeze(1);
-  auto batch = data.select(rows.index_select(0, inside) - shard.begin);
+  auto batch = data.rows(rows.index_select(0, inside) - shard.begin);
   torch::Tensor hidden;
   if (c.options.light_holdout() > 0)
-    hidden = (torch::rand({rows.numel(), c.m_all}, c.gen, data.target.options()) < c.options.light_holdout())
+    hidden = (torch::rand({rows.numel(), c.m_all}, c.gen, torch::dtype(data.dtype())) < c.options.light_holdout())
                  .index_select(0, inside)
                  .narrow(1, 0, batch.m());
   c.optimiser.zero_grad();
@@ -211,8 +215,10 @@ SquaredError train_batch_parallel(StepContext& c, const PreparedObservations& da
   for (auto& group : c.optimiser.param_groups())
     for (auto& p : group.params()) params.push_back(p);
   const double sse = local.n_values > 0 ? local.sse.item<double>() : 0.0;
+  const auto t0 = std::chrono::steady_clock::now();
   auto sums = reduce_step(par.communicator, params,
                           {sse, static_cast<double>(local.n_values), stop_requested() ? 1.0 : 0.0, c.clock.local_elapsed()});
+  c.allreduce_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const int64_t world = par.communicator.world_size();
   c.clock.agree(sums[3] / world, sums[2] > 0);
   SquaredError error;
@@ -221,6 +227,7 @@ SquaredError train_batch_parallel(StepContext& c, const PreparedObservations& da
   for (auto& p : params) p.mutable_grad().div_(sums[1]);  // d(sse / n) over all ranks' points
   add_prior(c);
   c.optimiser.step();
+  ++c.steps;
   c.model->project();
   error.sse = torch::tensor(sums[0] / sums[1], torch::kFloat64);
   return error;
@@ -234,7 +241,7 @@ enum class EpochEnd { Completed, Budget, StopRequest };
 /// EpochEnd::Budget) and a stop request suspends it (EpochEnd::StopRequest: `cursor` then holds what resumes
 /// it exactly); otherwise the pass completes and `cursor` is cleared. In a data-parallel fit the order is of all
 /// ranks' points (the same on every rank) and each rank trains on its part of each batch.
-double train_epoch(StepContext& c, const PreparedObservations& data, const std::function<void(double)>& set_rates,
+double train_epoch(StepContext& c, const ObservationSource& data, const std::function<void(double)>& set_rates,
                    EpochCursor& cursor, EpochEnd* end) {
   *end = EpochEnd::Completed;
   const auto& options = c.options;
@@ -247,7 +254,7 @@ double train_epoch(StepContext& c, const PreparedObservations& data, const std::
   for (int64_t s = cursor.next; s < n_p; s += options.batch_size()) {
     set_rates(static_cast<double>(s) / static_cast<double>(n_p));
     auto rows = cursor.order.narrow(0, s, std::min(options.batch_size(), n_p - s));
-    auto e = parallel ? train_batch_parallel(c, data, rows) : train_batch(c, data.select(rows));
+    auto e = parallel ? train_batch_parallel(c, data, rows) : train_batch(c, data.rows(rows));
     cursor.next = s + options.batch_size();
     if (e.n_values == 0 && !parallel) continue;
     if (e.n_values > 0) {
@@ -280,14 +287,12 @@ namespace {
 /// A multi-view capture sees each point in a fraction of the images: train on each point's valid observations
 /// only when that drops at least a quarter of the columns (the sums, and so the fit, are the same; DiLiGenT's
 /// directional rigs keep their layout). In a data-parallel fit the ranks decide together, on the largest count of
-/// any rank's points; `m_all` is the width of that layout over all ranks.
-PreparedObservations training_layout(const PreparedObservations& data, const Communicator& comm, int64_t* m_all) {
+/// any rank's points.
+PreparedObservations training_layout(const PreparedObservations& data, const Communicator& comm) {
   auto kept = torch::full({1}, data.n_p() > 0 ? data.mask.sum(1).max().item<int64_t>() : 0, torch::kInt64);
   comm.max(kept);
   const int64_t m_kept = kept.item<int64_t>();
-  const bool compact = 4 * m_kept <= 3 * data.m();
-  *m_all = compact ? m_kept : data.m();
-  return compact ? data.compacted() : data;
+  return 4 * m_kept <= 3 * data.m() ? data.compacted() : data;
 }
 
 /// A data-parallel fit: the ranks hold the same data hash and options, and they still hold the same model
@@ -320,14 +325,22 @@ std::string fingerprint_hash(const Fingerprint& f) {
 
 FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOptions& options,
               const std::function<void(const EpochLog&)>& on_epoch) {
+  const PreparedObservations data = training_layout(data_in, options.parallel().communicator);
+  return fit(model, InMemoryObservations(data), options, on_epoch);
+}
+
+FitResult fit(Den& model, const ObservationSource& data, const TrainerOptions& options,
+              const std::function<void(const EpochLog&)>& on_epoch) {
   check_options(options);
   const auto& par = options.parallel();
   const auto& comm = par.communicator;
-  TORCH_CHECK(!par.distributed() || (par.shard.total > 0 && par.shard.size() == data_in.n_p()),
-              "fit: rank ", comm.rank(), " holds ", data_in.n_p(), " points, its shard says ", par.shard.size(),
+  TORCH_CHECK(!par.distributed() || (par.shard.total > 0 && par.shard.size() == data.n_p()),
+              "fit: rank ", comm.rank(), " holds ", data.n_p(), " points, its shard says ", par.shard.size(),
               " of ", par.shard.total);
-  int64_t m_all = 0;
-  const PreparedObservations data = training_layout(data_in, comm, &m_all);
+  // The hold-out pattern's width: the widest rank's layout (each rank's columns are a prefix of it).
+  auto width = torch::full({1}, data.m(), torch::kInt64);
+  comm.max(width);
+  const int64_t m_all = width.item<int64_t>();
   auto gen = at::detail::createCPUGenerator(options.seed());
   const double table_scale = std::max(1e-6, model->svbrdf().ndf().detach().mean().item<double>());
   CheckpointMeta meta;
@@ -424,6 +437,8 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
   write_checkpoint();
   result.epochs = meta.epoch;
   result.seconds = clock.local_elapsed();
+  result.steps = step.steps;
+  result.allreduce_seconds = step.allreduce_seconds;
   result.loss = evaluate_mse(model, data, 4096, comm);
   result.psnr_db = psnr_from_mse(result.loss);
   return result;

@@ -2,6 +2,7 @@
 // Training the DEN (paper Sec. 4, DESIGN.md 5): Adam over mini-batches of points, DM's copy of B* refreshed from
 // RP after every batch, D >= 0 and k_d >= 0 projected after every step; stopping by epochs, a time budget or a
 // plateau; checkpoints with exact resume. Deterministic under a seed and a thread count.
+#include <den/data/observation_source.h>
 #include <den/modules/den.h>
 #include <den/train/checkpoint.h>
 #include <den/train/distributed/data_parallel.h>
@@ -76,6 +77,10 @@ struct FitResult {
   int64_t epochs = 0;
   int64_t resumed_from = 0;  ///< epoch the run was resumed at (0: a fresh run)
   std::string stop_reason;   ///< "epochs", "seconds" or "plateau"
+  int64_t steps = 0;         ///< optimiser steps this run took (a resumed run: since the resume)
+  /// A data-parallel fit: seconds this rank spent in the steps' all-reduces, waiting for the slowest rank
+  /// included (0 in one process).
+  double allreduce_seconds = 0;
 };
 
 /// The hash of prepared observations a checkpoint's fingerprint holds ("data"): what a resumed run must match.
@@ -85,6 +90,9 @@ std::string hash_observations(const PreparedObservations& data);
 /// of several ranks, over every rank's `data` (each its shard), the same value on all of them.
 double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size = 4096,
                     const Communicator& communicator = Communicator());
+/// The same over any source (e.g. an observation file: den/data/observation_file.h), read batch by batch.
+double evaluate_mse(Den& model, const ObservationSource& data, int64_t batch_size = 4096,
+                    const Communicator& communicator = Communicator());
 
 /// Train `model` on `data` (in a data-parallel fit, this rank's shard: TrainerOptions::parallel); `on_epoch`
 /// (optional) sees each epoch's log as it ends (every rank sees the same logs). A stop request
@@ -92,6 +100,11 @@ double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_
 /// ends the run after the batch it is on: the checkpoint, if one is set, is written holding the epoch part-way
 /// (a resumed run finishes it exactly), then den::Interrupted is thrown.
 FitResult fit(Den& model, const PreparedObservations& data, const TrainerOptions& options,
+              const std::function<void(const EpochLog&)>& on_epoch = {});
+
+/// The same from any source, read batch by batch: an observation file (den/data/observation_file.h) keeps the
+/// fit's resident memory near one batch's rows. The source is trained in its own layout (no compaction).
+FitResult fit(Den& model, const ObservationSource& data, const TrainerOptions& options,
               const std::function<void(const EpochLog&)>& on_epoch = {});
 
 }  // namespace den

@@ -327,6 +327,7 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   add_shadows_bench(*bench, global);
   add_frontier_bench(*bench, global);
   add_epoch_bench(*bench, global);
+  add_scale_bench(*bench, global);
 }
 
 }  // namespace den::cli

@@ -27,6 +27,7 @@ void add_relight_bench(CLI::App& bench, const GlobalOptions& global);
 void add_shadows_bench(CLI::App& bench, const GlobalOptions& global);
 void add_frontier_bench(CLI::App& bench, const GlobalOptions& global);
 void add_epoch_bench(CLI::App& bench, const GlobalOptions& global);
+void add_scale_bench(CLI::App& bench, const GlobalOptions& global);
 
 /// Apply --threads (at::set_num_threads; LibTorch here starts at 1 thread unless told).
 void apply_threads(const GlobalOptions& global);

@@ -178,6 +178,8 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   f.run["resumed_from"] = r.resumed_from;
   f.run["light_holdout"] = o.trainer().light_holdout();
   f.run["world_size"] = comm.world_size();
+  f.run["steps"] = r.steps;
+  if (comm.distributed()) f.run["allreduce_seconds"] = r.allreduce_seconds;  // rank 0's
   if (!comm.is_root()) return f;  // rank 0 encodes every point, evaluates and writes
   f.fit = den_result(o.method(), model, split);
   clock.mark("encode");
