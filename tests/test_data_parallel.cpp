@@ -8,6 +8,8 @@
 
 #include <den/data/synthetic.h>
 #include <den/train/app/run.h>
+#include <den/train/baselines/acls.h>
+#include <den/train/baselines/io.h>
 #include <den/train/distributed/communicator.h>
 #include <den/train/init.h>
 #include <den/train/trainer.h>
@@ -243,6 +245,60 @@ TEST_F(DataParallel, ThreeRanksStepTogetherThroughBatchesWithoutTheirPoints) {
 }
 }  // namespace
 
+TEST_F(DataParallel, AclsOnTwoRanksSolvesTheTablesOfOneProcess) {
+  at::set_num_threads(1);
+  const auto& p = problem();
+  auto options = den::BaselineOptions().n_c(3).seed(2).max_iterations(4).tolerance(0);
+  const auto tables = den::AclsOptions().n_theta_h(12).n_theta_d(6);  // small tables: a quick test
+  auto one = den::fit_acls(p.data, options, tables);
+  auto ranks = on_ranks(2, [&](const den::Communicator& c) {
+    den::DataParallel par;
+    par.communicator = c;
+    par.shard = den::PointShard::of(p.data.n_p(), c.rank(), c.world_size());
+    auto o = options;
+    auto fit = den::fit_acls(p.data.select(par.shard.indices()), o.parallel(par), tables);
+    return std::make_tuple(fit->weights(), fit->state().at("tables"), fit->trace.back().mse, fit->iterations);
+  });
+  const auto& [w0, tables0, mse0, it0] = ranks[0];
+  const auto& [w1, tables1, mse1, it1] = ranks[1];
+  EXPECT_TRUE(torch::equal(tables0, tables1));  // every rank solves the same normal equations
+  EXPECT_TRUE(torch::equal(w0, w1));            // and holds every point's weights
+  EXPECT_EQ(it0, 4);
+  EXPECT_EQ(it1, 4);
+  // Against one process: the normal equations' sums grouped by rank (float64 rounding), then the same solves.
+  // Measured: tables 1.4e-14, weights 3.5e-14 of their largest values, the loss 1e-14 relative; bound 1e-9.
+  EXPECT_EQ(w0.size(0), p.data.n_p());
+  EXPECT_LT(max_rel(tables0, one->state().at("tables")), 1e-9);
+  EXPECT_LT(max_rel(w0, one->weights()), 1e-9);
+  EXPECT_NEAR(mse0 / one->trace.back().mse, 1.0, 1e-9);
+}
+
+TEST_F(DataParallel, IoOnTwoRanksSolvesTheTablesOfOneProcess) {
+  at::set_num_threads(1);
+  const auto& p = problem();
+  auto options = den::BaselineOptions().n_c(3).seed(2).max_iterations(3).tolerance(0);
+  auto one = den::fit_io(p.data, options);
+  auto ranks = on_ranks(2, [&](const den::Communicator& c) {
+    den::DataParallel par;
+    par.communicator = c;
+    par.shard = den::PointShard::of(p.data.n_p(), c.rank(), c.world_size());
+    auto o = options;
+    auto fit = den::fit_io(p.data.select(par.shard.indices()), o.parallel(par));
+    return std::make_tuple(fit->weights(), fit->state().at("B"), fit->trace.back().mse, fit->iterations);
+  });
+  const auto& [z0, B0, mse0, it0] = ranks[0];
+  const auto& [z1, B1, mse1, it1] = ranks[1];
+  EXPECT_TRUE(torch::equal(B0, B1));
+  EXPECT_TRUE(torch::equal(z0, z1));
+  EXPECT_EQ(it0, one->iterations);
+  EXPECT_EQ(z0.size(0), p.data.n_p());
+  // The normal equations and losses summed by rank (float64 rounding), then the same solves and line searches.
+  // Measured: B* 1.7e-13, z 9.4e-14 of their largest values, the loss 2.5e-13 relative; bound 1e-9.
+  EXPECT_LT(max_rel(B0, one->state().at("B")), 1e-9);
+  EXPECT_LT(max_rel(z0, one->weights()), 1e-9);
+  EXPECT_NEAR(mse0 / one->trace.back().mse, 1.0, 1e-9);
+}
+
 #ifdef DEN_CLI_PATH
 namespace {
 using den::test::Child;
@@ -304,6 +360,33 @@ TEST_F(DataParallel, DenFitOnTwoRanksWritesWhatOneProcessWrites) {
     EXPECT_NEAR(m2.at(k).get<double>(), m1.at(k).get<double>(), 1e-9) << k;
   EXPECT_LT(max_rel(checkpoint_parameters(two), checkpoint_parameters(one)), 1e-12);
   for (const char* f : {"model.json", "basis.csv", "weights.exr"}) EXPECT_TRUE(fs::exists(two / f)) << f;
+}
+
+TEST_F(DataParallel, DenFitIoAndAclsOnTwoRanksWriteWhatOneProcessWrites) {
+  for (const std::string method : {"io", "acls"}) {
+    den::test::TempDir dir("den_dp_" + method);
+    const auto one = dir.path / "one", two = dir.path / "two";
+    auto single = den::test::spawn_child(fit_args(one, 3, {"--method", method}), (dir.path / "one.err").string());
+    ASSERT_TRUE(exited_ok(den::test::wait_child(single, 300))) << single.error_text();
+    auto ranks = spawn_ranks(2, free_port(), fit_args(two, 3, {"--method", method}), dir.path);
+    for (auto& r : ranks) ASSERT_TRUE(exited_ok(den::test::wait_child(r, 300))) << r.error_text();
+    const auto m1 = read_json(one / "metrics.json"), m2 = read_json(two / "metrics.json");
+    EXPECT_EQ(m2.at("world_size"), 2) << method;
+    EXPECT_EQ(m2.at("epochs"), m1.at("epochs")) << method;
+    for (const char* k : {"psnr_db", "psnr_test_db"})
+      EXPECT_NEAR(m2.at(k).get<double>(), m1.at(k).get<double>(), 1e-9) << method << " " << k;
+  }
+}
+
+TEST_F(DataParallel, BaselinesWithoutAReductionRefuseUnderTorchrunNamingTheMethod) {
+  den::test::TempDir dir("den_dp_dsc");
+  auto ranks = spawn_ranks(2, free_port(), fit_args(dir.path / "out", 2, {"--method", "dsc"}), dir.path);
+  for (auto& r : ranks) {
+    const int status = den::test::wait_child(r, 120);
+    ASSERT_NE(status, -1);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0);
+    EXPECT_NE(r.error_text().find("--method dsc: a data-parallel run"), std::string::npos) << r.error_text();
+  }
 }
 
 /// The epoch count of `out`/checkpoint.pt (0: none yet); throws if it is not whole.

@@ -120,10 +120,10 @@ struct TrainingShard {
   const PreparedObservations& data(const CaptureSplit& s) const { return parallel.distributed() ? own : s.prep_train; }
 };
 
-TrainingShard training_shard(const RunOptions& o, const CaptureSplit& split) {
+TrainingShard training_shard(const RunOptions& o, const CaptureSplit& split, bool with_hash = true) {
   TrainingShard t;
   t.parallel.communicator = o.communicator();
-  t.parallel.data_hash = hash_observations(split.prep_train);
+  if (with_hash) t.parallel.data_hash = hash_observations(split.prep_train);  // what a DEN checkpoint resumes by
   const auto& comm = o.communicator();
   if (comm.distributed()) {
     t.parallel.shard = PointShard::of(split.prep_train.n_p(), comm.rank(), comm.world_size());
@@ -190,29 +190,35 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
 }
 
 Fitted fit_baseline(const RunOptions& o, const PreparedCapture& pc) {
-  TORCH_CHECK(!o.communicator().distributed(), "den fit --method ", o.method(), ": a data-parallel run (",
-              o.communicator().world_size(), " ranks) fits den or rden; run ", o.method(),
+  const auto& comm = o.communicator();
+  TORCH_CHECK(!comm.distributed() || o.method() == "acls" || o.method() == "io", "den fit --method ", o.method(),
+              ": a data-parallel run (", comm.world_size(), " ranks) fits den, rden, io or acls; run ", o.method(),
               " in one process (without torchrun)");
   TORCH_CHECK(!o.resume(), "den fit: --resume applies to den and rden; ", o.method(), " refits in one go");
+  const auto shard = training_shard(o, pc.split, /*with_hash=*/false);
   auto bo = BaselineOptions()
                 .n_c(o.n_c())
                 .seed(o.trainer().seed())
                 .seconds(o.trainer().seconds())
                 .max_iterations(o.trainer().epochs())
-                .f0(pc.capture.f0);
+                .f0(pc.capture.f0)
+                .parallel(shard.parallel);
   Fitted f;
   PhaseClock clock(f.run["timings"]);
-  const auto& train = pc.split.prep_train;
-  if (o.method() == "io") f.fit = fit_io(train, bo);
-  else if (o.method() == "dsc") f.fit = fit_dsc(train, bo);
-  else f.fit = fit_acls(train, bo);
+  const auto& train = shard.data(pc.split);
+  std::unique_ptr<FittedSvbrdf> fit;
+  if (o.method() == "io") fit = fit_io(train, bo);
+  else if (o.method() == "dsc") fit = fit_dsc(train, bo);
+  else fit = fit_acls(train, bo);
   clock.mark("train");
   const double seconds = clock.total();
-  if (!f.fit->trace.empty()) f.run["psnr_init_db"] = psnr_from_mse(f.fit->trace.front().mse);
-  f.run["epochs"] = f.fit->iterations;
+  if (!fit->trace.empty()) f.run["psnr_init_db"] = psnr_from_mse(fit->trace.front().mse);
+  f.run["epochs"] = fit->iterations;
   f.run["seconds"] = seconds;
-  f.run["stop_reason"] = f.fit->stop_reason;
+  f.run["stop_reason"] = fit->stop_reason;
   f.run["resumed_from"] = 0;
+  f.run["world_size"] = comm.world_size();
+  if (comm.is_root()) f.fit = std::move(fit);  // every rank holds all points' weights; rank 0 reports
   return f;
 }
 

@@ -36,11 +36,26 @@ torch::Tensor render_data(const Data& d, const torch::Tensor& w, const torch::Te
   return render_bivariate(d.lookup, d.R, w, tables);
 }
 
-// Training MSE: squared error over valid values / (valid observations x C).
-double training_mse(const Data& d, const torch::Tensor& w, const torch::Tensor& tables) {
-  const double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
+// Training MSE: squared error over valid values / (valid observations x C), over every rank's points.
+double training_mse(const Data& d, const torch::Tensor& w, const torch::Tensor& tables, const Communicator& comm) {
+  double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
+  double sse = n_values > 0 ? (render_data(d, w, tables) - d.Y).pow(2).sum().item<double>() : 0.0;
+  if (comm.distributed()) {
+    auto sums = torch::tensor({sse, n_values}, kF64);
+    comm.sum(sums);
+    sse = sums[0].item<double>();
+    n_values = sums[1].item<double>();
+  }
   if (n_values == 0) return 0.0;
-  return (render_data(d, w, tables) - d.Y).pow(2).sum().item<double>() / n_values;
+  return sse / n_values;
+}
+
+// The largest of the ranks' values (one process: `x`).
+double agreed_max(double x, const Communicator& comm) {
+  if (!comm.distributed()) return x;
+  auto t = torch::tensor({x}, kF64);
+  comm.max(t);
+  return t.item<double>();
 }
 
 // w step: per point, min over w >= 0 of sum_{j, k} (y_jk - R_jk sum_c w_c f_ck(j))^2. w0 warm-starts. When the
@@ -94,9 +109,10 @@ torch::Tensor smoothness_matrix(int64_t n_c, int64_t n_h, int64_t n_d) {
 // lookup sits on the table's edge, add up as they should).
 // The chunks are summed in a random order until `budget` has `reserve` seconds left (at least one chunk): the
 // least squares over a random subset of the points when time runs short.
+// In a data-parallel fit every rank sums all of its chunks and the normal equations are summed over the ranks.
 torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Tensor& tables0,
                          const torch::Tensor& S, double smoothness, const Budget& budget, double reserve,
-                         at::Generator& gen) {
+                         at::Generator& gen, const Communicator& comm) {
   const int64_t n_c = tables0.size(0), C = tables0.size(1), n_h = tables0.size(2), n_d = tables0.size(3);
   const int64_t cells = n_h * n_d, K = n_c * cells, Q = 4 * n_c;
   auto H = torch::zeros({C, K * K}, kF64);
@@ -106,7 +122,7 @@ torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Ten
   const auto all = point_chunks(d.Y.size(0), m);
   const auto order = torch::randperm(static_cast<int64_t>(all.size()), gen, torch::kInt64);
   for (int64_t k = 0; k < order.size(0); ++k) {
-    if (k > 0 && budget.spent(reserve)) break;
+    if (k > 0 && !comm.distributed() && budget.spent(reserve)) break;
     const auto [p0, p1] = all[order[k].item<int64_t>()];
     const int64_t np = p1 - p0;
     auto valid = d.M.narrow(0, p0, np).reshape({-1}).nonzero().squeeze(1);
@@ -129,6 +145,8 @@ torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Ten
       g[k].index_add_(0, cols, (u * (rk * y.select(1, k)).unsqueeze(1)).reshape({-1}));
     }
   }
+  comm.sum(H);
+  comm.sum(g);
   auto Hk = H.view({C, K, K});
   // The smoothness weight, relative to the data's mean curvature per unknown so that it is unit-free (and
   // invariant to the w-f scale). A channel without data (mean diagonal 0) gets the plain weight.
@@ -155,8 +173,15 @@ double estimated_pass_seconds(const Data& d, const torch::Tensor& w, const torch
 // The w-f scale: each basis's weights rescaled to mean 1 over the points and its tables by the inverse, so the
 // product (the fit) is unchanged and neither drifts towards 0 or infinity over the alternation. An unused basis
 // (all weights 0) is left as it is.
-void normalise(torch::Tensor& w, torch::Tensor& tables) {
-  auto s = w.mean(0);  // [n_c]
+void normalise(torch::Tensor& w, torch::Tensor& tables, const Communicator& comm) {
+  torch::Tensor s;  // [n_c]: the mean weight of each basis over every rank's points
+  if (comm.distributed()) {
+    auto sums = torch::cat({w.sum(0), torch::full({1}, static_cast<double>(w.size(0)), kF64)});
+    comm.sum(sums);
+    s = sums.narrow(0, 0, w.size(1)) / sums[w.size(1)];
+  } else {
+    s = w.mean(0);
+  }
   auto scale = torch::where(s > 0, s, torch::ones_like(s));
   w = w / scale;
   tables = tables * scale.view({-1, 1, 1, 1});
@@ -181,42 +206,57 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   auto init = kmeans_start(train, options);
   Data d = make_data(train, n_h, n_d);
   auto S = smoothness_matrix(n_c, n_h, n_d);
+  // A data-parallel fit: the ranks take every decision together (the slowest rank's clock, any rank's stop
+  // request), and their w and table steps run whole (a step cut by the budget on one rank only would leave the
+  // ranks with different tables).
+  const auto& comm = options.parallel().communicator;
+  const bool parallel = comm.distributed();
+  const Budget unlimited(0.0);
+  const Budget& step_budget = parallel ? unlimited : budget;
+  auto spent = [&](double reserve) {
+    return parallel ? agreed_max(budget.spent(reserve) ? 1.0 : 0.0, comm) > 0 : budget.spent(reserve);
+  };
+  auto agreed_elapsed = [&] { return agreed_max(elapsed(), comm); };
 
   torch::Tensor w = torch::one_hot(init.labels.to(torch::kInt64), n_c).to(torch::kFloat64);
   // All cells free as the first table step's warm start (the solver reads only x0 > 0 from it): most entries
   // of a fitted table are positive, so block pivoting starts near the answer (from all-fixed it needed 78
   // iterations on the co-located test capture, from all-free a handful).
   torch::Tensor tables = torch::ones({n_c, C, n_h, n_d}, kF64);
-  normalise(w, tables);
+  normalise(w, tables, comm);
   auto gen = at::detail::createCPUGenerator(options.seed());
   // The first table step leaves time for the loss after it: a pass estimated from one chunk's rendering.
-  tables = table_step(d, w, tables, S, acls.smoothness(), budget, estimated_pass_seconds(d, w, tables), gen);
+  tables = table_step(d, w, tables, S, acls.smoothness(), step_budget,
+                      agreed_max(estimated_pass_seconds(d, w, tables), comm), gen, comm);
 
-  const double loss_start = elapsed();
-  std::vector<TracePoint> trace{{elapsed(), training_mse(d, w, tables)}};
-  const double loss_pass_s = 1.2 * (elapsed() - loss_start);  // what a table step leaves for the loss after it
+  const double loss_start = agreed_elapsed();
+  std::vector<TracePoint> trace{{elapsed(), training_mse(d, w, tables, comm)}};
+  const double loss_pass_s = 1.2 * (agreed_elapsed() - loss_start);  // what a table step leaves for the loss after it
   if (options.on_iteration()) options.on_iteration()(trace.back());
   std::string stop_reason = "converged";
   int64_t iterations = 0;
   while (true) {
-    if (const char* spent = budget_spent(options, iterations, elapsed())) {
-      stop_reason = spent;
+    const char* why = budget_spent(options, iterations, agreed_elapsed());
+    // Iterations and the agreed clock give every rank the same answer; a stop request is any rank's.
+    if (parallel && agreed_max(stop_requested() ? 1.0 : 0.0, comm) > 0) why = "stop request";
+    if (why) {
+      stop_reason = why;
       break;
     }
     bool complete = true;
-    w = weight_step(d, tables, w, budget, &complete);
-    if (!complete || budget.spent(loss_pass_s)) {  // points solved so far keep their w; the tables stay
+    w = weight_step(d, tables, w, step_budget, &complete);
+    if (!complete || spent(loss_pass_s)) {  // points solved so far keep their w; the tables stay
       ++iterations;
       stop_reason = "seconds";
       break;
     }
-    normalise(w, tables);
-    tables = table_step(d, w, tables, S, acls.smoothness(), budget, loss_pass_s, gen);
+    normalise(w, tables, comm);
+    tables = table_step(d, w, tables, S, acls.smoothness(), step_budget, loss_pass_s, gen, comm);
     ++iterations;
     const double previous = trace.back().mse;
-    trace.push_back({elapsed(), training_mse(d, w, tables)});
+    trace.push_back({elapsed(), training_mse(d, w, tables, comm)});
     if (options.on_iteration()) options.on_iteration()(trace.back());
-    if (budget.spent()) {  // (a table step the budget cut short says nothing about convergence)
+    if (spent(0.0)) {  // (a table step the budget cut short says nothing about convergence)
       stop_reason = "seconds";
       break;
     }
@@ -224,6 +264,7 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
     if (std::abs(previous - trace.back().mse) <= options.tolerance() * std::max(previous, 1e-300)) break;
   }
   TORCH_CHECK(w.size(0) == n_p, "fit_acls: internal error, weights lost points");
+  w = comm.all_gather_rows(w.contiguous());  // every rank's points' weights, in rank order
   auto fitted = make_acls_fit(w.contiguous(), tables.contiguous());
   fitted->trace = std::move(trace);
   fitted->stop_reason = stop_reason;

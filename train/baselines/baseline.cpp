@@ -6,7 +6,8 @@
 namespace den {
 
 InitResult kmeans_start(const PreparedObservations& train, const BaselineOptions& options) {
-  return initialise_basis(train, options.n_c(), options.f0(), InitOptions().seed(options.seed()));
+  return initialise_basis(train, options.n_c(), options.f0(),
+                          InitOptions().seed(options.seed()).parallel(options.parallel()));
 }
 
 const char* budget_spent(const BaselineOptions& options, int64_t iterations, double seconds) {

@@ -2,6 +2,7 @@
 // What the baselines den compares against DEN share (paper Sec. 5, DESIGN.md 7): IO (Nam et al. 2018), DSC
 // (discrete spatial clustering, Cook-Torrance per cluster) and ACLS (Alldrin et al. 2008). Each fits the
 // prepared observations of a capture's training images and returns a FittedSvbrdf (train/fitted_svbrdf.h).
+#include <den/train/distributed/data_parallel.h>
 #include <den/train/fitted_svbrdf.h>
 #include <den/util/interrupt.h>
 
@@ -25,6 +26,10 @@ struct BaselineOptions {
   TORCH_ARG(double, f0) = 0.04;
   /// Called after each iteration with the newest trace point (optional: progress output).
   TORCH_ARG(std::function<void(const TracePoint&)>, on_iteration) = nullptr;
+  /// A data-parallel fit (train/distributed/data_parallel.h; ACLS only so far): the prepared observations given
+  /// are this rank's shard; the normal equations and losses are summed over the ranks, every rank solves the
+  /// same tables, and the fit returned holds every rank's points' weights. Default: one process.
+  TORCH_ARG(DataParallel, parallel) = DataParallel();
 };
 
 /// A fit's wall-clock budget (BaselineOptions::seconds, 0: none), counted from the start of the fit call, its

@@ -17,7 +17,8 @@ struct IoProblem {
   BrdfOptions brdf;           // the options prep was made with: every model of the alternation has them
   torch::Tensor f0;           // [n_c]
   int64_t n_s = 0, n_c = 0, C = 0;
-  double n_values = 1;        // the MSE's denominator
+  double n_values = 1;        // the MSE's denominator (over every rank's points)
+  Communicator comm;          // a data-parallel fit's ranks (one process: every sum is its own)
 
   TabulatedSvbrdf model(const torch::Tensor& B) const { return TabulatedSvbrdf(B, f0, brdf, "io: B"); }
 };
@@ -28,7 +29,23 @@ std::vector<torch::Tensor> chunks(int64_t n_p) {
   return out;
 }
 
-/// Training MSE of (B, z).
+/// `x` summed over the ranks (one process: `x`).
+double summed(double x, const Communicator& comm) {
+  if (!comm.distributed()) return x;
+  auto t = torch::tensor({x}, torch::kFloat64);
+  comm.sum(t);
+  return t.item<double>();
+}
+
+/// The largest of the ranks' values.
+double agreed_max(double x, const Communicator& comm) {
+  if (!comm.distributed()) return x;
+  auto t = torch::tensor({x}, torch::kFloat64);
+  comm.max(t);
+  return t.item<double>();
+}
+
+/// Training MSE of (B, z), over every rank's points.
 double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z) {
   const auto model = pb.model(B);
   double sse = 0;
@@ -37,7 +54,7 @@ double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor&
     auto rendered = render(z.index_select(0, idx), eval_bases(model, chunk.terms), chunk.radiance);
     sse += squared_error(rendered, chunk).sse.item<double>();
   }
-  return sse / pb.n_values;
+  return summed(sse, pb.comm) / pb.n_values;
 }
 
 struct ZStep {
@@ -68,7 +85,7 @@ ZStep z_step(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z
     sse += (zHz - 2 * (g * z).sum(1)).sum().item<double>() + target.pow(2).sum().item<double>();
     parts.push_back(z);
   }
-  return {torch::cat(parts), std::max(0.0, sse) / pb.n_values, true};
+  return {parts.empty() ? z_prev : torch::cat(parts), std::max(0.0, summed(sse, pb.comm)) / pb.n_values, true};
 }
 
 /// The table step's least squares, solved exactly: with z fixed and S, F held at B's, I^ is linear in the
@@ -88,7 +105,7 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
   const auto all = chunks(pb.prep.n_p());
   const auto order = torch::randperm(static_cast<int64_t>(all.size()), gen, torch::kInt64);
   for (int64_t k = 0; k < order.size(0); ++k) {
-    if (k > 0 && budget.spent(reserve)) break;
+    if (k > 0 && !pb.comm.distributed() && budget.spent(reserve)) break;  // the ranks sum all their chunks
     const auto& idx = all[order[k].item<int64_t>()];
     auto terms = pb.prep.terms.select(idx);
     auto G = eval_bases(B_unit, model, terms, ShadowMode::Held);                     // [p, m, n_c, C]
@@ -116,6 +133,8 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
       start += cnt[b];
     }
   }
+  pb.comm.sum(Hb);  // every rank's observations
+  pb.comm.sum(gb);
   auto H = torch::zeros({C, K, K}, torch::kFloat64);
   auto g = torch::zeros({C, K}, torch::kFloat64);
   auto pos = torch::empty({K3}, torch::kInt64);
@@ -209,7 +228,16 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
   TORCH_CHECK(z0.dim() == 2 && z0.size(0) == pb.prep.n_p() && z0.size(1) == pb.n_c, "fit_io: z0 has shape ",
               z0.sizes(), "; expected [n_p, n_c] = [", pb.prep.n_p(), ", ", pb.n_c, "]");
   pb.f0 = torch::full({pb.n_c}, o.f0(), torch::kFloat64);
-  pb.n_values = static_cast<double>(std::max<int64_t>(1, pb.prep.n_values()));
+  pb.comm = o.parallel().communicator;
+  pb.n_values = std::max(1.0, summed(static_cast<double>(pb.prep.n_values()), pb.comm));
+  // A data-parallel fit: the ranks decide together (any rank's spent budget or stop request) and their z and
+  // table steps run whole (a step cut on one rank only would leave the ranks with different tables).
+  const bool parallel = pb.comm.distributed();
+  const Budget unlimited(0.0);
+  const Budget& step_budget = parallel ? unlimited : budget;
+  auto spent = [&](double reserve) {
+    return parallel ? agreed_max(budget.spent(reserve) ? 1.0 : 0.0, pb.comm) > 0 : budget.spent(reserve);
+  };
   auto B = B0.to(torch::kFloat64);
   auto z = z0.to(torch::kFloat64);
   std::vector<TracePoint> trace;
@@ -221,19 +249,19 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
   const double loss_start = elapsed();
   double loss = loss_of(pb, B, z);
   // What a table step must leave for its line search: one loss pass, measured here (with a margin).
-  const double loss_pass_s = 1.2 * (elapsed() - loss_start);
+  const double loss_pass_s = 1.2 * agreed_max(elapsed() - loss_start, pb.comm);
   record(loss);
   std::string stop = "iterations";
   int64_t it = 0;
   while (o.max_iterations() == 0 || it < o.max_iterations()) {
-    if (budget.spent()) {
+    if (spent(0.0)) {
       stop = "seconds";
       break;
     }
     ++it;
     const double before = loss;
     if (io.update_z()) {
-      auto zs = z_step(pb, B, z, budget);
+      auto zs = z_step(pb, B, z, step_budget);
       z = zs.z;
       if (!zs.complete) {  // part of the points updated, each to its optimum: a valid state, its loss unmeasured
         stop = "seconds";
@@ -242,7 +270,7 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
       loss = zs.mse;
       record(loss);
     }
-    if (budget.spent(loss_pass_s)) {
+    if (spent(loss_pass_s)) {
       stop = "seconds";
       break;
     }
@@ -258,10 +286,10 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
         loss = l;
         break;
       }
-      if (budget.spent()) break;  // no time for a shorter step: B stays
+      if (spent(0.0)) break;  // no time for a shorter step: B stays
     }
     record(loss);
-    if (budget.spent()) {  // (a step the budget cut short says nothing about convergence)
+    if (spent(0.0)) {  // (a step the budget cut short says nothing about convergence)
       stop = "seconds";
       break;
     }
@@ -270,6 +298,7 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
       break;
     }
   }
+  z = pb.comm.all_gather_rows(z.contiguous());  // every rank's points' weights, in rank order
   auto result = make_tabulated_fit("io", z, pb.model(B));
   result->trace = std::move(trace);
   result->stop_reason = stop;
