@@ -9,6 +9,7 @@
 #include <den/data/synthetic.h>
 #include <den/train/app/run.h>
 #include <den/train/baselines/acls.h>
+#include <den/train/baselines/dsc.h>
 #include <den/train/baselines/io.h>
 #include <den/train/distributed/communicator.h>
 #include <den/train/init.h>
@@ -299,6 +300,35 @@ TEST_F(DataParallel, IoOnTwoRanksSolvesTheTablesOfOneProcess) {
   EXPECT_NEAR(mse0 / one->trace.back().mse, 1.0, 1e-9);
 }
 
+TEST_F(DataParallel, DscOnTwoRanksFitsTheClustersOfOneProcess) {
+  at::set_num_threads(1);
+  const auto& p = problem();
+  auto options = den::BaselineOptions().n_c(3).seed(2).max_iterations(3).tolerance(0);
+  auto one = den::fit_dsc(p.data, options);
+  auto ranks = on_ranks(2, [&](const den::Communicator& c) {
+    den::DataParallel par;
+    par.communicator = c;
+    par.shard = den::PointShard::of(p.data.n_p(), c.rank(), c.world_size());
+    auto o = options;
+    auto fit = den::fit_dsc(p.data.select(par.shard.indices()), o.parallel(par));
+    return std::make_tuple(fit->state(), fit->trace.back().mse, fit->iterations);
+  });
+  const auto& [s0, mse0, it0] = ranks[0];
+  const auto& [s1, mse1, it1] = ranks[1];
+  const auto s_one = one->state();
+  EXPECT_EQ(it0, one->iterations);
+  EXPECT_EQ(it1, it0);
+  for (const auto& [key, t] : s_one) {
+    ASSERT_TRUE(s0.count(key)) << key;
+    EXPECT_TRUE(torch::equal(s0.at(key), s1.at(key))) << key;  // the ranks fit the same clusters
+    // The clusters' sums grouped by rank (float64 rounding); the labels the same points. Measured: the loss
+    // equal to the last bit on this capture.
+    if (key == "labels") EXPECT_TRUE(torch::equal(s0.at(key), t)) << key;
+    else EXPECT_LT(max_rel(s0.at(key).to(torch::kFloat64), t.to(torch::kFloat64)), 1e-9) << key;
+  }
+  EXPECT_NEAR(mse0 / one->trace.back().mse, 1.0, 1e-9);
+}
+
 #ifdef DEN_CLI_PATH
 namespace {
 using den::test::Child;
@@ -362,8 +392,8 @@ TEST_F(DataParallel, DenFitOnTwoRanksWritesWhatOneProcessWrites) {
   for (const char* f : {"model.json", "basis.csv", "weights.exr"}) EXPECT_TRUE(fs::exists(two / f)) << f;
 }
 
-TEST_F(DataParallel, DenFitIoAndAclsOnTwoRanksWriteWhatOneProcessWrites) {
-  for (const std::string method : {"io", "acls"}) {
+TEST_F(DataParallel, DenFitBaselinesOnTwoRanksWriteWhatOneProcessWrites) {
+  for (const std::string method : {"io", "acls", "dsc"}) {
     den::test::TempDir dir("den_dp_" + method);
     const auto one = dir.path / "one", two = dir.path / "two";
     auto single = den::test::spawn_child(fit_args(one, 3, {"--method", method}), (dir.path / "one.err").string());
@@ -373,19 +403,11 @@ TEST_F(DataParallel, DenFitIoAndAclsOnTwoRanksWriteWhatOneProcessWrites) {
     const auto m1 = read_json(one / "metrics.json"), m2 = read_json(two / "metrics.json");
     EXPECT_EQ(m2.at("world_size"), 2) << method;
     EXPECT_EQ(m2.at("epochs"), m1.at("epochs")) << method;
+    // DSC's golden-section search on alpha compares losses that differ by rounding near its optimum, so its
+    // alpha agrees to the search's tolerance (5e-7 of a grid step), not to rounding: measured 1.4e-7 dB held out.
+    const double bound = method == "dsc" ? 1e-5 : 1e-9;
     for (const char* k : {"psnr_db", "psnr_test_db"})
-      EXPECT_NEAR(m2.at(k).get<double>(), m1.at(k).get<double>(), 1e-9) << method << " " << k;
-  }
-}
-
-TEST_F(DataParallel, BaselinesWithoutAReductionRefuseUnderTorchrunNamingTheMethod) {
-  den::test::TempDir dir("den_dp_dsc");
-  auto ranks = spawn_ranks(2, free_port(), fit_args(dir.path / "out", 2, {"--method", "dsc"}), dir.path);
-  for (auto& r : ranks) {
-    const int status = den::test::wait_child(r, 120);
-    ASSERT_NE(status, -1);
-    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0);
-    EXPECT_NE(r.error_text().find("--method dsc: a data-parallel run"), std::string::npos) << r.error_text();
+      EXPECT_NEAR(m2.at(k).get<double>(), m1.at(k).get<double>(), bound) << method << " " << k;
   }
 }
 

@@ -191,9 +191,6 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
 
 Fitted fit_baseline(const RunOptions& o, const PreparedCapture& pc) {
   const auto& comm = o.communicator();
-  TORCH_CHECK(!comm.distributed() || o.method() == "acls" || o.method() == "io", "den fit --method ", o.method(),
-              ": a data-parallel run (", comm.world_size(), " ranks) fits den, rden, io or acls; run ", o.method(),
-              " in one process (without torchrun)");
   TORCH_CHECK(!o.resume(), "den fit: --resume applies to den and rden; ", o.method(), " refits in one go");
   const auto shard = training_shard(o, pc.split, /*with_hash=*/false);
   auto bo = BaselineOptions()

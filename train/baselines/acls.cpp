@@ -50,13 +50,6 @@ double training_mse(const Data& d, const torch::Tensor& w, const torch::Tensor& 
   return sse / n_values;
 }
 
-// The largest of the ranks' values (one process: `x`).
-double agreed_max(double x, const Communicator& comm) {
-  if (!comm.distributed()) return x;
-  auto t = torch::tensor({x}, kF64);
-  comm.max(t);
-  return t.item<double>();
-}
 
 // w step: per point, min over w >= 0 of sum_{j, k} (y_jk - R_jk sum_c w_c f_ck(j))^2. w0 warm-starts. When the
 // budget ends it, the points it reached are solved and the others keep w0 (*complete says which happened).
@@ -214,9 +207,9 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   const Budget unlimited(0.0);
   const Budget& step_budget = parallel ? unlimited : budget;
   auto spent = [&](double reserve) {
-    return parallel ? agreed_max(budget.spent(reserve) ? 1.0 : 0.0, comm) > 0 : budget.spent(reserve);
+    return parallel ? comm.max(budget.spent(reserve) ? 1.0 : 0.0) > 0 : budget.spent(reserve);
   };
-  auto agreed_elapsed = [&] { return agreed_max(elapsed(), comm); };
+  auto agreed_elapsed = [&] { return comm.max(elapsed()); };
 
   torch::Tensor w = torch::one_hot(init.labels.to(torch::kInt64), n_c).to(torch::kFloat64);
   // All cells free as the first table step's warm start (the solver reads only x0 > 0 from it): most entries
@@ -227,7 +220,7 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   auto gen = at::detail::createCPUGenerator(options.seed());
   // The first table step leaves time for the loss after it: a pass estimated from one chunk's rendering.
   tables = table_step(d, w, tables, S, acls.smoothness(), step_budget,
-                      agreed_max(estimated_pass_seconds(d, w, tables), comm), gen, comm);
+                      comm.max(estimated_pass_seconds(d, w, tables)), gen, comm);
 
   const double loss_start = agreed_elapsed();
   std::vector<TracePoint> trace{{elapsed(), training_mse(d, w, tables, comm)}};
@@ -238,7 +231,7 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   while (true) {
     const char* why = budget_spent(options, iterations, agreed_elapsed());
     // Iterations and the agreed clock give every rank the same answer; a stop request is any rank's.
-    if (parallel && agreed_max(stop_requested() ? 1.0 : 0.0, comm) > 0) why = "stop request";
+    if (parallel && comm.max(stop_requested() ? 1.0 : 0.0) > 0) why = "stop request";
     if (why) {
       stop_reason = why;
       break;

@@ -60,15 +60,18 @@ struct ClusterData {
   torch::Tensor Saa, Sya, Syy;       // [1, 1, C]: the k_d column a = r / pi and the target y
   bool fresnel_visible = false;      // some observation has i.h < 1 (never in a co-located rig)
   int64_t C = 0;
-  int64_t N() const { return cos[0].size(0); }
-  int64_t n_values() const { return N() * C; }
+  int64_t N_all = 0;                 // valid observations over every rank's points
+  Communicator comm;                 // a data-parallel fit: every sum below is over the ranks
+  int64_t N() const { return cos[0].size(0); }  // this rank's
+  int64_t n_values() const { return N_all * C; }
 };
 
-ClusterData gather_cluster(const Data& d, const torch::Tensor& points) {
+ClusterData gather_cluster(const Data& d, const torch::Tensor& points, const Communicator& comm) {
   const int64_t C = d.Y.size(2);
   auto valid = d.M.index_select(0, points).reshape({-1}).nonzero().squeeze(1);
   ClusterData c;
   c.C = C;
+  c.comm = comm;
   auto y = d.Y.index_select(0, points).reshape({-1, C}).index_select(0, valid);
   auto r = d.R.index_select(0, points).reshape({-1, C}).index_select(0, valid);
   for (int k = 0; k < 4; ++k) c.cos[k] = d.cos[k].index_select(0, points).reshape({-1}).index_select(0, valid);
@@ -83,6 +86,17 @@ ClusterData gather_cluster(const Data& d, const torch::Tensor& points) {
   c.w1 = torch::cat({rra * t5, rra * s5, yr * t5, yr * s5}, 1);
   c.w2 = torch::cat({rr * (t5 * t5), rr * (t5 * s5), rr * (s5 * s5)}, 1);
   c.fresnel_visible = c.N() > 0 && (c.cos[3] < 1.0).any().item<bool>();
+  c.N_all = c.N();
+  if (comm.distributed()) {  // the cluster's sums, count and Fresnel visibility over every rank's points
+    auto sums = torch::cat({c.Saa.reshape({-1}), c.Sya.reshape({-1}), c.Syy.reshape({-1}),
+                            torch::tensor({static_cast<double>(c.N()), c.fresnel_visible ? 1.0 : 0.0}, kF64)});
+    comm.sum(sums);
+    c.Saa = sums.narrow(0, 0, C).view({1, 1, C});
+    c.Sya = sums.narrow(0, C, C).view({1, 1, C});
+    c.Syy = sums.narrow(0, 2 * C, C).view({1, 1, C});
+    c.N_all = static_cast<int64_t>(std::llround(sums[3 * C].item<double>()));
+    c.fresnel_visible = sums[3 * C + 1].item<double>() > 0;
+  }
   return c;
 }
 
@@ -102,7 +116,9 @@ struct Moments {
 
 Moments moments(const ClusterData& c, const torch::Tensor& alphas) {
   const int64_t C = c.C;
-  auto S = cook_torrance_lobe_moments(c.cos[0], c.cos[1], c.cos[2], alphas, c.w1, c.w2);  // [G, 7C]
+  auto S = c.N() > 0 ? cook_torrance_lobe_moments(c.cos[0], c.cos[1], c.cos[2], alphas, c.w1, c.w2).contiguous()
+                     : torch::zeros({alphas.size(0), 7 * C}, kF64);  // [G, 7C]
+  c.comm.sum(S);  // every rank's observations of the cluster
   auto S1 = S.narrow(1, 0, 4 * C), S2 = S.narrow(1, 4 * C, 3 * C);
   auto part = [&](const torch::Tensor& S, int64_t j) { return S.narrow(1, j * C, C).unsqueeze(1); };  // [G, 1, C]
   Moments m;
@@ -183,7 +199,7 @@ std::pair<double, double> golden_section(F&& f, double lo, double hi, int steps)
 ClusterFit fit_cluster(const ClusterData& c, double f0_fixed, int64_t C) {
   ClusterFit out;
   out.f0 = f0_fixed;
-  if (c.N() == 0) {  // no valid observation: nothing to fit, a black cluster
+  if (c.N_all == 0) {  // no valid observation: nothing to fit, a black cluster
     out.alpha = std::sqrt(kAlphaMin * kAlphaMax);
     out.kd = torch::zeros({C}, kF64);
     out.ks = torch::zeros({C}, kF64);
@@ -250,12 +266,20 @@ torch::Tensor point_errors(const Data& d, const CookTorranceClusters& p) {
   return cook_torrance_point_sse(d.cos, d.R, d.Y, p.kd, p.ks, p.alpha, p.f0);
 }
 
-// The training MSE of `labels` from point_errors.
-double training_mse(const Data& d, const torch::Tensor& E, const torch::Tensor& labels) {
-  const double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
+// The training MSE of `labels` from point_errors, over every rank's points.
+double training_mse(const Data& d, const torch::Tensor& E, const torch::Tensor& labels, const Communicator& comm) {
+  double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
+  double sse = n_values > 0 ? E.gather(0, labels.unsqueeze(0)).sum().item<double>() : 0.0;
+  if (comm.distributed()) {
+    auto t = torch::tensor({sse, n_values}, kF64);
+    comm.sum(t);
+    sse = t[0].item<double>();
+    n_values = t[1].item<double>();
+  }
   if (n_values == 0) return 0.0;
-  return E.gather(0, labels.unsqueeze(0)).sum().item<double>() / n_values;
+  return sse / n_values;
 }
+
 
 // Lensch's reassignment from point_errors E [n_c, n_p]: a point moves only when another cluster is strictly
 // better (so ties, and points without valid observations, stay put).
@@ -291,13 +315,23 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
   p.alpha = torch::full({n_c}, std::sqrt(kAlphaMin * kAlphaMax), kF64);
   p.ks = torch::zeros({n_c, C}, kF64);
   // Start: each cluster's mean diffuse estimate, no specular.
-  auto counts = torch::bincount(labels, {}, n_c).to(torch::kFloat64).clamp_min(1.0).unsqueeze(1);
-  p.kd = torch::zeros({n_c, C}, kF64).index_add_(0, labels, init.diffuse.to(torch::kFloat64)) / counts;
+  // A data-parallel fit: sums over the ranks' points, and every decision taken together (any rank's spent
+  // budget or stop request, the slowest rank's clock).
+  const auto& comm = options.parallel().communicator;
+  const bool parallel = comm.distributed();
+  auto spent = [&](double reserve) {
+    return parallel ? comm.max(budget.spent(reserve) ? 1.0 : 0.0) > 0 : budget.spent(reserve);
+  };
+  auto kd_sums = torch::zeros({n_c, C}, kF64).index_add_(0, labels, init.diffuse.to(torch::kFloat64));
+  auto counts = torch::bincount(labels, {}, n_c).to(torch::kFloat64);
+  comm.sum(kd_sums);
+  comm.sum(counts);
+  p.kd = kd_sums / counts.clamp_min(1.0).unsqueeze(1);
 
   auto record = [&](double mse) { return TracePoint{elapsed(), mse}; };
   const double errors_start = elapsed();
-  std::vector<TracePoint> trace{record(training_mse(d, point_errors(d, p), labels))};
-  const double errors_pass_s = 1.2 * (elapsed() - errors_start);  // what the refits leave for point_errors
+  std::vector<TracePoint> trace{record(training_mse(d, point_errors(d, p), labels, comm))};
+  const double errors_pass_s = 1.2 * comm.max(elapsed() - errors_start);  // what the refits leave
   if (options.on_iteration()) options.on_iteration()(trace.back());
 
   std::string stop_reason = "converged";
@@ -307,7 +341,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
   CookTorranceClusters best_p = p;
   torch::Tensor best_labels = labels;
   while (true) {
-    if (budget.spent(errors_pass_s)) {  // not even one refit and its errors fit in what is left
+    if (spent(errors_pass_s)) {  // not even one refit and its errors fit in what is left
       stop_reason = "seconds";
       break;
     }
@@ -317,25 +351,27 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
     q.alpha = p.alpha.clone();
     q.f0 = p.f0.clone();
     bool cut_short = false;
+    auto members = torch::bincount(labels, {}, n_c);  // each cluster's points over every rank
+    comm.sum(members);
     for (int64_t c = 0; c < n_c; ++c) {
       // Out of time: the clusters not refitted keep their BRDF (each refit is its own least squares). A refit is
       // expected to take as long as the same cluster's last one (the first pass: as long as nothing).
-      if ((c > 0 || iterations > 0) && budget.spent(errors_pass_s + refit_s[c])) {
+      if ((c > 0 || iterations > 0) && spent(errors_pass_s + refit_s[c])) {
         cut_short = true;
         break;
       }
       auto points = (labels == c).nonzero().squeeze(1);
-      if (points.numel() == 0) continue;  // emptied by reassignment: keep its BRDF, it may win points back
+      if (members[c].item<int64_t>() == 0) continue;  // emptied by reassignment: keep its BRDF, it may win points back
       const double refit_start = elapsed();
-      auto fit = fit_cluster(gather_cluster(d, points), options.f0(), C);
-      refit_s[c] = elapsed() - refit_start;
+      auto fit = fit_cluster(gather_cluster(d, points, comm), options.f0(), C);
+      refit_s[c] = comm.max(elapsed() - refit_start);
       q.kd[c].copy_(fit.kd);
       q.ks[c].copy_(fit.ks);
       q.alpha[c] = fit.alpha;
       q.f0[c] = fit.f0;
     }
     auto E = point_errors(d, q);
-    const double mse = training_mse(d, E, labels);
+    const double mse = training_mse(d, E, labels, comm);
     ++iterations;
     trace.push_back(record(mse));
     if (options.on_iteration()) options.on_iteration()(trace.back());
@@ -351,17 +387,22 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
       break;
     }
     if (!improved || std::abs(previous - mse) <= options.tolerance() * std::max(previous, 1e-300)) break;
-    if (const char* spent = budget_spent(options, iterations, elapsed())) {
-      stop_reason = spent;
+    const char* why = budget_spent(options, iterations, comm.max(elapsed()));
+    if (parallel && comm.max(stop_requested() ? 1.0 : 0.0) > 0) why = "stop request";  // any rank's
+    if (why) {
+      stop_reason = why;
       break;
     }
     auto next = reassign(E, labels);
-    if (torch::equal(next, labels)) break;  // converged: the refit would reproduce q
+    auto moved = torch::full({1}, (next != labels).sum().item<int64_t>(), torch::kInt64);
+    comm.sum(moved);
+    if (moved.item<int64_t>() == 0) break;  // converged: the refit would reproduce q
     previous = mse;
     p = q;
     labels = next;
   }
 
+  best_labels = comm.all_gather_rows(best_labels.contiguous());  // every rank's points, in rank order
   auto fitted = make_dsc_fit(best_labels, best_p);
   fitted->trace = std::move(trace);
   fitted->stop_reason = stop_reason;

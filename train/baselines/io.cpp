@@ -29,21 +29,7 @@ std::vector<torch::Tensor> chunks(int64_t n_p) {
   return out;
 }
 
-/// `x` summed over the ranks (one process: `x`).
-double summed(double x, const Communicator& comm) {
-  if (!comm.distributed()) return x;
-  auto t = torch::tensor({x}, torch::kFloat64);
-  comm.sum(t);
-  return t.item<double>();
-}
 
-/// The largest of the ranks' values.
-double agreed_max(double x, const Communicator& comm) {
-  if (!comm.distributed()) return x;
-  auto t = torch::tensor({x}, torch::kFloat64);
-  comm.max(t);
-  return t.item<double>();
-}
 
 /// Training MSE of (B, z), over every rank's points.
 double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z) {
@@ -54,7 +40,7 @@ double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor&
     auto rendered = render(z.index_select(0, idx), eval_bases(model, chunk.terms), chunk.radiance);
     sse += squared_error(rendered, chunk).sse.item<double>();
   }
-  return summed(sse, pb.comm) / pb.n_values;
+  return pb.comm.sum(sse) / pb.n_values;
 }
 
 struct ZStep {
@@ -85,7 +71,7 @@ ZStep z_step(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z
     sse += (zHz - 2 * (g * z).sum(1)).sum().item<double>() + target.pow(2).sum().item<double>();
     parts.push_back(z);
   }
-  return {parts.empty() ? z_prev : torch::cat(parts), std::max(0.0, summed(sse, pb.comm)) / pb.n_values, true};
+  return {parts.empty() ? z_prev : torch::cat(parts), std::max(0.0, pb.comm.sum(sse)) / pb.n_values, true};
 }
 
 /// The table step's least squares, solved exactly: with z fixed and S, F held at B's, I^ is linear in the
@@ -229,14 +215,14 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
               z0.sizes(), "; expected [n_p, n_c] = [", pb.prep.n_p(), ", ", pb.n_c, "]");
   pb.f0 = torch::full({pb.n_c}, o.f0(), torch::kFloat64);
   pb.comm = o.parallel().communicator;
-  pb.n_values = std::max(1.0, summed(static_cast<double>(pb.prep.n_values()), pb.comm));
+  pb.n_values = std::max(1.0, pb.comm.sum(static_cast<double>(pb.prep.n_values())));
   // A data-parallel fit: the ranks decide together (any rank's spent budget or stop request) and their z and
   // table steps run whole (a step cut on one rank only would leave the ranks with different tables).
   const bool parallel = pb.comm.distributed();
   const Budget unlimited(0.0);
   const Budget& step_budget = parallel ? unlimited : budget;
   auto spent = [&](double reserve) {
-    return parallel ? agreed_max(budget.spent(reserve) ? 1.0 : 0.0, pb.comm) > 0 : budget.spent(reserve);
+    return parallel ? pb.comm.max(budget.spent(reserve) ? 1.0 : 0.0) > 0 : budget.spent(reserve);
   };
   auto B = B0.to(torch::kFloat64);
   auto z = z0.to(torch::kFloat64);
@@ -249,7 +235,7 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
   const double loss_start = elapsed();
   double loss = loss_of(pb, B, z);
   // What a table step must leave for its line search: one loss pass, measured here (with a margin).
-  const double loss_pass_s = 1.2 * agreed_max(elapsed() - loss_start, pb.comm);
+  const double loss_pass_s = 1.2 * pb.comm.max(elapsed() - loss_start);
   record(loss);
   std::string stop = "iterations";
   int64_t it = 0;

@@ -146,6 +146,20 @@ void Communicator::max(torch::Tensor& t) const {
   DEN_COLLECTIVE("an all-reduce (max)", group_->pg->allreduce(v, o));
 }
 
+double Communicator::sum(double x) const {
+  if (!distributed()) return x;
+  auto t = torch::tensor({x}, torch::kFloat64);
+  sum(t);
+  return t.item<double>();
+}
+
+double Communicator::max(double x) const {
+  if (!distributed()) return x;
+  auto t = torch::tensor({x}, torch::kFloat64);
+  max(t);
+  return t.item<double>();
+}
+
 void Communicator::broadcast(torch::Tensor& t, int root) const {
   if (!distributed()) return;
   check_tensor(t, "broadcast");

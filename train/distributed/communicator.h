@@ -70,6 +70,9 @@ class Communicator {
   /// same shape and dtype on every rank.
   void sum(torch::Tensor& t) const;
   void max(torch::Tensor& t) const;
+  /// One value summed or maximised over the ranks (one process: `x`).
+  double sum(double x) const;
+  double max(double x) const;
   /// Rank `root`'s values to every rank, in place.
   void broadcast(torch::Tensor& t, int root = 0) const;
   /// Every rank's `local` [k_r, ...] (k_r may differ, the rest of the shape not) concatenated in rank order.
