@@ -106,6 +106,14 @@ den::Den new_model(const Problem& p, const torch::Tensor& B) {
   return model;
 }
 
+/// Rank c's part of problem(): its communicator and its block of the points.
+den::DataParallel parallel_of(const den::Communicator& c) {
+  den::DataParallel par;
+  par.communicator = c;
+  par.shard = den::PointShard::of(problem().data.n_p(), c.rank(), c.world_size());
+  return par;
+}
+
 den::TrainerOptions short_run() {
   return den::TrainerOptions().epochs(3).seconds(0).batch_size(96).seed(11).smoothness(0.01);
 }
@@ -253,9 +261,7 @@ TEST_F(DataParallel, AclsOnTwoRanksSolvesTheTablesOfOneProcess) {
   const auto tables = den::AclsOptions().n_theta_h(12).n_theta_d(6);  // small tables: a quick test
   auto one = den::fit_acls(p.data, options, tables);
   auto ranks = on_ranks(2, [&](const den::Communicator& c) {
-    den::DataParallel par;
-    par.communicator = c;
-    par.shard = den::PointShard::of(p.data.n_p(), c.rank(), c.world_size());
+    const auto par = parallel_of(c);
     auto o = options;
     auto fit = den::fit_acls(p.data.select(par.shard.indices()), o.parallel(par), tables);
     return std::make_tuple(fit->weights(), fit->state().at("tables"), fit->trace.back().mse, fit->iterations);
@@ -280,9 +286,7 @@ TEST_F(DataParallel, IoOnTwoRanksSolvesTheTablesOfOneProcess) {
   auto options = den::BaselineOptions().n_c(3).seed(2).max_iterations(3).tolerance(0);
   auto one = den::fit_io(p.data, options);
   auto ranks = on_ranks(2, [&](const den::Communicator& c) {
-    den::DataParallel par;
-    par.communicator = c;
-    par.shard = den::PointShard::of(p.data.n_p(), c.rank(), c.world_size());
+    const auto par = parallel_of(c);
     auto o = options;
     auto fit = den::fit_io(p.data.select(par.shard.indices()), o.parallel(par));
     return std::make_tuple(fit->weights(), fit->state().at("B"), fit->trace.back().mse, fit->iterations);
@@ -306,9 +310,7 @@ TEST_F(DataParallel, DscOnTwoRanksFitsTheClustersOfOneProcess) {
   auto options = den::BaselineOptions().n_c(3).seed(2).max_iterations(3).tolerance(0);
   auto one = den::fit_dsc(p.data, options);
   auto ranks = on_ranks(2, [&](const den::Communicator& c) {
-    den::DataParallel par;
-    par.communicator = c;
-    par.shard = den::PointShard::of(p.data.n_p(), c.rank(), c.world_size());
+    const auto par = parallel_of(c);
     auto o = options;
     auto fit = den::fit_dsc(p.data.select(par.shard.indices()), o.parallel(par));
     return std::make_tuple(fit->state(), fit->trace.back().mse, fit->iterations);
