@@ -2,7 +2,9 @@
 // group over loopback, train the tables of one process with the same global batches and seed (float64, to a
 // stated tolerance), start from its k-means B*, and hold the same B* after every step; through the den program,
 // two ranks started with torchrun's environment write what one process writes, and a rank that dies or hangs is
-// reported by the other within the timeout, with a checkpoint that resumes.
+// reported by the other within the timeout, with a checkpoint that resumes; two hosts with network stacks of
+// their own (network namespaces joined by a veth link) run torchrun's multi-node form and write what one
+// process writes.
 #include "process_support.h"
 #include "test_support.h"
 
@@ -20,6 +22,7 @@
 #include <sys/socket.h>
 
 #include <csignal>
+#include <cstdio>
 #include <future>
 #include <mutex>
 #include <thread>
@@ -500,6 +503,80 @@ TEST_F(DataParallel, TorchrunStartsADataParallelFit) {
   const auto m = read_json(out / "metrics.json");
   EXPECT_EQ(m.at("world_size"), 2);
   EXPECT_EQ(m.at("epochs"), 2);
+}
+/// Two network namespaces joined by a veth link, each with its own network stack, addresses and routes: two
+/// machines as far as the network goes (they share the file system, like nodes on a shared volume). Created
+/// with ip(8); removed, with the link, when the object goes.
+struct TwoHosts {
+  std::string a, b, error;
+  const std::string address_a = "10.77.0.1", address_b = "10.77.0.2";
+  bool ready = false;
+  static int sh(const std::string& command, std::string* output = nullptr) {
+    std::string text;
+    FILE* p = ::popen((command + " 2>&1").c_str(), "r");
+    if (!p) return -1;
+    char buf[256];
+    while (std::fgets(buf, sizeof buf, p)) text += buf;
+    if (output) *output = text;
+    return ::pclose(p);
+  }
+  TwoHosts() {
+    const std::string tag = std::to_string(::getpid());
+    a = "den" + tag + "a";
+    b = "den" + tag + "b";
+    const std::vector<std::string> steps{
+        "ip netns add " + a, "ip netns add " + b, "ip link add veth" + tag + "a type veth peer name veth" + tag + "b",
+        "ip link set veth" + tag + "a netns " + a, "ip link set veth" + tag + "b netns " + b,
+        "ip -n " + a + " addr add " + address_a + "/24 dev veth" + tag + "a",
+        "ip -n " + b + " addr add " + address_b + "/24 dev veth" + tag + "b",
+        "ip -n " + a + " link set veth" + tag + "a up", "ip -n " + b + " link set veth" + tag + "b up",
+        "ip -n " + a + " link set lo up", "ip -n " + b + " link set lo up"};
+    for (const auto& step : steps) {
+      std::string out;
+      if (sh(step, &out) != 0) {
+        error = step + ": " + out;
+        return;
+      }
+    }
+    ready = true;
+  }
+  ~TwoHosts() {
+    sh("ip netns del " + a);  // the link goes with its ends' namespaces
+    sh("ip netns del " + b);
+  }
+  std::string interface_of(const std::string& ns) const { return "veth" + ns.substr(3); }
+};
+
+TEST_F(DataParallel, TwoHostsOfTheirOwnNetworkFitAsOneProcess) {
+  if (!fs::exists("/usr/bin/torchrun")) GTEST_SKIP() << "torchrun is missing: apt install python3-torch";
+  if (::geteuid() != 0 || !fs::exists("/usr/sbin/ip"))
+    GTEST_SKIP() << "two network namespaces need root and ip(8) (iproute2)";
+  TwoHosts hosts;
+  if (!hosts.ready) GTEST_SKIP() << "this machine refuses network namespaces (" << hosts.error << ")";
+  den::test::TempDir dir("den_dp_hosts");
+  const auto one = dir.path / "one", two = dir.path / "two";
+  auto single = den::test::spawn_child(fit_args(one, 3), (dir.path / "one.err").string());
+  ASSERT_TRUE(exited_ok(den::test::wait_child(single, 300))) << single.error_text();
+  // torchrun's multi-node form on each host: static rendezvous at host a's address, one rank per host, Gloo on
+  // each host's own link (GLOO_SOCKET_IFNAME, as on real machines with several interfaces).
+  std::vector<Child> nodes;
+  for (int node = 0; node < 2; ++node) {
+    const std::string& ns = node == 0 ? hosts.a : hosts.b;
+    auto args = fit_args(two, 3);
+    args.insert(args.begin(), {"/usr/sbin/ip", "netns", "exec", ns, "/usr/bin/torchrun", "--nnodes", "2",
+                               "--node_rank", std::to_string(node), "--nproc_per_node", "1", "--master_addr",
+                               hosts.address_a, "--master_port", "29500", "--no_python", "-r", "1", "-t", "1"});
+    nodes.push_back(den::test::spawn_child(args, (dir.path / ("node" + std::to_string(node) + ".err")).string(),
+                                           {"GLOO_SOCKET_IFNAME=" + hosts.interface_of(ns)}));
+  }
+  for (auto& n : nodes) ASSERT_TRUE(exited_ok(den::test::wait_child(n, 300))) << n.error_text();
+  const auto m1 = read_json(one / "metrics.json"), m2 = read_json(two / "metrics.json");
+  EXPECT_EQ(m2.at("world_size"), 2);
+  EXPECT_EQ(m2.at("n_points"), m1.at("n_points"));
+  // The same arithmetic as two ranks on loopback (DenFitOnTwoRanksWritesWhatOneProcessWrites' bounds).
+  for (const char* k : {"psnr_db", "psnr_test_db", "psnr_init_db"})
+    EXPECT_NEAR(m2.at(k).get<double>(), m1.at(k).get<double>(), 1e-9) << k;
+  EXPECT_LT(max_rel(checkpoint_parameters(two), checkpoint_parameters(one)), 1e-12);
 }
 }  // namespace
 #endif

@@ -40,6 +40,7 @@ Fingerprint full_fingerprint(const Den& model, const ObservationSource& data, co
   f["smoothness"] = str(o.smoothness());
   if (o.light_holdout() > 0) f["light_holdout"] = str(o.light_holdout());  // absent: old checkpoints resume
   if (o.lr_decay() > 0) f["lr_decay"] = str(o.lr_decay());
+  if (o.half_observations()) f["observations"] = "half";
   return f;
 }
 }  // namespace
@@ -326,6 +327,7 @@ std::string fingerprint_hash(const Fingerprint& f) {
 FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOptions& options,
               const std::function<void(const EpochLog&)>& on_epoch) {
   const PreparedObservations data = training_layout(data_in, options.parallel().communicator);
+  if (options.half_observations()) return fit(model, HalfObservations(data), options, on_epoch);
   return fit(model, InMemoryObservations(data), options, on_epoch);
 }
 

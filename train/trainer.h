@@ -46,6 +46,11 @@ struct TrainerOptions {
   /// rates fall along a half cosine to 2 % of their value, so that a fit ends on small steps instead of a noisy
   /// sample of Adam at full rate (0: constant rates, the paper's). Measured: README, "Learning-rate decay".
   TORCH_ARG(double, lr_decay) = 0.5;
+  /// Train from a copy of the observations in half precision (den::HalfObservations: I, P and what is made from
+  /// them rounded to 11 significant bits, each batch converted back), half the bytes streamed per epoch; the
+  /// closing loss of the fit is over that copy too (den fit's metrics read the observations as given). Off by
+  /// default: the README's trade table measures it.
+  TORCH_ARG(bool, half_observations) = false;
   /// Checkpoint file ("" : none), written every checkpoint_epochs epochs (0: not by count), every
   /// checkpoint_seconds seconds (0: not by time), and at the end.
   TORCH_ARG(std::string, checkpoint) = "";

@@ -7,9 +7,11 @@
 #include <ATen/Parallel.h>
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
@@ -27,44 +29,19 @@ int64_t row_bytes(const ObservationFile::Field& f) {
   return row;
 }
 
-/// Every tensor of a PreparedObservations by name (undefined ones: absent); lookups' indices are stored int32.
-std::vector<std::pair<std::string, torch::Tensor>> named_fields(const PreparedObservations& p) {
-  std::vector<std::pair<std::string, torch::Tensor>> f{
-      {"target", p.target},         {"radiance", p.radiance}, {"rho_obs", p.rho_obs}, {"dm_weight", p.dm_weight},
-      {"mask", p.mask},             {"cosines", p.cosines},   {"h.index", p.terms.h.index},
-      {"h.weight", p.terms.h.weight}, {"i.index", p.terms.i.index}, {"i.weight", p.terms.i.weight},
-      {"o.index", p.terms.o.index}, {"o.weight", p.terms.o.weight}, {"schlick", p.terms.schlick},
-      {"inv_cos", p.terms.inv_cos}, {"cos_h", p.terms.cos_h}};
-  std::vector<std::pair<std::string, torch::Tensor>> out;
-  for (auto& [name, t] : f)
-    if (t.defined()) out.emplace_back(name, name.find(".index") != std::string::npos ? t.to(torch::kInt32) : t);
-  return out;
+/// The fields as the file stores them: every tensor of observation_fields, lookup indices as int32, the floating
+/// ones in `stored` (the compute dtype, or half).
+std::vector<std::pair<std::string, torch::Tensor>> file_fields(const PreparedObservations& p,
+                                                                torch::ScalarType stored) {
+  auto fields = observation_fields(p);
+  for (auto& [name, t] : fields)
+    t = is_lookup_index(name) ? t.to(torch::kInt32) : t.is_floating_point() ? t.to(stored) : t;
+  return fields;
 }
 
-void set_field(PreparedObservations& p, const std::string& name, torch::Tensor t) {
-  if (name.find(".index") != std::string::npos) t = t.to(torch::kInt64);
-  if (name == "target") p.target = t;
-  else if (name == "radiance") p.radiance = t;
-  else if (name == "rho_obs") p.rho_obs = t;
-  else if (name == "dm_weight") p.dm_weight = t;
-  else if (name == "mask") p.mask = t;
-  else if (name == "cosines") p.cosines = t;
-  else if (name == "h.index") p.terms.h.index = t;
-  else if (name == "h.weight") p.terms.h.weight = t;
-  else if (name == "i.index") p.terms.i.index = t;
-  else if (name == "i.weight") p.terms.i.weight = t;
-  else if (name == "o.index") p.terms.o.index = t;
-  else if (name == "o.weight") p.terms.o.weight = t;
-  else if (name == "schlick") p.terms.schlick = t;
-  else if (name == "inv_cos") p.terms.inv_cos = t;
-  else if (name == "cos_h") p.terms.cos_h = t;
-}
-
-bool known_field(const std::string& name) {
-  for (const char* n : {"target", "radiance", "rho_obs", "dm_weight", "mask", "cosines", "h.index", "h.weight",
-                        "i.index", "i.weight", "o.index", "o.weight", "schlick", "inv_cos", "cos_h"})
-    if (name == n) return true;
-  return false;
+/// A field read from the file, in the fit's types: lookup indices int64, floating fields in `dtype`.
+void set_file_field(PreparedObservations& p, const std::string& name, torch::Tensor t, torch::ScalarType dtype) {
+  set_observation_field(p, name, is_lookup_index(name) ? t.to(torch::kInt64) : t.is_floating_point() ? t.to(dtype) : t);
 }
 
 nlohmann::json options_json(const BrdfOptions& b) {
@@ -93,10 +70,12 @@ struct ObservationFileWriter::State {
   std::vector<ObservationFile::Field> fields;
   std::vector<uint64_t> hashes;
   int64_t record_bytes = 0;
+  torch::ScalarType stored = torch::kFloat32;  ///< of the floating fields
   bool finished = false;
 };
 
-ObservationFileWriter::ObservationFileWriter(const std::string& path, int64_t n_p, const PreparedObservations& layout)
+ObservationFileWriter::ObservationFileWriter(const std::string& path, int64_t n_p, const PreparedObservations& layout,
+                                             bool half_values)
     : state_(std::make_unique<State>()) {
   auto& s = *state_;
   TORCH_CHECK(n_p >= 1, "observation file ", path, ": n_p must be >= 1, got ", n_p);
@@ -107,7 +86,8 @@ ObservationFileWriter::ObservationFileWriter(const std::string& path, int64_t n_
   s.channels = layout.channels();
   s.layout = layout;
   // Each point's record: its row of every field, each at an 8-byte-aligned offset within the record.
-  for (const auto& [name, t] : named_fields(layout)) {
+  s.stored = half_values ? torch::kHalf : layout.dtype();
+  for (const auto& [name, t] : file_fields(layout, s.stored)) {
     ObservationFile::Field f{name, t.scalar_type(), t.sizes().slice(1).vec(), s.record_bytes};
     s.record_bytes = align_up(s.record_bytes + row_bytes(f), 8);
     s.fields.push_back(f);
@@ -154,7 +134,8 @@ void ObservationFileWriter::append(const PreparedObservations& chunk) {
               chunk.dtype(), " does not match the file's m ", s.m, ", ", s.channels, " channels, ", s.layout.dtype());
   TORCH_CHECK(s.next + chunk.n_p() <= s.n_p, "observation file ", s.path, ": ", s.next + chunk.n_p(),
               " points appended, the file holds ", s.n_p);
-  const auto named = named_fields(chunk);
+  if (s.stored == torch::kHalf) check_half_range(chunk, "observation file " + s.path);
+  const auto named = file_fields(chunk, s.stored);
   TORCH_CHECK(named.size() == s.fields.size(), "observation file ", s.path, ": the chunk's fields differ");
   const int64_t k = chunk.n_p();
   auto records = torch::zeros({k, s.record_bytes}, torch::kUInt8);
@@ -211,8 +192,8 @@ void ObservationFileWriter::finish() {
   s.finished = true;
 }
 
-void write_observation_file(const std::string& path, const PreparedObservations& data) {
-  ObservationFileWriter w(path, data.n_p(), data);
+void write_observation_file(const std::string& path, const PreparedObservations& data, bool half_values) {
+  ObservationFileWriter w(path, data.n_p(), data, half_values);
   w.append(data);
   w.finish();
 }
@@ -220,9 +201,12 @@ void write_observation_file(const std::string& path, const PreparedObservations&
 // ---------------------------------------------------------------------------------------------------------------
 // Reading
 
-std::shared_ptr<ObservationFile> ObservationFile::open(const std::string& path) {
+std::shared_ptr<ObservationFile> ObservationFile::open(const std::string& path, Access access,
+                                                       bool release_pages) {
   std::shared_ptr<ObservationFile> f(new ObservationFile());
   f->path_ = path;
+  f->access_ = access;
+  f->release_pages_ = release_pages;
   const int fd = ::open(path.c_str(), O_RDONLY);
   TORCH_CHECK(fd >= 0, "observation file ", path, ": cannot open: ", system_reason());
   f->fd_ = fd;  // closed by the destructor, also when a check below throws
@@ -259,19 +243,42 @@ std::shared_ptr<ObservationFile> ObservationFile::open(const std::string& path) 
     if (f->record_bytes_ > (size - kAlign) / f->n_p_)
       fail("its " + std::to_string(f->n_p_) + " records of " + std::to_string(f->record_bytes_) +
            " bytes lie outside the file's " + std::to_string(size) + " bytes (a truncated file?)");
+    // In doubles: the header's counts are not yet known to be small enough to multiply as integers.
+    const double most_values = static_cast<double>(f->n_p_) * static_cast<double>(f->max_valid_) *
+                               static_cast<double>(f->channels_);
+    if (f->max_valid_ < 0 || f->max_valid_ > f->m_ || f->n_values_ < 0 || static_cast<double>(f->n_values_) > most_values)
+      fail("max_valid " + std::to_string(f->max_valid_) + " and n_values " + std::to_string(f->n_values_) +
+           " must lie within [0, m] and [0, n_p x max_valid x channels]");
     for (const auto& j : h.at("fields")) {
       Field x;
       x.name = j.at("name");
-      if (!known_field(x.name)) fail("unknown field '" + x.name + "'");
+      if (!known_observation_field(x.name)) fail("unknown field '" + x.name + "'");
       const std::string t = j.at("dtype");
-      if (t != "Float" && t != "Double" && t != "Int" && t != "Bool") fail("field " + x.name + ": unknown dtype " + t);
-      x.dtype = t == "Float" ? torch::kFloat32 : t == "Double" ? torch::kFloat64 : t == "Int" ? torch::kInt32 : torch::kBool;
+      if (t != "Float" && t != "Double" && t != "Half" && t != "Int" && t != "Bool")
+        fail("field " + x.name + ": unknown dtype " + t);
+      x.dtype = t == "Float" ? torch::kFloat32 : t == "Double" ? torch::kFloat64 : t == "Half" ? torch::kHalf
+                : t == "Int" ? torch::kInt32 : torch::kBool;
+      if (is_lookup_index(x.name) != (x.dtype == torch::kInt32) || (x.name == "mask") != (x.dtype == torch::kBool))
+        fail("field " + x.name + ": dtype " + t + " is not its kind's (lookup indices Int, the mask Bool, values "
+             "Float, Double or Half)");
+      if (x.dtype == torch::kHalf) f->half_values_ = true;
       x.row_shape = j.at("row_shape").get<std::vector<int64_t>>();
       x.offset = j.at("offset");
-      if (x.row_shape.empty() || x.row_shape[0] != f->m_)
-        fail("field " + x.name + ": rows must start with m = " + std::to_string(f->m_));
-      for (int64_t d : x.row_shape)
-        if (d < 1 || d > (int64_t{1} << 24)) fail("field " + x.name + ": a row size of " + std::to_string(d));
+      if (x.row_shape.empty() || x.row_shape.size() > 3 || x.row_shape[0] != f->m_)
+        fail("field " + x.name + ": rows must be [m] to [m, a, b] with m = " + std::to_string(f->m_));
+      int64_t elements = 1;  // kept below the record's size, so the product cannot overflow
+      for (int64_t d : x.row_shape) {
+        if (d < 1 || d > f->record_bytes_ || elements > f->record_bytes_ / d)
+          fail("field " + x.name + ": a row of " + std::to_string(d) + " along one axis does not fit the " +
+               std::to_string(f->record_bytes_) + "-byte record");
+        elements *= d;
+      }
+      const bool per_value = x.name == "target" || x.name == "radiance" || x.name == "rho_obs";
+      const bool per_point = x.name == "dm_weight" || x.name == "mask";
+      if ((per_value && x.row_shape != std::vector<int64_t>{f->m_, f->channels_}) ||
+          (per_point && x.row_shape.size() != 1))
+        fail("field " + x.name + ": rows of shape " + c10::Join(", ", x.row_shape) + ", expected [m" +
+             (per_value ? ", channels]" : "]"));
       if (x.offset < 0 || x.offset % 8 != 0 || row_bytes(x) > f->record_bytes_ - x.offset)
         fail("field " + x.name + ": its row at offset " + std::to_string(x.offset) + " lies outside the " +
              std::to_string(f->record_bytes_) + "-byte record");
@@ -285,13 +292,29 @@ std::shared_ptr<ObservationFile> ObservationFile::open(const std::string& path) 
     for (const auto& x : f->fields_) found = found || x.name == need;
     if (!found) fail(std::string("the field ") + need + " is missing");
   }
+  if (access == Access::Map) {
+    void* map = ::mmap(nullptr, static_cast<size_t>(size), PROT_READ, MAP_SHARED, fd, 0);
+    if (map == MAP_FAILED) fail("cannot be memory-mapped: " + system_reason());
+    f->map_ = static_cast<uint8_t*>(map);
+    f->map_bytes_ = size;
+    ::madvise(map, static_cast<size_t>(size), MADV_RANDOM);  // a batch's points are scattered: no read-ahead
+  }
   return f;
 }
 
 ObservationFile::~ObservationFile() {
+  if (map_) ::munmap(map_, static_cast<size_t>(map_bytes_));
   if (fd_ >= 0) ::close(fd_);
 }
 
+void ObservationFile::copy_mapped(int64_t first, int64_t count, uint8_t* out) const {
+  std::memcpy(out, map_ + kAlign + first * record_bytes_, static_cast<size_t>(count * record_bytes_));
+}
+
+void ObservationFile::release_mapped() const {
+  // The pages leave this process's resident set; the page cache keeps them, so the next touch is a minor fault.
+  if (release_pages_) ::madvise(map_, static_cast<size_t>(map_bytes_), MADV_DONTNEED);
+}
 namespace {
 void read_all(int fd, void* data, int64_t bytes, int64_t offset, const std::string& path) {
   auto* p = static_cast<char*>(data);
@@ -314,7 +337,8 @@ PreparedObservations ObservationFile::assemble(const torch::Tensor& records) con
     std::vector<int64_t> shape{k};
     shape.insert(shape.end(), f.row_shape.begin(), f.row_shape.end());
     auto bytes = records.narrow(1, f.offset, row_bytes(f)).contiguous();
-    set_field(p, f.name, f.dtype == torch::kBool ? bytes.view(shape).to(torch::kBool) : bytes.view(f.dtype).view(shape));
+    set_file_field(p, f.name, f.dtype == torch::kBool ? bytes.view(shape).to(torch::kBool) : bytes.view(f.dtype).view(shape),
+                   dtype_);
   }
   return p;
 }
@@ -330,11 +354,15 @@ PreparedObservations ObservationFile::rows(const torch::Tensor& points_in) const
   auto records = torch::empty({k, record_bytes_}, torch::kUInt8);
   const int64_t* pp = points.data_ptr<int64_t>();
   auto* out = records.data_ptr<uint8_t>();
-  // One read per point (its record is contiguous); from the page cache when the file fits there.
+  // One read (or copy out of the mapping) per point: its record is contiguous; from the page cache when the
+  // file fits there.
   at::parallel_for(0, k, 64, [&](int64_t b, int64_t e) {
-    for (int64_t i = b; i < e; ++i)
-      read_all(fd_, out + i * record_bytes_, record_bytes_, kAlign + pp[i] * record_bytes_, path_);
+    for (int64_t i = b; i < e; ++i) {
+      if (map_) copy_mapped(pp[i], 1, out + i * record_bytes_);
+      else read_all(fd_, out + i * record_bytes_, record_bytes_, kAlign + pp[i] * record_bytes_, path_);
+    }
   });
+  if (map_) release_mapped();  // once per batch: each release walks the whole mapping and flushes the TLB
   return assemble(records);
 }
 
@@ -342,7 +370,12 @@ PreparedObservations ObservationFile::range(int64_t begin, int64_t end) const {
   TORCH_CHECK(0 <= begin && begin <= end && end <= n_p_, "ObservationFile::range: [", begin, ", ", end,
               ") is outside [0, ", n_p_, ") of ", path_);
   auto records = torch::empty({end - begin, record_bytes_}, torch::kUInt8);
-  read_all(fd_, records.data_ptr(), (end - begin) * record_bytes_, kAlign + begin * record_bytes_, path_);
+  if (map_) {
+    copy_mapped(begin, end - begin, records.data_ptr<uint8_t>());
+    release_mapped();
+  } else {
+    read_all(fd_, records.data_ptr(), (end - begin) * record_bytes_, kAlign + begin * record_bytes_, path_);
+  }
   return assemble(records);
 }
 

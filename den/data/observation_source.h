@@ -1,7 +1,8 @@
 #pragma once
-// Where a fit reads its prepared observations from, point rows at a time: in memory (a PreparedObservations), or
-// a file written once and mapped (den/data/observation_file.h) so that resident memory stays bounded whatever
-// n_p x m is. The trainer, the k-means start and the evaluation read through this interface.
+// Where a fit reads its prepared observations from, point rows at a time: in memory (a PreparedObservations, as
+// it is or stored in half precision), or a file written once (den/data/observation_file.h) so that resident
+// memory stays bounded whatever n_p x m is. The trainer, the k-means start and the evaluation read through this
+// interface.
 #include <den/data/observations.h>
 
 #include <string>
@@ -49,5 +50,34 @@ class InMemoryObservations : public ObservationSource {
  private:
   const PreparedObservations& data_;
 };
+
+/// The observations stored in half precision: I, P and every field made from them (target, radiance, rho_obs,
+/// dm_weight, cosines and the terms' weights, Fresnel and cosine factors; masks and lookup indices unchanged),
+/// each batch converted back to `data`'s dtype as it is read. Half the memory of float32 storage; each value is
+/// rounded to half's 11-bit significand (a relative error of at most 2^-11 = 4.9e-4). What a fit loses by it is
+/// measured in the README's trade table. Throws, naming the field, when a value exceeds half's range (65504).
+class HalfObservations : public ObservationSource {
+ public:
+  explicit HalfObservations(const PreparedObservations& data);  ///< a copy of `data` in half precision
+  int64_t n_p() const override { return stored_.n_p(); }
+  int64_t m() const override { return stored_.m(); }
+  int64_t channels() const override { return stored_.channels(); }
+  torch::ScalarType dtype() const override { return dtype_; }
+  const BrdfOptions& options() const override { return stored_.terms.options; }
+  PreparedObservations rows(const torch::Tensor& points) const override;
+  int64_t n_values() const override { return n_values_; }
+  int64_t max_valid_per_point() const override { return max_valid_; }
+  std::string hash() const override;  ///< of the half-precision values
+  const PreparedObservations& stored() const { return stored_; }
+
+ private:
+  PreparedObservations stored_;
+  torch::ScalarType dtype_;
+  int64_t n_values_ = 0, max_valid_ = 0;
+};
+
+/// Throws, naming `what` and the field, when a floating field of `data` holds a value beyond half precision's
+/// range (|x| > 65504) or one that is not finite.
+void check_half_range(const PreparedObservations& data, const std::string& what);
 
 }  // namespace den

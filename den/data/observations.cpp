@@ -61,6 +61,47 @@ PreparedObservations map_observations(const PreparedObservations& p, Observation
 }
 }  // namespace
 
+std::vector<std::pair<std::string, torch::Tensor>> observation_fields(const PreparedObservations& p) {
+  const std::vector<std::pair<std::string, torch::Tensor>> all{
+      {"target", p.target},         {"radiance", p.radiance}, {"rho_obs", p.rho_obs}, {"dm_weight", p.dm_weight},
+      {"mask", p.mask},             {"cosines", p.cosines},   {"h.index", p.terms.h.index},
+      {"h.weight", p.terms.h.weight}, {"i.index", p.terms.i.index}, {"i.weight", p.terms.i.weight},
+      {"o.index", p.terms.o.index}, {"o.weight", p.terms.o.weight}, {"schlick", p.terms.schlick},
+      {"inv_cos", p.terms.inv_cos}, {"cos_h", p.terms.cos_h}};
+  std::vector<std::pair<std::string, torch::Tensor>> out;
+  for (const auto& [name, t] : all)
+    if (t.defined()) out.emplace_back(name, t);
+  return out;
+}
+
+void set_observation_field(PreparedObservations& p, const std::string& name, torch::Tensor t) {
+  if (name == "target") p.target = t;
+  else if (name == "radiance") p.radiance = t;
+  else if (name == "rho_obs") p.rho_obs = t;
+  else if (name == "dm_weight") p.dm_weight = t;
+  else if (name == "mask") p.mask = t;
+  else if (name == "cosines") p.cosines = t;
+  else if (name == "h.index") p.terms.h.index = t;
+  else if (name == "h.weight") p.terms.h.weight = t;
+  else if (name == "i.index") p.terms.i.index = t;
+  else if (name == "i.weight") p.terms.i.weight = t;
+  else if (name == "o.index") p.terms.o.index = t;
+  else if (name == "o.weight") p.terms.o.weight = t;
+  else if (name == "schlick") p.terms.schlick = t;
+  else if (name == "inv_cos") p.terms.inv_cos = t;
+  else if (name == "cos_h") p.terms.cos_h = t;
+  else TORCH_CHECK(false, "set_observation_field: unknown field '", name, "'");
+}
+
+bool known_observation_field(const std::string& name) {
+  for (const char* n : {"target", "radiance", "rho_obs", "dm_weight", "mask", "cosines", "h.index", "h.weight",
+                        "i.index", "i.weight", "o.index", "o.weight", "schlick", "inv_cos", "cos_h"})
+    if (name == n) return true;
+  return false;
+}
+
+bool is_lookup_index(const std::string& name) { return name.size() > 6 && name.compare(name.size() - 6, 6, ".index") == 0; }
+
 PreparedObservations PreparedObservations::select(const torch::Tensor& points) const {
   auto pick = [&](const torch::Tensor& t) { return t.index_select(0, points); };
   return map_observations(*this, terms.select(points), pick, pick);

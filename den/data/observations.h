@@ -56,6 +56,16 @@ struct PreparedObservations {
   torch::ScalarType dtype() const { return target.scalar_type(); }
 };
 
+/// Every defined tensor of `p` by name ("target", "radiance", "rho_obs", "dm_weight", "mask", "cosines", and the
+/// terms' "h.index", "h.weight", "i.index", "i.weight", "o.index", "o.weight", "schlick", "inv_cos", "cos_h"),
+/// as stored: what a file of observations holds.
+std::vector<std::pair<std::string, torch::Tensor>> observation_fields(const PreparedObservations& p);
+/// Set the field `name` (one of observation_fields' names) of `p` to `t`.
+void set_observation_field(PreparedObservations& p, const std::string& name, torch::Tensor t);
+bool known_observation_field(const std::string& name);
+/// Whether the field holds lookup indices (int64) rather than values.
+bool is_lookup_index(const std::string& name);
+
 /// Below this i.n, DM leaves an observation out: I / (L (i.n)) there amplifies pixel noise more than 1000-fold.
 /// RP still renders it (the shadowed form is finite at any angle).
 constexpr double kMinDmCosine = 1e-3;

@@ -40,7 +40,9 @@ struct ScaleArgs {
   std::vector<int> world_sizes{1, 2};
   std::string out = "scale";
   std::string rank_result;  // internal: run as one rank, write its figures here
-  bool stream = false;      // each rank writes its shard to an observation file and trains from the mapping
+  bool stream = false;      // each rank writes its shard to an observation file and trains from it
+  std::string access = "read";  // --stream: how the file is read (ObservationFile::Access)
+  bool half = false;        // I, P and their terms stored in half precision
   // Projection assumptions (README, "Scale"): one rank per machine, the network's latency and bandwidth.
   double latency_us = 50, bandwidth_gb_s = 1.25;
 };
@@ -60,16 +62,17 @@ PreparedObservations shard_observations(const PreparedObservations& base, const 
   return base.select(shard.indices().remainder(base.n_p()));
 }
 
-/// The same rows written to an observation file range by range (never all in memory), then mapped.
+/// The same rows written to an observation file range by range (never all in memory), then opened as --access
+/// says.
 std::shared_ptr<ObservationFile> shard_file(const PreparedObservations& base, const PointShard& shard,
-                                            const std::string& path) {
-  ObservationFileWriter writer(path, shard.size(), base.select(torch::zeros({1}, torch::kInt64)));
+                                            const std::string& path, const ScaleArgs& a) {
+  ObservationFileWriter writer(path, shard.size(), base.select(torch::zeros({1}, torch::kInt64)), a.half);
   for (int64_t s = shard.begin; s < shard.end; s += base.n_p()) {
     auto rows = torch::arange(s, std::min(shard.end, s + base.n_p()), torch::kInt64).remainder(base.n_p());
     writer.append(base.select(rows));
   }
   writer.finish();
-  return ObservationFile::open(path);
+  return ObservationFile::open(path, a.access == "map" ? ObservationFile::Access::Map : ObservationFile::Access::Read);
 }
 
 /// The all-reduce of one step's buffer (the optimiser's parameters and 4 values, float64) alone: median seconds.
@@ -99,7 +102,9 @@ void run_rank(const ScaleArgs& a) {
   {
     const auto base = base_observations(a);
     if (a.stream) {
-      source = shard_file(base, par.shard, a.rank_result + ".denobs");
+      source = shard_file(base, par.shard, a.rank_result + ".denobs", a);
+    } else if (a.half) {
+      source = std::make_shared<HalfObservations>(shard_observations(base, par.shard));
     } else {
       in_memory = shard_observations(base, par.shard);
       source = std::make_shared<InMemoryObservations>(in_memory);
@@ -129,7 +134,7 @@ void run_rank(const ScaleArgs& a) {
                       {"steps", r.steps},               {"allreduce_in_fit_s", r.allreduce_seconds},
                       {"allreduce_alone_s", alone},     {"allreduce_values", values},
                       {"psnr_db", r.psnr_db},           {"peak_rss_mb", static_cast<double>(ru.ru_maxrss) / 1024.0},
-                      {"stream", a.stream}};
+                      {"stream", a.stream}, {"access", a.access}, {"half", a.half}};
   write_file_atomically(a.rank_result, j.dump(1));
 }
 
@@ -157,7 +162,8 @@ std::vector<nlohmann::json> run_world(const ScaleArgs& a, int world) {
                                   "bench", "scale", "--points", std::to_string(a.points), "--images",
                                   std::to_string(a.images), "--epochs", std::to_string(a.epochs), "--nc",
                                   std::to_string(a.n_c), "--rank-result", results.back()};
-    if (a.stream) args.push_back("--stream");
+    if (a.stream) args.insert(args.end(), {"--stream", "--access", a.access});
+    if (a.half) args.push_back("--half");
     std::vector<std::string> env{"MASTER_ADDR=127.0.0.1", "MASTER_PORT=" + std::to_string(port),
                                  "WORLD_SIZE=" + std::to_string(world), "RANK=" + std::to_string(r),
                                  "LOCAL_RANK=" + std::to_string(r), "LOCAL_WORLD_SIZE=" + std::to_string(world)};
@@ -228,6 +234,7 @@ void run_scale(const ScaleArgs& a, const GlobalOptions& global) {
     steps = ranks[0].at("steps").get<double>() / static_cast<double>(a.epochs);
     values = ranks[0].at("allreduce_values").get<double>();
     runs.push_back({{"world_size", world}, {"epoch_s", e}, {"steps_per_epoch", steps},
+                    {"psnr_db", ranks[0].at("psnr_db")},
                     {"allreduce_per_step_in_fit_s", in_fit}, {"allreduce_alone_s", alone},
                     {"peak_rss_mb", rss}, {"peak_rss_total_mb", rss_total}, {"ranks", ranks}});
     std::cerr << "  " << e << " s per epoch; all-reduce " << 1e3 * in_fit << " ms per step in the fit, "
@@ -253,7 +260,8 @@ void run_scale(const ScaleArgs& a, const GlobalOptions& global) {
                           {"epoch_batch_x_machines_with_wait_s", compute + scaled_steps * (ring + wait_w)},
                           {"allreduce_per_step_s", ring}, {"points_per_machine", a.points / machines}});
   }
-  nlohmann::json j = {{"points", a.points}, {"images", a.images}, {"epochs", a.epochs}, {"stream", a.stream}, {"runs", runs},
+  nlohmann::json j = {{"points", a.points}, {"images", a.images}, {"epochs", a.epochs}, {"stream", a.stream},
+                      {"access", a.access}, {"half", a.half}, {"runs", runs},
                       {"projection", projection},
                       {"assumptions",
                        {{"one_rank_per_machine", "each machine as fast as one process with all of this machine's cores"},
@@ -291,7 +299,10 @@ void add_scale_bench(CLI::App& bench, const GlobalOptions& global) {
   cmd->add_option("--bandwidth-gb-s", a->bandwidth_gb_s, "projection: network bandwidth (GB/s)");
   cmd->add_option("--out", a->out, "folder for scale.json and each rank's figures");
   cmd->add_flag("--stream", a->stream,
-                "each rank writes its shard to an observation file (in --out) and trains from its mapping");
+                "each rank writes its shard to an observation file (in --out) and trains from it");
+  cmd->add_option("--access", a->access, "--stream: read the file's records with pread, or map it")
+      ->check(CLI::IsMember({"read", "map"}));
+  cmd->add_flag("--half", a->half, "store I, P and their terms in half precision (in memory or in the file)");
   cmd->add_option("--rank-result", a->rank_result, "internal: run as one rank and write its figures here")
       ->group("");
   cmd->callback([a, &global] { run_scale(*a, global); });

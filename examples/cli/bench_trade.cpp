@@ -84,6 +84,7 @@ void run_trade(const TradeArgs& a, const GlobalOptions& global) {
       {"light hold-out off (the paper's loss)", a.data, {"--light-holdout", "0"}},
       {"exact gradient (autograd through S)", a.data, {"--exact-shadowing"}},
       {"float64", a.data, {"--dtype", "float64"}},
+      {"observations in half precision (I, P and their terms)", a.data, {"--half-observations"}},
       {"n_s 30", a.data, {"--n-s", "30"}},
       {"n_s 180", a.data, {"--n-s", "180"}},
       {"shadowing off", a.data, {"--no-shadowing"}},

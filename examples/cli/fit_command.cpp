@@ -28,7 +28,7 @@ struct FitArgs {
        no_fresnel = !kBrdf.fresnel(), exact_shadowing = kRun.exact_shadowing(), general_model = kRun.general_model();
   int64_t checkpoint_epochs = kTrain.checkpoint_epochs(), texture_size = kRun.texture_size();
   bool no_visibility = !kRun.visibility(), all_images = kRun.all_images();
-  bool keep_faulty = kRun.keep_faulty_images();
+  bool keep_faulty = kRun.keep_faulty_images(), half_observations = kTrain.half_observations();
   std::string model = kRun.auto_terms() ? "auto" : "given", test_split = kRun.test_split();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
   double dist_timeout = CommunicatorOptions().timeout_seconds();
@@ -66,6 +66,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .smoothness(a->smoothness)
                      .light_holdout(a->light_holdout)
                      .lr_decay(a->lr_decay)
+                     .half_observations(a->half_observations)
                      .seed(a->seed)
                      .checkpoint_epochs(a->checkpoint_epochs)
                      .checkpoint_seconds(a->checkpoint_seconds);
@@ -155,6 +156,9 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
                   "DEN: hide each observation from the encoder with this probability per batch and score only the "
                   "hidden ones, so the weights must predict lights they did not see (0: the paper's loss)")
       ->check(CLI::Range(0.0, 0.95));
+  cmd->add_flag("--half-observations", a->half_observations,
+                "DEN: train from the observations stored in half precision (half the bytes per epoch; the metrics "
+                "use them as given)");
   cmd->add_option("--smoothness", a->smoothness, "weight of the NDF smoothness prior (0: off)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--n-s", a->n_s, "NDF samples per basis table")->check(CLI::Range(2, 100000));

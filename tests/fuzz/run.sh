@@ -9,7 +9,7 @@ set -uo pipefail
 BUILD=$(cd "$1" && pwd); SECONDS_EACH=$2; shift 2
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 SHARED=${DEN_SHARED:-$ROOT/../shared}
-ALL=(png exr hdr mat tensor_file scene gltf diligent checkpoint saved_model)
+ALL=(png exr hdr mat tensor_file scene gltf diligent checkpoint saved_model observation_file)
 NAMES=("${@:-${ALL[@]}}")
 [ $# -eq 0 ] && NAMES=("${ALL[@]}")
 D=$SHARED/data
@@ -21,7 +21,7 @@ seeds() {
     mat) for o in ball cat goblet pot1 pot2; do echo "$D/diligent/pmsData_crop/${o}PNG"; done ;;
     tensor_file) echo "$D/rgl" ;;
     gltf) echo "$D/gltf/Box $D/gltf/BoxTextured $D/gltf/Duck $D/gltf/Suzanne $D/gltf/DamagedHelmet" ;;
-    *) echo "" ;;  # scene, diligent, checkpoint, saved_model: the harness writes its own seeds
+    *) echo "" ;;  # scene, diligent, checkpoint, saved_model, observation_file: the harness writes its own seeds
   esac
 }
 export DEN_FUZZ_SHARED=$SHARED
