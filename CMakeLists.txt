@@ -71,6 +71,13 @@ endif()
 target_compile_options(den PRIVATE -Wall -Wextra -Wno-unused-parameter)
 # Precompiled headers: LibTorch's are most of every translation unit's compile time.
 target_precompile_headers(den PRIVATE <torch/torch.h> <vector> <string> <cmath>)
+# Unity build: 8 sources per translation unit, so LibTorch's headers and inline code are compiled 13 times
+# instead of 97 (CI builds from a clean checkout). Helpers in anonymous namespaces must then have names unique
+# within the library (the compiler says which when two meet). The communicator defines USE_C10D_GLOO before
+# its includes, so it stays a translation unit of its own.
+set_target_properties(den PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+set_source_files_properties(${PROJECT_SOURCE_DIR}/train/distributed/communicator.cpp PROPERTIES
+                            SKIP_UNITY_BUILD_INCLUSION ON)
 
 if(DEN_BUILD_CLI)
   find_package(CLI11 REQUIRED)
@@ -81,6 +88,7 @@ if(DEN_BUILD_CLI)
   target_link_libraries(den_cli PRIVATE den CLI11::CLI11 nlohmann_json::nlohmann_json)
   # Own header precompiled: an executable is built -fPIE, the shared library -fPIC, so one PCH cannot serve both.
   target_precompile_headers(den_cli PRIVATE <torch/torch.h> <CLI/CLI.hpp> <nlohmann/json.hpp>)
+  set_target_properties(den_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
   install(TARGETS den_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
   # `den`: sets OpenMP's wait policy before LibTorch loads, then runs den-core beside it
   # (examples/launcher/den_launcher.cpp).
@@ -97,6 +105,10 @@ if(DEN_BUILD_TESTS)
   add_executable(den_tests ${DEN_TEST_SOURCES})
   target_link_libraries(den_tests PRIVATE den GTest::gtest GTest::gtest_main)
   target_precompile_headers(den_tests PRIVATE <torch/torch.h> <gtest/gtest.h> <vector> <string>)
+  # Unity build as the library's: the tests' helpers, in anonymous namespaces, need names unique across tests/.
+  # GCC flags each TEST_F whose fixture sits in an anonymous namespace of an included (not the main) file.
+  set_target_properties(den_tests PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+  target_compile_options(den_tests PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-subobject-linkage>)
   target_compile_definitions(den_tests PRIVATE DEN_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   if(DEN_BUILD_CLI)
     # The resume test kills a real den process mid-run.
@@ -109,11 +121,13 @@ if(DEN_BUILD_TESTS)
   add_test(NAME ConsumerFindPackage
            COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR} -P
                    ${PROJECT_SOURCE_DIR}/cmake/test_consumer.cmake)
-  set_tests_properties(ConsumerFindPackage PROPERTIES TIMEOUT 900)
+  set_tests_properties(ConsumerFindPackage PROPERTIES TIMEOUT 900 COST 1000)
   # Every loader fuzzed for a short smoke time (tests/fuzz; clang with ASan and UBSan, its own build folder).
   add_test(NAME FuzzSmoke COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR}
                                   -DSECONDS=15 -P ${PROJECT_SOURCE_DIR}/cmake/test_fuzz.cmake)
-  set_tests_properties(FuzzSmoke PROPERTIES TIMEOUT 2700)
+  # The longest test (its own clang build, then 11 harnesses): a clean checkout has no timings yet, so the cost
+  # makes CTest start it first instead of last, alone, after the rest (measured: 1,339 s for the suite then).
+  set_tests_properties(FuzzSmoke PROPERTIES TIMEOUT 2700 COST 100000)
   # The program's checks, run as a user would.
   if(DEN_BUILD_CLI)
     add_test(NAME CliGradcheckJson COMMAND den_cli gradcheck --json)

@@ -5,13 +5,14 @@
 
 #include <den/data/synthetic.h>
 #include <den/train/baselines/dsc.h>
+#include <den/util/tensor_options.h>
 
 #include <chrono>
 #include <cmath>
 
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
+using den::kF64;
 using Mat = den::SyntheticMaterial;
 
 // Three Beckmann materials on the Regions layout (pie slices), distinct albedos so the diffuse k-means separates
@@ -34,7 +35,7 @@ const den::SyntheticCapture& beckmann_capture() {
   return cap;
 }
 
-double psnr(const torch::Tensor& render, const den::Observations& obs) {
+double render_psnr(const torch::Tensor& render, const den::Observations& obs) {
   auto M = obs.M.to(torch::kFloat64).unsqueeze(-1);
   auto sse = ((render.to(torch::kFloat64) - obs.I.to(torch::kFloat64)) * M).pow(2).sum().item<double>();
   auto mse = sse / (obs.M.sum().item<double>() * static_cast<double>(obs.channels()));
@@ -105,7 +106,7 @@ TEST(DscFit, RenderReproducesTheCapture) {
   EXPECT_EQ(I.scalar_type(), torch::kFloat64);
   EXPECT_TRUE(torch::isfinite(I).all().item<bool>());
   EXPECT_TRUE((I.masked_select(~cap.obs.M.unsqueeze(-1).expand_as(I)) == 0).all().item<bool>());
-  const double db = psnr(I, cap.obs);
+  const double db = render_psnr(I, cap.obs);
   // The trace's last MSE is the training MSE of this render.
   EXPECT_NEAR(-10.0 * std::log10(fit->trace.back().mse), db, 1e-6);
   std::printf("  training PSNR %.2f dB\n", db);
@@ -120,7 +121,7 @@ TEST(DscFit, RenderReproducesTheCapture) {
                                                .m(17)
                                                .max_light_angle(70.0)
                                                .dtype(torch::kFloat64));
-  const double db_test = psnr(fit->render(den::test::prepared(other.obs)), other.obs);
+  const double db_test = render_psnr(fit->render(den::test::prepared(other.obs)), other.obs);
   std::printf("  relit PSNR %.2f dB\n", db_test);
   // Measured 87.1 dB (lights out to 70 degrees, trained within 55: the weakly identified F0 extrapolates).
   EXPECT_GT(db_test, 80.0);
@@ -153,7 +154,7 @@ TEST(DscFit, NoisyQuantisedCaptureStaysClose) {
   // less than fitting noise would and the start (0.04, the truth) is held.
   std::printf("  noisy F0 %s\n", torch::str(fit->state().at("f0")).c_str());
   EXPECT_TRUE(torch::equal(fit->state().at("f0"), torch::full({3}, 0.04, kF64)));
-  const double db = psnr(fit->render(den::test::prepared(cap.obs)).to(torch::kFloat64), cap.obs);
+  const double db = render_psnr(fit->render(den::test::prepared(cap.obs)).to(torch::kFloat64), cap.obs);
   std::printf("  noisy training PSNR %.2f dB (noise floor %.2f dB)\n", db, -20.0 * std::log10(0.01));
   EXPECT_GT(db, 38.0);
 }
@@ -200,7 +201,7 @@ TEST(DscFit, GreyColocatedCaptureFits) {
                                              .materials(beckmann_materials())
                                              .dtype(torch::kFloat64));
   auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(3).seed(1));
-  const double db = psnr(fit->render(den::test::prepared(cap.obs)), cap.obs);
+  const double db = render_psnr(fit->render(den::test::prepared(cap.obs)), cap.obs);
   std::printf("  co-located grey PSNR %.2f dB\n", db);
   EXPECT_GT(db, 85.0);  // measured 94.1 dB
   auto alpha = std::get<0>(fit->state().at("alpha").sort());

@@ -6,6 +6,7 @@
 #include <den/io/exr.h>
 #include <den/io/png.h>
 #include <den/train/app/run.h>
+#include <den/util/tensor_options.h>
 
 #include <nlohmann/json.hpp>
 
@@ -14,7 +15,7 @@
 
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
+using den::kF64;
 
 TEST(Display, SrgbCurveHitsTheStandardsValues) {
   auto v = torch::tensor({0.0, 0.0031308, 0.18, 0.5, 1.0}, kF64);

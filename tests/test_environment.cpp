@@ -10,6 +10,7 @@
 #include <den/model/tabulated_svbrdf.h>
 #include <den/render/environment_map.h>
 #include <den/render/tabulated_surface.h>
+#include <den/util/tensor_options.h>
 
 #include <filesystem>
 #include <fstream>
@@ -17,7 +18,7 @@
 namespace {
 
 using den::test::TempDir;
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
+using den::kF64;
 const std::string kEnvmaps = std::string(DEN_SHARED_DIR) + "/data/envmaps";
 
 // A 32 x 64 map: a sky gradient plus a small, 2000-times brighter sun.

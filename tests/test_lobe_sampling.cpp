@@ -7,6 +7,7 @@
 #include <den/render/environment_shading.h>
 #include <den/render/lobe_sampling.h>
 #include <den/render/tabulated_surface.h>
+#include <den/util/tensor_options.h>
 
 #include <ATen/CPUGeneratorImpl.h>
 
@@ -14,7 +15,7 @@
 
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
+using den::kF64;
 
 /// Two bases: a sharp GGX lobe (alpha 0.05, grey, little diffuse) and a rough one (alpha 0.4, reddish diffuse).
 den::TabulatedSvbrdf glossy_model() {

@@ -13,6 +13,7 @@
 #include <den/scene/atlas_fill.h>
 #include <den/train/app/relight.h>
 #include <den/train/app/run.h>
+#include <den/util/tensor_options.h>
 
 #include <filesystem>
 #include <fstream>
@@ -20,7 +21,7 @@
 namespace {
 
 namespace fs = std::filesystem;
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
+using den::kF64;
 
 TEST(TextureMap, GivenTexelsReadBackAtTheirCentresAndDilationFillsTheRest) {
   const int64_t S = 8;

@@ -14,6 +14,7 @@
 #include <den/synth/render.h>
 #include <den/synth/rig.h>
 #include <den/synth/synth.h>
+#include <den/util/tensor_options.h>
 
 #include <nlohmann/json.hpp>
 
@@ -27,10 +28,10 @@ namespace fs = std::filesystem;
 using den::test::TempDir;
 using nlohmann::json;
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
-const std::string kShared = DEN_SHARED_DIR;
-const std::string kSuzanne = kShared + "/data/gltf/Suzanne/Suzanne.gltf";
-const std::string kPaperWhite = kShared + "/data/rgl/paper_white_rgb.bsdf";
+using den::kF64;
+const std::string kSharedData = DEN_SHARED_DIR;
+const std::string kSuzanne = kSharedData + "/data/gltf/Suzanne/Suzanne.gltf";
+const std::string kPaperWhite = kSharedData + "/data/rgl/paper_white_rgb.bsdf";
 
 #define REQUIRE_SHARED_FILE(path) \
   if (!fs::exists(path)) GTEST_SKIP() << "shared data not found at " << (path) << " (../shared is absent): skipping"

@@ -5,10 +5,11 @@
 #include <den/data/geometry.h>
 #include <den/synth/materials.h>
 #include <den/train/app/truth_render.h>
+#include <den/util/tensor_options.h>
 
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
+using den::kF64;
 
 torch::Tensor upper_hemisphere(int64_t n) {
   auto v = torch::randn({n, 3}, kF64);

@@ -9,7 +9,6 @@
 
 namespace den {
 namespace {
-constexpr double kHalfPi = M_PI / 2.0;
 
 // g(theta_k, theta_h) = integral over phi_h of max(k.h, 0), with k.h = a cos(phi) + b,
 // a = sin(theta_k) sin(theta_h), b = cos(theta_k) cos(theta_h): 2 pi b where the whole circle is lit (a <= b),
@@ -37,7 +36,7 @@ torch::Tensor shadowing_matrix(int64_t n_s, int64_t n_t) {
   auto mu = torch::linspace(0.0, 1.0, n_t, torch::kFloat64);  // [n_t]
   // Lambda(theta_k) = int_0^{pi/2} g(theta_k, theta_h) sin(theta_h) D(theta_h) dtheta_h, dtheta_h = pi u du.
   auto A = integrate_against_table_basis(n_s, [&](const torch::Tensor& u) {
-    auto theta_h = (kHalfPi * u * u).unsqueeze(1);  // [N, 1]
+    auto theta_h = (M_PI_2 * u * u).unsqueeze(1);  // [N, 1]
     auto g = phi_integral(mu.unsqueeze(0), theta_h);  // [N, n_t]
     return g * torch::sin(theta_h) * (M_PI * u.unsqueeze(1));
   });

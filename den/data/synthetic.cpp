@@ -1,4 +1,5 @@
 #include <den/data/synthetic.h>
+#include <den/util/tensor_options.h>
 
 #include <den/brdf/microfacet.h>
 #include <den/data/geometry.h>
@@ -17,7 +18,6 @@ constexpr double kGoldenAngle = 2.399963229728653;
 // The golden ratio's fractional part: a low-discrepancy step for the extended materials' hues and roughnesses.
 constexpr double kGoldenFraction = 0.6180339887498949;
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
 // n points of a Fibonacci spiral over the cap z >= cos_max of the unit sphere, equal-area cells: [n, 3] float64.
 // cos_max = -1 gives the whole sphere.

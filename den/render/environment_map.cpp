@@ -1,4 +1,5 @@
 #include <den/render/environment_map.h>
+#include <den/util/tensor_options.h>
 
 #include <den/io/exr.h>
 #include <den/io/files.h>
@@ -9,7 +10,6 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
 /// Inclusive CDF of non-negative weights [..., n] along the last dim; a zero row becomes uniform.
 torch::Tensor cdf_of(const torch::Tensor& w) {

@@ -1,4 +1,5 @@
 #include <den/render/environment_shading.h>
+#include <den/util/tensor_options.h>
 
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -8,9 +9,8 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
-torch::Tensor dot3(const torch::Tensor& a, const torch::Tensor& b) { return (a * b).sum(1); }
+torch::Tensor dot_rows(const torch::Tensor& a, const torch::Tensor& b) { return (a * b).sum(1); }
 
 }  // namespace
 
@@ -28,13 +28,13 @@ torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, c
   auto n_s = n.index_select(0, point), wo_s = wo.index_select(0, point);
   const double n_env = static_cast<double>(half), n_brdf = static_cast<double>(half);
   auto brdf_pdf = [&](const torch::Tensor& wi) {
-    return sampling ? sampling.pdf(point, wi, wo_s, n_s).to(torch::kFloat64) : dot3(wi, n_s).clamp_min(0.0) / M_PI;
+    return sampling ? sampling.pdf(point, wi, wo_s, n_s).to(torch::kFloat64) : dot_rows(wi, n_s).clamp_min(0.0) / M_PI;
   };
   auto combined_pdf = [&](const torch::Tensor& wi, const torch::Tensor& p_env) {
     return n_env * p_env + n_brdf * brdf_pdf(wi);
   };
   auto contribution = [&](const torch::Tensor& wi, const torch::Tensor& L, const torch::Tensor& p_env) {
-    auto cos_i = dot3(wi, n_s).clamp_min(0.0);
+    auto cos_i = dot_rows(wi, n_s).clamp_min(0.0);
     auto v = visibility ? visibility(point, wi).to(torch::kFloat64) : torch::ones_like(cos_i);
     auto weight = cos_i * v / combined_pdf(wi, p_env).clamp_min(1e-300);
     return f(point, wi, wo_s, n_s) * L * weight.unsqueeze(1);  // [k * half, 3]
@@ -59,7 +59,7 @@ torch::Tensor shade_environment(const EnvironmentMap& map, const WorldBrdf& f, c
 WorldBrdf lambertian_brdf(const std::array<double, 3>& albedo) {
   auto rho = torch::tensor({albedo[0], albedo[1], albedo[2]}, kF64) / M_PI;
   return [rho](const torch::Tensor&, const torch::Tensor& wi, const torch::Tensor& wo, const torch::Tensor& n) {
-    auto up = (dot3(wi, n) > 0) & (dot3(wo, n) > 0);
+    auto up = (dot_rows(wi, n) > 0) & (dot_rows(wo, n) > 0);
     return rho.unsqueeze(0) * up.to(torch::kFloat64).unsqueeze(1);
   };
 }
@@ -78,7 +78,7 @@ torch::Tensor environment_reference(const EnvironmentMap& map, const WorldBrdf& 
     const double theta = (r + 0.5) * dt, st = std::sin(theta);
     auto d = torch::stack({st * torch::sin(phi), torch::full_like(phi, std::cos(theta)), st * torch::cos(phi)}, 1);
     auto wi = d.repeat({k, 1});
-    auto cos = dot3(wi, n_s).clamp_min(0.0).unsqueeze(1);
+    auto cos = dot_rows(wi, n_s).clamp_min(0.0).unsqueeze(1);
     auto term = f(point, wi, wo_s, n_s) * map.eval(wi) * cos * (st * dt * dp);
     out.index_add_(0, point, term);
   }

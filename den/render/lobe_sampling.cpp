@@ -1,4 +1,5 @@
 #include <den/render/lobe_sampling.h>
+#include <den/util/tensor_options.h>
 
 #include <den/brdf/ndf_table.h>
 #include <den/render/mesh_render.h>
@@ -8,7 +9,6 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 // The lobe and cosine strategies both stay in use for MIS: neither share falls below 10 %.
 constexpr double kMinShare = 0.1;
 

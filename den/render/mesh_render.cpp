@@ -1,4 +1,5 @@
 #include <den/render/mesh_render.h>
+#include <den/util/tensor_options.h>
 
 #include <den/render/environment_shading.h>
 
@@ -9,16 +10,15 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 const auto kI64 = torch::TensorOptions().dtype(torch::kInt64);
 
-torch::Tensor unit(const torch::Tensor& v) {
+torch::Tensor unit_last(const torch::Tensor& v) {
   // Interpolated normals and face normals of non-degenerate triangles have length > 0; the floor keeps a
   // degenerate triangle's zero normal at 0 instead of NaN (it is then neither front- nor back-facing: 0).
   return v / v.norm(2, -1, true).clamp_min(1e-30);
 }
 
-torch::Tensor dot3(const torch::Tensor& a, const torch::Tensor& b) { return (a * b).sum(-1); }
+torch::Tensor dot_last(const torch::Tensor& a, const torch::Tensor& b) { return (a * b).sum(-1); }
 
 torch::Tensor vec(const std::array<double, 3>& v) { return torch::tensor({v[0], v[1], v[2]}, kF64); }
 
@@ -45,16 +45,16 @@ FrontHits front_hits(const MeshSurface& s, const torch::Tensor& origins, const t
   };
   auto corners = gather(mesh.positions);
   auto x = (bary * corners).sum(1);
-  auto ng = unit(torch::cross(corners.select(1, 1) - corners.select(1, 0), corners.select(1, 2) - corners.select(1, 0), 1));
+  auto ng = unit_last(torch::cross(corners.select(1, 1) - corners.select(1, 0), corners.select(1, 2) - corners.select(1, 0), 1));
   auto o = origins.index_select(0, idx);
-  auto wo = unit(o - x);
-  auto facing = dot3(ng, wo) > 0;
+  auto wo = unit_last(o - x);
+  auto facing = dot_last(ng, wo) > 0;
   front.index_put_({idx}, facing);
   auto keep = facing.nonzero().squeeze(1);
   auto pick = [&](const torch::Tensor& t) { return t.index_select(0, keep); };
   h.ray = pick(idx);
   h.x = pick(x);
-  h.n = unit(pick((bary * gather(mesh.normals)).sum(1)));
+  h.n = unit_last(pick((bary * gather(mesh.normals)).sum(1)));
   h.uv = pick((bary * gather(mesh.uvs)).sum(1));
   h.ng = pick(ng);
   h.wo = pick(wo);
@@ -73,7 +73,7 @@ torch::Tensor camera_rays(const PinholeCamera& cam, int64_t p0, int64_t p1, cons
   auto col = torch::remainder(p, cam.width).to(torch::kFloat64).unsqueeze(1) + offsets.select(1, 0).unsqueeze(0);
   auto row = torch::div(p, cam.width, "floor").to(torch::kFloat64).unsqueeze(1) + offsets.select(1, 1).unsqueeze(0);
   auto d_cam = torch::stack({(col - cam.cx) / cam.fx, (row - cam.cy) / cam.fy, torch::ones_like(col)}, 2);
-  return unit(torch::matmul(d_cam.reshape({-1, 3}), rotation.t()));
+  return unit_last(torch::matmul(d_cam.reshape({-1, 3}), rotation.t()));
 }
 
 /// Sub-pixel offsets of the s x s stratified grid: [s^2, 2] (x, y) in (0, 1).
@@ -143,17 +143,17 @@ torch::Tensor shade_rays(const MeshSurface& s, const torch::Tensor& origins_in, 
   if (h.ray.numel() == 0) return radiance;
   torch::Tensor wi, irradiance_scale;
   if (light.type == LightType::Directional) {
-    wi = unit(vec(light.direction)).unsqueeze(0).expand_as(h.x);
+    wi = unit_last(vec(light.direction)).unsqueeze(0).expand_as(h.x);
     irradiance_scale = torch::ones({h.x.size(0)}, kF64);
   } else {
     // Co-located: the light sits at the camera centre, i.e. at each ray's origin.
     auto lp = light.type == LightType::Colocated ? h.origin : vec(light.position).unsqueeze(0).expand_as(h.x);
     auto to_light = lp - h.x;
-    auto r2 = dot3(to_light, to_light);
+    auto r2 = dot_last(to_light, to_light);
     wi = to_light / r2.sqrt().unsqueeze(1);
     irradiance_scale = 1.0 / r2;
   }
-  auto li = ((dot3(h.ng, wi) > 0) & (dot3(h.n, wi) > 0)).nonzero().squeeze(1);
+  auto li = ((dot_last(h.ng, wi) > 0) & (dot_last(h.n, wi) > 0)).nonzero().squeeze(1);
   if (li.numel() == 0) return radiance;
   auto pick = [&](const torch::Tensor& t) { return t.index_select(0, li); };
   auto xs = pick(h.x), ns = pick(h.n), ngs = pick(h.ng), wis = pick(wi);
@@ -164,7 +164,7 @@ torch::Tensor shade_rays(const MeshSurface& s, const torch::Tensor& origins_in, 
   else if (light.type == LightType::Directional)
     v = s.rays->visible_directions(f32(xs), f32(ngs), f32(wis), shadow_offset).to(torch::kFloat64);
   auto f = s.brdf(pick(h.uv), xs, wis, pick(h.wo), ns);
-  auto e = pick(irradiance_scale) * dot3(ns, wis) * v;  // dot3(ns, wis) > 0 on the lit set
+  auto e = pick(irradiance_scale) * dot_last(ns, wis) * v;  // dot_last(ns, wis) > 0 on the lit set
   radiance.index_put_({h.ray.index_select(0, li)}, f * e.unsqueeze(1) * vec(light.intensity).unsqueeze(0));
   return radiance;
 }
@@ -190,7 +190,7 @@ ViewImage render_environment(const MeshSurface& s, const PinholeCamera& camera, 
     // A direction below the geometric face is blocked by the surface itself (as a light behind it is above).
     EnvironmentVisibility v = [&](const torch::Tensor& point, const torch::Tensor& wi) {
       auto x = h.x.index_select(0, point), ng = h.ng.index_select(0, point);
-      auto above = (dot3(ng, wi) > 0).to(torch::kFloat64);
+      auto above = (dot_last(ng, wi) > 0).to(torch::kFloat64);
       return s.rays->visible_directions(f32(x), f32(ng), f32(wi), o.shadow_offset()).to(torch::kFloat64) * above;
     };
     BrdfSampling sampling;
@@ -230,7 +230,7 @@ std::pair<torch::Tensor, torch::Tensor> tangent_frame(const torch::Tensor& n) {
 }
 
 torch::Tensor to_local(const torch::Tensor& w, const torch::Tensor& t, const torch::Tensor& b, const torch::Tensor& n) {
-  return torch::stack({dot3(w, t), dot3(w, b), dot3(w, n)}, 1);
+  return torch::stack({dot_last(w, t), dot_last(w, b), dot_last(w, n)}, 1);
 }
 
 }  // namespace den

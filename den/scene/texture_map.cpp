@@ -1,9 +1,9 @@
 #include <den/scene/texture_map.h>
+#include <den/util/tensor_options.h>
 
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
 /// Sum over the 4-neighbours (wrapping, as REPEAT does) of an [S, S, C] map.
 torch::Tensor neighbour_sum(const torch::Tensor& map) {

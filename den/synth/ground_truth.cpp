@@ -1,4 +1,5 @@
 #include <den/synth/ground_truth.h>
+#include <den/util/tensor_options.h>
 
 #include <den/io/exr.h>
 #include <den/io/files.h>
@@ -11,7 +12,6 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 // Cells of the NDF normalisation's midpoint rule in u: the quadrature error is below 1e-6 for GGX alpha >= 0.01
 // and for the RGL tables (linear in u between 128 samples).
 constexpr int64_t kIntegralCells = 4096;

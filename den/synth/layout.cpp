@@ -1,4 +1,5 @@
 #include <den/synth/layout.h>
+#include <den/util/tensor_options.h>
 
 #include <ATen/CPUGeneratorImpl.h>
 
@@ -7,7 +8,6 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 // Area fractions of a candidate layout are judged on at most this many surface points (a fixed, evenly strided
 // subset): enough for a fraction to about 1 %, and cheap enough to try 16 candidates on a 512^2 atlas.
 constexpr int64_t kAreaSamples = 20000;

@@ -1,9 +1,9 @@
 #include <den/synth/render.h>
+#include <den/util/tensor_options.h>
 
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 // Below this blend weight a material's term is skipped: it would change the pixel by less than float32 resolves.
 constexpr double kMinWeight = 1e-9;
 

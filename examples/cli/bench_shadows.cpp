@@ -18,12 +18,12 @@ namespace den::cli {
 namespace {
 namespace fs = std::filesystem;
 
-const RunOptions kRun;
+const RunOptions kRunDefaults;
 
 struct ShadowArgs {
-  std::string data, out = "shadows", method = kRun.method();
-  double seconds = kRun.trainer().seconds();
-  int64_t epochs = kRun.trainer().epochs();
+  std::string data, out = "shadows", method = kRunDefaults.method();
+  double seconds = kRunDefaults.trainer().seconds();
+  int64_t epochs = kRunDefaults.trainer().epochs();
 };
 
 /// PSNR over the valid observations where `where` [n_p, m'] holds (0 when there are none).
@@ -39,8 +39,8 @@ void run_shadows(const ShadowArgs& a, const GlobalOptions& global) {
   std::map<bool, SavedModel> saved;
   for (bool visibility : {false, true}) {
     const auto dir = (fs::path(a.out) / (visibility ? "visibility" : "no_visibility")).string();
-    auto o = RunOptions(kRun).data(a.data).out(dir).method(a.method).visibility(visibility).progress(false);
-    o.trainer(TrainerOptions(kRun.trainer()).seconds(a.seconds).epochs(a.epochs));
+    auto o = RunOptions(kRunDefaults).data(a.data).out(dir).method(a.method).visibility(visibility).progress(false);
+    o.trainer(TrainerOptions(kRunDefaults.trainer()).seconds(a.seconds).epochs(a.epochs));
     auto j = run_fit(o);
     j.erase("trace");
     j.erase("per_image");

@@ -1,4 +1,5 @@
 #include <den/train/app/relight_scene.h>
+#include <den/util/tensor_options.h>
 
 #include <den/data/diligent.h>
 #include <den/data/geometry.h>
@@ -14,7 +15,6 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
 /// R_y(angle) [3, 3] float64: a rotation about +y.
 torch::Tensor rotation_y(double angle) {

@@ -1,5 +1,6 @@
 // ACLS baseline (Alldrin et al. 2008 style, DESIGN.md 7): bivariate tabulated bases, alternating exact NNLS.
 #include <den/train/baselines/acls.h>
+#include <den/util/tensor_options.h>
 
 #include <den/solve/nonnegative_qp.h>
 #include <den/util/checks.h>
@@ -12,7 +13,6 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
 // The training (or rendering) data in float64.
 struct Data {

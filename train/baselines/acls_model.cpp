@@ -1,4 +1,5 @@
 #include <den/train/baselines/acls_model.h>
+#include <den/util/tensor_options.h>
 
 #include <den/train/baselines/baseline.h>
 #include <den/util/checks.h>
@@ -7,7 +8,6 @@
 
 namespace den {
 namespace {
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 // Observations per chunk of the accumulations: the table step's outer products are (4 n_c)^2 values per
 // observation and channel, so 2^14 observations bound a chunk to ~60 MB at n_c = 3, C = 3.
 constexpr int64_t kChunkObservations = int64_t{1} << 14;

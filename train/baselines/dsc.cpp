@@ -1,5 +1,6 @@
 // DSC baseline (Lensch et al. 2003 style, DESIGN.md 7): hard clusters, one Cook-Torrance (Beckmann) BRDF each.
 #include <den/train/baselines/dsc.h>
+#include <den/util/tensor_options.h>
 
 #include <den/train/init.h>
 #include <den/util/checks.h>
@@ -13,7 +14,6 @@
 namespace den {
 namespace {
 
-const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
 // Denominators of the 2x2 normal equations are floored here: a sum of squares that is exactly 0 (no radiance,
 // or a lobe that no observation reaches) then gives a 0 coefficient instead of 0 / 0.
