@@ -7,7 +7,7 @@ BUILD_DIR=${1:-build}
 
 PACKAGES=(build-essential cmake ninja-build libtorch-dev libopenblas0-pthread libgtest-dev libcli11-dev
           nlohmann-json3-dev pkg-config libpng-dev libopenexr-dev libmatio-dev libtinygltf-dev libembree-dev
-          gnuplot-nox chromium clang libclang-rt-14-dev libgloo-dev python3-torch)
+          gnuplot-nox chromium clang libclang-rt-14-dev libgloo-dev python3-torch iproute2)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
