@@ -257,20 +257,39 @@ TEST_F(DataParallel, ThreeRanksStepTogetherThroughBatchesWithoutTheirPoints) {
 }
 }  // namespace
 
+namespace {
+/// A baseline's `fit(data, options)` in one process and on 2 ranks, each rank on its shard of problem() with
+/// options.parallel set: the one-process fit and each rank's.
+struct BaselineRuns {
+  std::unique_ptr<den::FittedSvbrdf> one;
+  std::vector<std::unique_ptr<den::FittedSvbrdf>> ranks;
+};
+template <class Fit>
+BaselineRuns one_process_and_two_ranks(const den::BaselineOptions& options, Fit fit) {
+  BaselineRuns runs;
+  runs.one = fit(problem().data, options);
+  runs.ranks = on_ranks(2, [&](const den::Communicator& c) {
+    const auto par = parallel_of(c);
+    auto o = options;
+    return fit(problem().data.select(par.shard.indices()), o.parallel(par));
+  });
+  return runs;
+}
+}  // namespace
+
 TEST_F(DataParallel, AclsOnTwoRanksSolvesTheTablesOfOneProcess) {
   at::set_num_threads(1);
   const auto& p = problem();
   auto options = den::BaselineOptions().n_c(3).seed(2).max_iterations(4).tolerance(0);
   const auto tables = den::AclsOptions().n_theta_h(12).n_theta_d(6);  // small tables: a quick test
-  auto one = den::fit_acls(p.data, options, tables);
-  auto ranks = on_ranks(2, [&](const den::Communicator& c) {
-    const auto par = parallel_of(c);
-    auto o = options;
-    auto fit = den::fit_acls(p.data.select(par.shard.indices()), o.parallel(par), tables);
-    return std::make_tuple(fit->weights(), fit->state().at("tables"), fit->trace.back().mse, fit->iterations);
+  auto [one, ranks] = one_process_and_two_ranks(options, [&](const den::PreparedObservations& d,
+                                                                const den::BaselineOptions& o) {
+    return den::fit_acls(d, o, tables);
   });
-  const auto& [w0, tables0, mse0, it0] = ranks[0];
-  const auto& [w1, tables1, mse1, it1] = ranks[1];
+  const auto w0 = ranks[0]->weights(), w1 = ranks[1]->weights();
+  const auto tables0 = ranks[0]->state().at("tables"), tables1 = ranks[1]->state().at("tables");
+  const double mse0 = ranks[0]->trace.back().mse;
+  const auto it0 = ranks[0]->iterations, it1 = ranks[1]->iterations;
   EXPECT_TRUE(torch::equal(tables0, tables1));  // every rank solves the same normal equations
   EXPECT_TRUE(torch::equal(w0, w1));            // and holds every point's weights
   EXPECT_EQ(it0, 4);
@@ -287,15 +306,14 @@ TEST_F(DataParallel, IoOnTwoRanksSolvesTheTablesOfOneProcess) {
   at::set_num_threads(1);
   const auto& p = problem();
   auto options = den::BaselineOptions().n_c(3).seed(2).max_iterations(3).tolerance(0);
-  auto one = den::fit_io(p.data, options);
-  auto ranks = on_ranks(2, [&](const den::Communicator& c) {
-    const auto par = parallel_of(c);
-    auto o = options;
-    auto fit = den::fit_io(p.data.select(par.shard.indices()), o.parallel(par));
-    return std::make_tuple(fit->weights(), fit->state().at("B"), fit->trace.back().mse, fit->iterations);
+  auto [one, ranks] = one_process_and_two_ranks(options, [](const den::PreparedObservations& d,
+                                                               const den::BaselineOptions& o) {
+    return den::fit_io(d, o);
   });
-  const auto& [z0, B0, mse0, it0] = ranks[0];
-  const auto& [z1, B1, mse1, it1] = ranks[1];
+  const auto z0 = ranks[0]->weights(), z1 = ranks[1]->weights();
+  const auto B0 = ranks[0]->state().at("B"), B1 = ranks[1]->state().at("B");
+  const double mse0 = ranks[0]->trace.back().mse;
+  const auto it0 = ranks[0]->iterations;
   EXPECT_TRUE(torch::equal(B0, B1));
   EXPECT_TRUE(torch::equal(z0, z1));
   EXPECT_EQ(it0, one->iterations);
@@ -311,15 +329,13 @@ TEST_F(DataParallel, DscOnTwoRanksFitsTheClustersOfOneProcess) {
   at::set_num_threads(1);
   const auto& p = problem();
   auto options = den::BaselineOptions().n_c(3).seed(2).max_iterations(3).tolerance(0);
-  auto one = den::fit_dsc(p.data, options);
-  auto ranks = on_ranks(2, [&](const den::Communicator& c) {
-    const auto par = parallel_of(c);
-    auto o = options;
-    auto fit = den::fit_dsc(p.data.select(par.shard.indices()), o.parallel(par));
-    return std::make_tuple(fit->state(), fit->trace.back().mse, fit->iterations);
+  auto [one, ranks] = one_process_and_two_ranks(options, [](const den::PreparedObservations& d,
+                                                               const den::BaselineOptions& o) {
+    return den::fit_dsc(d, o);
   });
-  const auto& [s0, mse0, it0] = ranks[0];
-  const auto& [s1, mse1, it1] = ranks[1];
+  const auto s0 = ranks[0]->state(), s1 = ranks[1]->state();
+  const double mse0 = ranks[0]->trace.back().mse;
+  const auto it0 = ranks[0]->iterations, it1 = ranks[1]->iterations;
   const auto s_one = one->state();
   EXPECT_EQ(it0, one->iterations);
   EXPECT_EQ(it1, it0);

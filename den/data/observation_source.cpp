@@ -37,16 +37,13 @@ HalfObservations::HalfObservations(const PreparedObservations& data) : dtype_(da
   check_half_range(data, "half-precision observations");
   stored_ = data.to(torch::kHalf);
   n_values_ = data.n_values();
-  max_valid_ = data.n_p() > 0 ? data.mask.sum(1).max().item<int64_t>() : 0;
+  max_valid_ = InMemoryObservations(data).max_valid_per_point();
 }
 
 PreparedObservations HalfObservations::rows(const torch::Tensor& points) const {
   return stored_.select(points).to(dtype_);
 }
 
-std::string HalfObservations::hash() const {
-  const auto& d = stored_;
-  return hash_tensors({d.target, d.radiance, d.rho_obs, d.dm_weight, d.mask, d.terms.h.index, d.terms.h.weight});
-}
+std::string HalfObservations::hash() const { return InMemoryObservations(stored_).hash(); }
 
 }  // namespace den

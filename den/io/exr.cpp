@@ -18,7 +18,6 @@
 
 #include <exception>
 #include <set>
-#include <sstream>
 
 namespace den {
 namespace {
@@ -29,12 +28,6 @@ Imf::Compression to_imf(ExrCompression c) {
     case ExrCompression::Piz: return Imf::PIZ_COMPRESSION;
     default: return Imf::ZIP_COMPRESSION;
   }
-}
-
-std::string comma_list(const std::vector<std::string>& names) {
-  std::ostringstream os;
-  for (size_t i = 0; i < names.size(); ++i) os << (i ? ", " : "") << names[i];
-  return os.str();
 }
 
 /// The bytes OpenEXR 3.1 reads for a value of `type` at `pos` (within `size`, the stated size), or -1 for the
@@ -188,7 +181,7 @@ void write_exr(const std::string& path, const torch::Tensor& image, const std::v
 int64_t ExrImage::channel_index(const std::string& name) const {
   for (size_t i = 0; i < channel_names.size(); ++i)
     if (channel_names[i] == name) return static_cast<int64_t>(i);
-  TORCH_CHECK(false, "EXR image has no channel '", name, "'; it holds: ", comma_list(channel_names));
+  TORCH_CHECK(false, "EXR image has no channel '", name, "'; it holds: ", c10::Join(", ", channel_names));
 }
 
 torch::Tensor ExrImage::channel(const std::string& name) const { return pixels.select(2, channel_index(name)); }
