@@ -60,6 +60,25 @@ TEST(IoBaseline, FromTheTruthStaysThereAndFromPerturbedTablesReturns) {
   EXPECT_LT(fit->trace.back().mse, 1e-3 * fit->trace.front().mse);
 }
 
+TEST(IoBaseline, WithoutTableStepsSolvesEachPointsZUnderTheTablesGiven) {
+  // update_tables(false): one exact z step under the true tables from uniform weights, the tables untouched.
+  at::set_num_threads(2);
+  auto cap = den::load_capture("", den::CaptureOptions());
+  const auto B = cap.B_true.to(torch::kFloat64);
+  const auto z0 = torch::full({cap.obs.n_p(), B.size(1)}, 1.0 / B.size(1), torch::kFloat64);
+  const auto train = den::test::prepared(cap.obs, cap.brdf);
+  const auto fit = den::fit_io_from(train, B, z0, den::BaselineOptions().max_iterations(5).f0(cap.f0),
+                                    den::IoOptions().update_tables(false));
+  EXPECT_EQ(fit->iterations, 1);
+  EXPECT_TRUE(torch::equal(fit->state().at("B"), B));
+  // The truth's z is the optimum under the true tables, so one exact step reaches it (float32 pixels, float64
+  // solve); the uniform start is far from it.
+  EXPECT_LT(fit->trace.back().mse, 1e-12) << "from " << fit->trace.front().mse;
+  EXPECT_GT(fit->trace.front().mse, 1e-6);
+  EXPECT_THROW(den::fit_io_from(train, B, z0, den::BaselineOptions(), den::IoOptions().update_z(false).update_tables(false)),
+               c10::Error);
+}
+
 TEST(IoBaseline, StateRoundTripRendersIdentically) {
   at::set_num_threads(2);
   auto cap = den::load_capture("", den::CaptureOptions());

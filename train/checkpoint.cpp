@@ -1,4 +1,5 @@
 #include <den/train/checkpoint.h>
+#include <den/util/tensor_options.h>
 
 #include <den/io/files.h>
 #include <den/util/checks.h>
@@ -33,10 +34,6 @@ torch::Tensor to_tensor(const std::vector<double>& v) {
   return torch::tensor(v.empty() ? std::vector<double>{} : v, torch::kFloat64);
 }
 
-std::vector<double> to_vector(const torch::Tensor& t) {
-  auto c = t.to(torch::kFloat64).contiguous();
-  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
-}
 }  // namespace
 
 

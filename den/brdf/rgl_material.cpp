@@ -6,6 +6,7 @@
 // Mitsuba's BSDF::eval returns f_r * cos(theta_o): the stored rgb is the sample weight f_r cos(theta_o) / pdf of
 // the VNDF sampling, whose pdf is D / (4 sigma). So f_r = value / cos(theta_o), which eval() returns.
 #include <den/brdf/rgl_material.h>
+#include <den/util/tensor_options.h>
 
 #include <den/brdf/rgl_warp.h>
 #include <den/io/tensor_file.h>
@@ -47,10 +48,6 @@ double elevation(double x, double y, double z) {
   return 2.0 * std::asin(std::min(1.0, 0.5 * dist));
 }
 
-std::vector<double> to_vector(const torch::Tensor& t) {
-  auto c = t.to(torch::kFloat64).contiguous();
-  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
-}
 
 // A field of the file: present, of the expected kind, rank and sizes (-1: free), and finite when floating.
 class FieldChecker {

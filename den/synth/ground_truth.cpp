@@ -1,5 +1,6 @@
 #include <den/synth/ground_truth.h>
 #include <den/util/tensor_options.h>
+#include <den/util/tensor_options.h>
 
 #include <den/io/exr.h>
 #include <den/io/files.h>
@@ -16,10 +17,6 @@ namespace {
 // and for the RGL tables (linear in u between 128 samples).
 constexpr int64_t kIntegralCells = 4096;
 
-std::vector<double> to_vector(const torch::Tensor& t) {
-  auto c = t.to(torch::kFloat64).contiguous();
-  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
-}
 
 }  // namespace
 

@@ -9,6 +9,7 @@
 #include <den/train/app/outputs.h>
 #include <den/train/app/faulty_images.h>
 #include <den/train/app/progress.h>
+#include <den/train/app/shadow_refine.h>
 #include <den/train/app/term_select.h>
 #include <den/train/baselines/acls.h>
 #include <den/train/baselines/dsc.h>
@@ -21,6 +22,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <sstream>
 
@@ -81,7 +83,8 @@ nlohmann::json model_json(const RunOptions& o, const PreparedCapture& pc, const 
           {"dtype", dtype_name(o.dtype())}, {"exact_shadowing", o.exact_shadowing()},
           {"normal_noise_deg", o.normal_noise_deg()}, {"general_model", o.general_model()},
           {"texture_size", o.texture_size()}, {"visibility", o.visibility()},
-          {"test_split", o.test_split()}, {"excluded_images", excluded}};
+          {"test_split", o.test_split()}, {"excluded_images", excluded},
+          {"shadow_horizons", pc.shadow_horizons.elevation.defined()}};
 }
 
 Den make_model(int64_t n_c, const Capture& c, uint64_t seed, bool exact_shadowing, torch::ScalarType dtype) {
@@ -163,6 +166,7 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
     fp["test_stride"] = std::to_string(o.test_stride());
     fp["test_split"] = o.test_split();
     fp["excluded_images"] = excluded_images(o, pc).dump();
+    fp["shadow_horizons"] = std::to_string(pc.shadow_horizons.points_changed());
     fp["drop_first"] = std::to_string(o.drop_first());
     trainer.fingerprint(fp);
   }
@@ -239,6 +243,8 @@ void write_outputs(const fs::path& out, const RunOptions& o, const PreparedCaptu
   write_images(out, fit, pc.capture, pc.split, o.all_images());
   write_trace(out / "trace.csv", fit);
   if (!pc.capture.report.is_null()) write_text(out / "capture.json", pc.capture.report.dump(1));
+  if (pc.shadow_horizons.elevation.defined())
+    write_shadow_horizons((out / "shadow_horizons.pt").string(), pc.shadow_horizons);
   write_text(out / "metrics.json", metrics.dump(1));
 }
 
@@ -256,6 +262,19 @@ void screen_images(PreparedCapture& pc) {
   std::cerr << (o.keep_faulty_images() ? "; kept (--keep-faulty-images)\n"
                                        : "; left out of training and scoring (--keep-faulty-images keeps them)\n");
   if (!o.keep_faulty_images()) pc.split = exclude_images(pc.split, faulty.images, pc.capture.source);
+}
+
+/// Horizon maps where the height field misses shadows (train/app/shadow_refine.h): adopted, they set the
+/// capture's V and the split is prepared again with it.
+void refine_capture_shadows(PreparedCapture& pc) {
+  const auto& o = pc.options;
+  auto r = refine_shadows(pc.capture, pc.split, ShadowRefineOptions().seed(o.trainer().seed()));
+  pc.report["shadow_horizons"] = r.report();
+  if (!r.adopted) return;
+  pc.capture.obs.V = r.V.to(pc.capture.obs.V.scalar_type());
+  pc.shadow_horizons = std::move(r.horizons);
+  pc.split = split_capture(pc.capture, o.test_stride(), o.test_split(),
+                           excluded_images(o, pc).get<std::vector<int64_t>>());
 }
 
 /// With auto_terms: the terms chosen for the capture (train/app/term_select.h), into pc.capture and pc.options.
@@ -354,6 +373,10 @@ PreparedCapture prepare_capture(Capture loaded, const RunOptions& o) {
   clock.mark("split");
   screen_images(pc);
   clock.mark("faulty_images");
+  if (o.shadow_horizons()) {
+    refine_capture_shadows(pc);
+    clock.mark("shadow_horizons");
+  }
   return pc;
 }
 
@@ -464,7 +487,9 @@ std::unique_ptr<FittedSvbrdf> load_fit(const fs::path& dir, const nlohmann::json
 
 namespace {
 /// The capture a saved model was fitted to, loaded and split as for the fit (`m`: its model.json).
-void load_model_capture(SavedModel& s, const std::string& data, const std::string& where) {
+/// `horizons(n_p)` gives the fit's shadow horizons when model.json says it has them (train/app/shadow_refine.h).
+void load_model_capture(SavedModel& s, const std::string& data, const std::string& where,
+                        const std::function<ShadowHorizons(int64_t)>& horizons) {
   const auto& m = s.model;
   try {
     const auto brdf = BrdfOptions().n_s(m.at("n_s")).n_t(m.at("n_t")).shadowing(m.at("shadowing")).fresnel(m.at("fresnel"));
@@ -481,6 +506,13 @@ void load_model_capture(SavedModel& s, const std::string& data, const std::strin
         dtype, m.value("normal_noise_deg", 0.0), m.value("general_model", false), m.at("seed"));
     TORCH_CHECK(pc.capture.obs.channels() == m.at("channels").get<int64_t>(), "den: ", s.data, " has ",
                 pc.capture.obs.channels(), " channels; the model was fitted to ", m.at("channels").get<int64_t>());
+    if (m.value("shadow_horizons", false)) {  // the fit's V: the height field's with its horizons
+      const auto h = horizons(pc.capture.obs.n_p());
+      TORCH_CHECK(pc.capture.obs.V.defined() && pc.capture.light_dirs.defined(), "den: ", where, " says the fit has "
+                  "shadow horizons, but ", s.data, " gives no height-field visibility to apply them to");
+      pc.capture.obs.V = h.visibility(pc.capture.light_dirs, pc.capture.obs.V);
+      pc.shadow_horizons = h;
+    }
     // Fits from before the rotated split (2026-12-16) held out every stride-th image.
     pc.split = split_capture(pc.capture, m.at("test_stride"), m.value("test_split", std::string("stride")),
                              m.value("excluded_images", std::vector<int64_t>{}));
@@ -503,7 +535,14 @@ SavedModel load_exported_model(const std::string& path, const std::string& data)
   SavedModel s;
   s.dir = path;
   s.model = d.at("model");
-  load_model_capture(s, data.empty() ? d.at("data").get<std::string>() : data, path + ": DEN_svbrdf.data.model");
+  load_model_capture(s, data.empty() ? d.at("data").get<std::string>() : data, path + ": DEN_svbrdf.data.model",
+                     [&](int64_t n_p) {
+                       const auto& e = asset.den_tensors["shadow_horizons"];
+                       TORCH_CHECK(e.defined() && e.dim() == 2 && e.size(0) == n_p, "den: ", path,
+                                   ": DEN_svbrdf says the fit has shadow horizons but holds no [", n_p,
+                                   ", sectors] tensor 'shadow_horizons'");
+                       return ShadowHorizons{e.to(torch::kFloat64)};
+                     });
   std::map<std::string, torch::Tensor> state;
   for (const auto& [key, t] : asset.den_tensors)
     if (key.rfind("state.", 0) == 0) state[key.substr(6)] = t;
@@ -526,7 +565,9 @@ SavedModel load_saved_model(const std::string& model_dir, const std::string& dat
   SavedModel s;
   s.dir = model_dir;
   s.model = read_model_json(dir);
-  load_model_capture(s, data, (dir / "model.json").string());
+  load_model_capture(s, data, (dir / "model.json").string(), [&](int64_t n_p) {
+    return read_shadow_horizons((dir / "shadow_horizons.pt").string(), n_p);
+  });
   try {
     s.fit = load_fit(dir, s.model, s.capture);
   } catch (const nlohmann::json::exception& e) {

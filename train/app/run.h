@@ -1,6 +1,7 @@
 #pragma once
 // den fit and den eval as library calls: load a capture, hold out images, fit it with DEN (initialise, train
 // with checkpoints) or a baseline (IO, DSC, ACLS: train/baselines/baseline.h), evaluate, and write the outputs.
+#include <den/scene/shadow_horizons.h>
 #include <den/train/app/split.h>
 #include <den/train/fitted_svbrdf.h>
 #include <den/train/init.h>
@@ -54,6 +55,9 @@ struct RunOptions {
   TORCH_ARG(int64_t, texture_size) = CaptureOptions().texture_size();
   /// scene.json captures: Embree visibility (camera and light); off only to measure what it is worth.
   TORCH_ARG(bool, visibility) = true;
+  /// Normal-map captures: horizon maps fitted to the training photographs' shadows where the height field misses
+  /// them, adopted only if they predict a validation split's shadows (train/app/shadow_refine.h).
+  TORCH_ARG(bool, shadow_horizons) = true;
   /// images/ holds every image's photo, rendering and error map (default: three, see write_images).
   TORCH_ARG(bool, all_images) = false;
   TORCH_ARG(bool, resume) = false;
@@ -77,6 +81,8 @@ struct PreparedCapture {
   nlohmann::json report = nlohmann::json::object();
   /// The options the capture was prepared under (auto_terms resolved: brdf, visibility and n_c as chosen).
   RunOptions options;
+  /// The horizons in capture.obs.V (train/app/shadow_refine.h); an undefined elevation: none adopted.
+  ShadowHorizons shadow_horizons;
 };
 PreparedCapture load_prepared_capture(const RunOptions& options);
 

@@ -1,5 +1,6 @@
 #include <den/train/baselines/acls_model.h>
 #include <den/util/tensor_options.h>
+#include <den/util/tensor_options.h>
 
 #include <den/train/baselines/baseline.h>
 #include <den/util/checks.h>
@@ -69,10 +70,6 @@ torch::Tensor render_bivariate(const BivariateLookup& lookup, const torch::Tenso
 }
 
 namespace {
-std::vector<double> to_vector(const torch::Tensor& t) {
-  auto c = t.to(torch::kFloat64).contiguous();
-  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
-}
 
 class AclsSvbrdf : public FittedSvbrdf {
  public:

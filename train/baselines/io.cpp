@@ -201,6 +201,7 @@ namespace {
 std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Tensor& B0, const torch::Tensor& z0,
                                      const BaselineOptions& o, const IoOptions& io, const Budget& budget) {
   TORCH_CHECK(io.smoothness() >= 0, "fit_io: smoothness must be >= 0, got ", io.smoothness());
+  TORCH_CHECK(io.update_z() || io.update_tables(), "fit_io: update_z and update_tables are both false: nothing to fit");
   // The clock is the budget's: from the start of the fit, its k-means start included, as DEN's is.
   auto elapsed = [&] { return budget.elapsed(); };
   IoProblem pb;
@@ -256,6 +257,7 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
       loss = zs.mse;
       record(loss);
     }
+    if (!io.update_tables()) break;  // (stop stays "iterations": the one z step asked for is done)
     if (spent(loss_pass_s)) {
       stop = "seconds";
       break;

@@ -21,6 +21,9 @@ struct IoOptions {
   /// Alternate z and table steps (true), or hold z as given and take table steps only (false: the exact
   /// table solve for another method's z, e.g. DEN's encoder, train/app/run.h).
   TORCH_ARG(bool, update_z) = true;
+  /// Take table steps (true), or stop after the first z step with the tables as given (false: each point's
+  /// exact z under another fit's tables, e.g. a subsample's: train/app/shadow_refine.h).
+  TORCH_ARG(bool, update_tables) = true;
 };
 
 /// Fit IO to the prepared training observations (float32 or float64; solved in float64) under the options they

@@ -1,0 +1,128 @@
+#include <den/train/app/shadow_refine.h>
+
+#include <den/io/files.h>
+#include <den/train/baselines/io.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+namespace den {
+namespace {
+
+/// A first fit's rendering of the training images as if every light reached every point [n_p, m', C]: IO's
+/// tables from a subsample of points, then each point's exact z under them.
+torch::Tensor lit_rendering(const Capture& c, const CaptureSplit& split, const ShadowRefineOptions& o) {
+  const auto& train = split.prep_train;
+  auto gen = at::detail::createCPUGenerator(o.seed());
+  const int64_t n_p = train.n_p();
+  const auto points = torch::randperm(n_p, gen, torch::kInt64).slice(0, 0, std::min(o.points(), n_p));
+  const auto base = BaselineOptions().n_c(o.n_c()).seed(o.seed()).f0(c.f0);
+  const auto tables = fit_io(train.select(points), BaselineOptions(base).max_iterations(o.iterations()));
+  const auto B = tables->state().at("B");
+  const auto z0 = torch::full({n_p, B.size(1)}, 1.0 / static_cast<double>(B.size(1)), torch::kFloat64);
+  const auto fit = fit_io_from(train, B, z0, BaselineOptions(base).max_iterations(1), IoOptions().update_tables(false));
+  // The radiance without V: L (i.n) M, as prepare() forms it (den/data/observations.cpp).
+  const auto images = torch::tensor(split.train);
+  const auto& obs = c.obs;
+  auto lit = train;
+  const auto I = obs.I.index_select(1, images);
+  const auto cos_i = obs.P.index_select(1, images).select(2, 0).clamp(0.0, 1.0).unsqueeze(-1);
+  const auto Mf = obs.M.index_select(1, images).to(I.scalar_type()).unsqueeze(-1);
+  lit.radiance = (obs.L.expand_as(obs.I).index_select(1, images) * cos_i * Mf).contiguous();
+  return fit->render(lit);
+}
+
+/// sum((I - V R)^2) over valid observations (V [n_p, k], the others [n_p, k, C]).
+double masked_sse(const torch::Tensor& I, const torch::Tensor& R, const torch::Tensor& V, const torch::Tensor& M) {
+  return ((I - V.unsqueeze(-1) * R).pow(2) * M.unsqueeze(-1)).sum().item<double>();
+}
+
+}  // namespace
+
+ShadowRefinement refine_shadows(const Capture& c, const CaptureSplit& split, const ShadowRefineOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  ShadowRefinement r;
+  const int64_t n_train = static_cast<int64_t>(split.train.size());
+  const bool eligible = c.obs.V.defined() && c.light_dirs.defined() && c.normals.defined() &&
+                        n_train >= 2 * o.validation_every() && split.prep_train.n_p() >= 1;
+  if (!eligible) return r;
+  r.tried = true;
+  torch::NoGradGuard no_grad;
+  const auto images = torch::tensor(split.train);
+  const auto R = lit_rendering(c, split, o).to(torch::kFloat64);
+  const auto I = c.obs.I.index_select(1, images).to(torch::kFloat64);
+  const auto M = c.obs.M.index_select(1, images);
+  const auto Vg = c.obs.V.index_select(1, images).to(torch::kFloat64);
+  const auto L = c.light_dirs.index_select(0, images);
+  // Validation: every validation_every-th training image.
+  std::vector<int64_t> fit_cols, val_cols;
+  for (int64_t k = 0; k < n_train; ++k) (k % o.validation_every() == o.validation_every() - 1 ? val_cols : fit_cols).push_back(k);
+  const auto f = torch::tensor(fit_cols), v = torch::tensor(val_cols);
+  auto cols = [](const torch::Tensor& t, const torch::Tensor& idx) { return t.index_select(1, idx); };
+  const auto trial = fit_shadow_horizons(cols(I, f), cols(R, f), cols(M, f), cols(Vg, f), L.index_select(0, f),
+                                         o.horizons());
+  const auto V_val = trial.visibility(L.index_select(0, v), cols(Vg, v));
+  r.validation_images = static_cast<int64_t>(val_cols.size());
+  r.validation_sse_geometric = masked_sse(cols(I, v), cols(R, v), cols(Vg, v), cols(M, v));
+  r.validation_sse_horizons = masked_sse(cols(I, v), cols(R, v), V_val, cols(M, v));
+  r.adopted = r.validation_sse_horizons < (1.0 - o.min_validation_gain()) * r.validation_sse_geometric;
+  if (r.adopted) {
+    r.horizons = fit_shadow_horizons(I, R, M, Vg, L, o.horizons());
+    r.V = r.horizons.visibility(c.light_dirs, c.obs.V);
+    const auto valid = c.obs.M.sum().item<double>();
+    r.changed_fraction = valid > 0 ? ((r.V != c.obs.V) & c.obs.M).sum().item<double>() / valid : 0.0;
+  }
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+nlohmann::json ShadowRefinement::report() const {
+  nlohmann::json j = {{"tried", tried}, {"adopted", adopted}, {"seconds", seconds}};
+  if (!tried) return j;
+  j["method"] = "horizon maps fitted to the training photographs' shadows (den/scene/shadow_horizons.h), kept "
+                "where they lower the error of a validation split of the training images";
+  j["validation_images"] = validation_images;
+  j["validation_sse_height_field"] = validation_sse_geometric;
+  j["validation_sse_horizons"] = validation_sse_horizons;
+  j["validation_sse_ratio"] = validation_sse_geometric > 0 ? validation_sse_horizons / validation_sse_geometric : 1.0;
+  if (adopted) {
+    j["sectors"] = horizons.sectors();
+    j["points_changed"] = horizons.points_changed();
+    j["observations_changed_fraction"] = changed_fraction;
+  }
+  return j;
+}
+
+void write_shadow_horizons(const std::string& path, const ShadowHorizons& horizons) {
+  torch::serialize::OutputArchive archive;
+  archive.write("elevation", horizons.elevation);
+  std::ostringstream bytes;
+  archive.save_to(bytes);
+  write_file_atomically(path, bytes.str());
+}
+
+ShadowHorizons read_shadow_horizons(const std::string& path, int64_t n_p) {
+  TORCH_CHECK(std::filesystem::exists(path), "den: ", path, " is missing: model.json says the fit's shadows have "
+              "horizons (shadow_horizons), and they are saved there");
+  ShadowHorizons h;
+  try {
+    torch::serialize::InputArchive archive;
+    archive.load_from(path);
+    archive.read("elevation", h.elevation);
+  } catch (const c10::Error& e) {
+    TORCH_CHECK(false, "den: ", path, ": not a horizon file (expected a torch archive with the field 'elevation'): ",
+                e.what_without_backtrace());
+  }
+  TORCH_CHECK(h.elevation.dim() == 2 && h.elevation.size(0) == n_p && h.elevation.size(1) >= 1 &&
+                  h.elevation.scalar_type() == torch::kFloat64,
+              "den: ", path, ": field 'elevation' has shape ", h.elevation.sizes(), " and dtype ",
+              h.elevation.scalar_type(), "; expected [n_p, sectors] = [", n_p, ", >= 1] float64");
+  TORCH_CHECK((torch::isnan(h.elevation) | (h.elevation.abs() <= M_PI)).all().item<bool>(), "den: ", path,
+              ": field 'elevation' holds values outside [-pi, pi] (expected a horizon elevation in radians, or NaN ",
+              "where the height field's V stands)");
+  return h;
+}
+
+}  // namespace den
