@@ -1,6 +1,7 @@
 // Horizon maps fitted to the training photographs' shadows (den/scene/shadow_horizons.h) and the fit step that
 // adopts them only where a validation split says they predict shadows (train/app/shadow_refine.h).
 #include <den/scene/shadow_horizons.h>
+#include <den/train/app/export.h>
 #include <den/train/app/run.h>
 #include <den/train/app/shadow_refine.h>
 
@@ -174,7 +175,7 @@ TEST(ShadowRefine, AConvexCaptureAdoptsNone) {
   EXPECT_FALSE(den::refine_shadows(no_height_field, den::split_capture(no_height_field, 8)).tried);
 }
 
-TEST(ShadowRefineFit, DiligentCatSavesItsHorizonsAndEvalReadsThemBack) {
+TEST(ShadowRefineFit, DiligentCatSavesItsHorizonsAndEvalAndExportReadThemBack) {
   const std::string folder =
 #ifdef DEN_SHARED_DIR
       std::string(DEN_SHARED_DIR) +
@@ -195,6 +196,12 @@ TEST(ShadowRefineFit, DiligentCatSavesItsHorizonsAndEvalReadsThemBack) {
   const auto e = den::run_eval(out, "");
   EXPECT_NEAR(e["psnr_db"].get<double>(), j["psnr_db"].get<double>(), 1e-9);
   EXPECT_NEAR(e["psnr_test_db"].get<double>(), j["psnr_test_db"].get<double>(), 1e-9);
+  // The export carries them in its DEN_svbrdf data: den eval of the .glb scores the same V.
+  const auto glb = dir.file("cat.glb");
+  den::run_export(den::ExportOptions().model(out).gltf(glb));
+  const auto g = den::run_eval(glb, "");
+  EXPECT_NEAR(g["psnr_db"].get<double>(), j["psnr_db"].get<double>(), 1e-9);
+  EXPECT_NEAR(g["psnr_test_db"].get<double>(), j["psnr_test_db"].get<double>(), 1e-9);
   // Without the file model.json names, den eval says so instead of scoring another V.
   fs::remove(fs::path(out) / "shadow_horizons.pt");
   try {

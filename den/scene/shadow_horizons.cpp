@@ -21,18 +21,19 @@ std::pair<torch::Tensor, torch::Tensor> sector_and_elevation(const torch::Tensor
 }  // namespace
 
 int64_t ShadowHorizons::points_changed() const {
-  return elevation.defined() ? (~torch::isnan(elevation)).any(1).sum().item<int64_t>() : 0;
+  return set.defined() ? set.any(1).sum().item<int64_t>() : 0;
 }
 
 torch::Tensor ShadowHorizons::visibility(const torch::Tensor& light_dirs, const torch::Tensor& geometric) const {
-  TORCH_CHECK(elevation.defined() && elevation.dim() == 2, "ShadowHorizons::visibility: no horizons");
+  TORCH_CHECK(elevation.defined() && elevation.dim() == 2 && set.defined() && set.sizes() == elevation.sizes(),
+              "ShadowHorizons::visibility: no horizons");
   const auto [sector, light_elevation] = sector_and_elevation(light_dirs, sectors(), "ShadowHorizons::visibility");
   TORCH_CHECK(geometric.dim() == 2 && geometric.size(0) == elevation.size(0) && geometric.size(1) == light_dirs.size(0),
               "ShadowHorizons::visibility: geometric V has shape ", geometric.sizes(), "; expected [n_p, m] = [",
               elevation.size(0), ", ", light_dirs.size(0), "]");
   const auto h = elevation.index_select(1, sector);  // [n_p, m]
   const auto lit = (light_elevation.unsqueeze(0) > h).to(geometric.scalar_type());
-  return torch::where(torch::isnan(h), geometric, lit).contiguous();
+  return torch::where(set.index_select(1, sector), lit, geometric).contiguous();
 }
 
 ShadowHorizons fit_shadow_horizons(const torch::Tensor& photo, const torch::Tensor& lit_render,
@@ -63,7 +64,8 @@ ShadowHorizons fit_shadow_horizons(const torch::Tensor& photo, const torch::Tens
   const auto if_lit = ((I - R).pow(2) * Mf).sum(-1);
   const auto if_geometric = ((I - Vg * R).pow(2) * Mf).sum(-1);
   ShadowHorizons h;
-  h.elevation = torch::full({n_p, options.sectors()}, std::nan(""), torch::kFloat64);
+  h.elevation = torch::zeros({n_p, options.sectors()}, torch::kFloat64);
+  h.set = torch::zeros({n_p, options.sectors()}, torch::kBool);
   for (int64_t s = 0; s < options.sectors(); ++s) {
     const auto in_sector = (sector == s).nonzero().flatten();
     const int64_t k_lights = in_sector.numel();
@@ -82,7 +84,8 @@ ShadowHorizons fit_shadow_horizons(const torch::Tensor& photo, const torch::Tens
     // past any elevation.
     const auto pi = torch::full({1}, M_PI, torch::kFloat64);
     const auto between = torch::cat({-pi, 0.5 * (e.narrow(0, 0, k_lights - 1) + e.narrow(0, 1, k_lights - 1)), pi});
-    h.elevation.select(1, s).copy_(torch::where(adopt, between.index_select(0, k), h.elevation.select(1, s)));
+    h.elevation.select(1, s).copy_(torch::where(adopt, between.index_select(0, k), torch::zeros_like(best)));
+    h.set.select(1, s).copy_(adopt);
   }
   return h;
 }

@@ -32,9 +32,11 @@ struct ShadowHorizonOptions {
 };
 
 struct ShadowHorizons {
-  /// [n_p, sectors] float64: the horizon elevation in radians (a light in sector s reaches p iff its elevation
-  /// exceeds it), or NaN where the height field's V stands.
+  /// [n_p, sectors] float64: the horizon elevation in radians, in [-pi, pi] (a light in sector s reaches p iff
+  /// its elevation exceeds it) where `set`, else 0 (finite everywhere: den writes no NaN).
   torch::Tensor elevation;
+  /// [n_p, sectors] bool: whether the sector has a horizon; where not, the height field's V stands.
+  torch::Tensor set;
   int64_t sectors() const { return elevation.size(1); }
   /// Points with a horizon in some sector.
   int64_t points_changed() const;

@@ -86,8 +86,10 @@ nlohmann::json run_export(const ExportOptions& o) {
   for (const auto& [key, t] : saved.fit->state()) asset.den_tensors["state." + key] = t.contiguous();
   asset.den_tensors["points"] = saved.capture.capture.pixel_index.to(torch::kInt64).contiguous();
   asset.den_tensors["weight_texture"] = surface.weights.to(torch::kFloat32).contiguous();
-  if (saved.capture.shadow_horizons.elevation.defined())  // the fit's V (train/app/shadow_refine.h)
+  if (saved.capture.shadow_horizons.elevation.defined()) {  // the fit's V (train/app/shadow_refine.h)
     asset.den_tensors["shadow_horizons"] = saved.capture.shadow_horizons.elevation.contiguous();
+    asset.den_tensors["shadow_horizons_set"] = saved.capture.shadow_horizons.set.to(torch::kInt32).contiguous();
+  }
   write_glb(o.gltf(), asset);
   return {{"gltf", o.gltf()},
           {"model", o.model()},

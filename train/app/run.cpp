@@ -538,10 +538,11 @@ SavedModel load_exported_model(const std::string& path, const std::string& data)
   load_model_capture(s, data.empty() ? d.at("data").get<std::string>() : data, path + ": DEN_svbrdf.data.model",
                      [&](int64_t n_p) {
                        const auto& e = asset.den_tensors["shadow_horizons"];
-                       TORCH_CHECK(e.defined() && e.dim() == 2 && e.size(0) == n_p, "den: ", path,
-                                   ": DEN_svbrdf says the fit has shadow horizons but holds no [", n_p,
-                                   ", sectors] tensor 'shadow_horizons'");
-                       return ShadowHorizons{e.to(torch::kFloat64)};
+                       const auto& set = asset.den_tensors["shadow_horizons_set"];
+                       TORCH_CHECK(e.defined() && set.defined(), "den: ", path, ": DEN_svbrdf says the fit has "
+                                   "shadow horizons but holds no 'shadow_horizons' and 'shadow_horizons_set'");
+                       return checked_horizons(ShadowHorizons{e.to(torch::kFloat64), set}, n_p,
+                                               path + ": DEN_svbrdf");
                      });
   std::map<std::string, torch::Tensor> state;
   for (const auto& [key, t] : asset.den_tensors)

@@ -98,6 +98,7 @@ nlohmann::json ShadowRefinement::report() const {
 void write_shadow_horizons(const std::string& path, const ShadowHorizons& horizons) {
   torch::serialize::OutputArchive archive;
   archive.write("elevation", horizons.elevation);
+  archive.write("set", horizons.set.to(torch::kInt64));
   std::ostringstream bytes;
   archive.save_to(bytes);
   write_file_atomically(path, bytes.str());
@@ -111,17 +112,26 @@ ShadowHorizons read_shadow_horizons(const std::string& path, int64_t n_p) {
     torch::serialize::InputArchive archive;
     archive.load_from(path);
     archive.read("elevation", h.elevation);
+    archive.read("set", h.set);
   } catch (const c10::Error& e) {
-    TORCH_CHECK(false, "den: ", path, ": not a horizon file (expected a torch archive with the field 'elevation'): ",
-                e.what_without_backtrace());
+    TORCH_CHECK(false, "den: ", path, ": not a horizon file (expected a torch archive with the fields 'elevation' "
+                "and 'set'): ", e.what_without_backtrace());
   }
+  return checked_horizons(std::move(h), n_p, path);
+}
+
+ShadowHorizons checked_horizons(ShadowHorizons h, int64_t n_p, const std::string& where) {
   TORCH_CHECK(h.elevation.dim() == 2 && h.elevation.size(0) == n_p && h.elevation.size(1) >= 1 &&
                   h.elevation.scalar_type() == torch::kFloat64,
-              "den: ", path, ": field 'elevation' has shape ", h.elevation.sizes(), " and dtype ",
+              "den: ", where, ": field 'elevation' has shape ", h.elevation.sizes(), " and dtype ",
               h.elevation.scalar_type(), "; expected [n_p, sectors] = [", n_p, ", >= 1] float64");
-  TORCH_CHECK((torch::isnan(h.elevation) | (h.elevation.abs() <= M_PI)).all().item<bool>(), "den: ", path,
-              ": field 'elevation' holds values outside [-pi, pi] (expected a horizon elevation in radians, or NaN ",
-              "where the height field's V stands)");
+  TORCH_CHECK((h.elevation.abs() <= M_PI).all().item<bool>(), "den: ", where,
+              ": field 'elevation' holds values outside [-pi, pi] or NaN (expected horizon elevations in radians)");
+  TORCH_CHECK(h.set.defined() && h.set.sizes() == h.elevation.sizes() && !h.set.is_floating_point() &&
+                  ((h.set == 0) | (h.set == 1)).all().item<bool>(),
+              "den: ", where, ": field 'set' has shape ", h.set.defined() ? h.set.sizes() : torch::IntArrayRef{},
+              "; expected ", h.elevation.sizes(), " of 0 and 1 (whether each sector has a horizon)");
+  h.set = h.set.to(torch::kBool);
   return h;
 }
 

@@ -52,5 +52,8 @@ ShadowRefinement refine_shadows(const Capture& capture, const CaptureSplit& spli
 /// The horizons of a fit, saved beside it (shadow_horizons.pt) and read back by den eval, relight and export.
 void write_shadow_horizons(const std::string& path, const ShadowHorizons& horizons);
 ShadowHorizons read_shadow_horizons(const std::string& path, int64_t n_p);
+/// `h` checked as read from `where` (elevation [n_p, S] float64 in [-pi, pi]; set [n_p, S] of 0 and 1, any integer
+/// or bool dtype, returned as bool); throws c10::Error naming `where` and the field.
+ShadowHorizons checked_horizons(ShadowHorizons h, int64_t n_p, const std::string& where);
 
 }  // namespace den
