@@ -1,4 +1,5 @@
 #include <den/data/observations.h>
+#include <den/data/radiance.h>
 
 #include <den/util/checks.h>
 
@@ -133,6 +134,14 @@ PreparedObservations PreparedObservations::to(torch::ScalarType dtype) const {
   return map_observations(*this, terms.to(dtype), convert, convert);
 }
 
+torch::Tensor radiance(const Observations& obs, bool visibility) {
+  auto Mf = obs.M.to(obs.I.scalar_type()).unsqueeze(-1);
+  auto cos_i = obs.P.select(2, 0).clamp(0.0, 1.0).unsqueeze(-1);
+  auto L = obs.L.expand_as(obs.I);
+  if (visibility && obs.V.defined()) L = L * obs.V.unsqueeze(-1);  // a shadowed light is a dimmer light
+  return (L * cos_i * Mf).contiguous();
+}
+
 PreparedObservations prepare(const Observations& obs, const BrdfOptions& options, const std::string& source) {
   validate(obs, source);
   PreparedObservations p;
@@ -144,7 +153,7 @@ PreparedObservations prepare(const Observations& obs, const BrdfOptions& options
   auto L = obs.L.expand_as(obs.I);
   if (obs.V.defined()) L = L * obs.V.unsqueeze(-1);  // a shadowed light is a dimmer light (DESIGN.md 9)
   p.target = (obs.I * Mf).contiguous();
-  p.radiance = (L * cos_i * Mf).contiguous();
+  p.radiance = radiance(obs);
   auto Lcos = L * cos_i;
   auto dm_valid = obs.M & (cos_i.squeeze(-1) >= kMinDmCosine) & (Lcos > 0).all(-1);
   p.rho_obs = torch::where(dm_valid.unsqueeze(-1), obs.I / Lcos.clamp_min(1e-30), torch::zeros_like(obs.I))

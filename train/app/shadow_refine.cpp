@@ -1,5 +1,6 @@
 #include <den/train/app/shadow_refine.h>
 
+#include <den/data/radiance.h>
 #include <den/io/files.h>
 #include <den/train/baselines/io.h>
 
@@ -23,14 +24,8 @@ torch::Tensor lit_rendering(const Capture& c, const CaptureSplit& split, const S
   const auto B = tables->state().at("B");
   const auto z0 = torch::full({n_p, B.size(1)}, 1.0 / static_cast<double>(B.size(1)), torch::kFloat64);
   const auto fit = fit_io_from(train, B, z0, BaselineOptions(base).max_iterations(1), IoOptions().update_tables(false));
-  // The radiance without V: L (i.n) M, as prepare() forms it (den/data/observations.cpp).
-  const auto images = torch::tensor(split.train);
-  const auto& obs = c.obs;
-  auto lit = train;
-  const auto I = obs.I.index_select(1, images);
-  const auto cos_i = obs.P.index_select(1, images).select(2, 0).clamp(0.0, 1.0).unsqueeze(-1);
-  const auto Mf = obs.M.index_select(1, images).to(I.scalar_type()).unsqueeze(-1);
-  lit.radiance = (obs.L.expand_as(obs.I).index_select(1, images) * cos_i * Mf).contiguous();
+  auto lit = train;  // the same observations with every light reaching every point
+  lit.radiance = radiance(c.obs, /*visibility=*/false).index_select(1, torch::tensor(split.train));
   return fit->render(lit);
 }
 
