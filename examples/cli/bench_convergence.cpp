@@ -2,7 +2,11 @@
 // object with the same threads and time budget; their training RMSE against wall time goes to a CSV and a PNG,
 // and one JSON object says when each reached IO's final RMSE.
 //
-// The clocks start after the shared k-means initialisation. DEN's curve is each epoch's running batch loss
+// "den_refined" is DEN with den fit's closing exact step (the weights refined under the learnt bases), run once
+// per budget up to a third of --seconds: when its training RMSE first reaches IO's final, and that time over
+// IO's (den_refined_time_ratio).
+//
+// Each clock starts with its fit, the k-means start included. DEN's curve is each epoch's running batch loss
 // (the batches' losses as they were trained on), which lags the model's current loss: a conservative figure
 // for DEN. IO's is its exact training loss after each half-step.
 #include "commands.h"
@@ -42,6 +46,7 @@ void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
                          .data(a.data)
                          .method(method)
                          .n_c(a.n_c)
+                         .refine_weights(false)  // the curve is DEN's training; den_refined adds the closing step
                          .trainer(TrainerOptions().epochs(1000000).seconds(a.seconds).seed(a.seed).light_holdout(0))  // the paper's loss
                          .progress(false));
     runs[method] = j;
@@ -85,6 +90,27 @@ void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
   const auto& den_t = out["den"]["time_to_io_final_s"];
   if (!den_t.is_null() && out["io"]["seconds"].get<double>() > 0)
     out["den_time_ratio"] = den_t.get<double>() / out["io"]["seconds"].get<double>();
+  // DEN with den's closing exact step (train/refine_weights.h), whose weights exist only at the end of a fit:
+  // one fit per budget up to a third of the bench's, each a point (its wall time, its training RMSE).
+  const auto pc = load_prepared_capture(RunOptions().data(a.data).n_c(a.n_c).trainer(TrainerOptions().seed(a.seed)));
+  nlohmann::json refined = nlohmann::json::array();
+  nlohmann::json refined_time = nullptr;
+  for (const double budget : budgets_up_to(a.seconds / 3)) {
+    std::cerr << "convergence: den with the refined weights for " << budget << " s ...\n";
+    auto j = run_fit(RunOptions()
+                         .data(a.data)
+                         .n_c(a.n_c)
+                         .trainer(TrainerOptions().epochs(1000000).seconds(budget).seed(a.seed).light_holdout(0))
+                         .progress(false),
+                     pc);
+    const double rmse = j.at("rmse").get<double>(), seconds = j.at("seconds").get<double>();
+    refined.push_back({{"budget_s", budget}, {"seconds", seconds}, {"rmse", rmse}, {"epochs", j.at("epochs")},
+                       {"refine_weights", j.value("refine_weights", nlohmann::json())}});
+    if (refined_time.is_null() && rmse <= io_final) refined_time = seconds;
+  }
+  out["den_refined"] = {{"fits", refined}, {"time_to_io_final_s", refined_time}};
+  if (!refined_time.is_null() && out["io"]["seconds"].get<double>() > 0)
+    out["den_refined_time_ratio"] = refined_time.get<double>() / out["io"]["seconds"].get<double>();
   out["data"] = runs["den"].at("data");
   out["threads"] = at::get_num_threads();
   out["budget_s"] = a.seconds;

@@ -24,18 +24,6 @@ struct FrontierArgs {
   uint64_t seed = 0;
 };
 
-/// 5, 10, 20, 50, 100, 200, ... up to and including `top`.
-std::vector<double> budgets_up_to(double top) {
-  std::vector<double> out;
-  for (double decade = 1; decade * 5 < top * 1.0001; decade *= 10)
-    for (double f : {5.0, 10.0, 20.0})
-      if (decade * f < top * 0.999) out.push_back(decade * f);
-  out.push_back(top);
-  std::sort(out.begin(), out.end());
-  out.erase(std::unique(out.begin(), out.end()), out.end());
-  return out;
-}
-
 void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
   apply_threads(global);
   fs::create_directories(a.out);
@@ -49,9 +37,12 @@ void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
   for (const double budget : budgets_up_to(a.seconds)) {
     for (const auto& method : a.methods) {
       std::cerr << "frontier: " << method << " for " << budget << " s ...\n";
+      // "den-unrefined": den's default without the closing refinement of the weights, to measure it.
+      const bool unrefined = method == "den-unrefined";
       auto j = run_fit(RunOptions()
                            .data(a.data)
-                           .method(method)
+                           .method(unrefined ? "den" : method)
+                           .refine_weights(!unrefined)
                            .trainer(TrainerOptions().epochs(1000000).seconds(budget).seed(a.seed))
                            .progress(false),
                        pc);
@@ -62,6 +53,7 @@ void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
                             {"psnr_test_db", j.at("psnr_test_db")},
                             {"iterations", j.at("epochs")}, {"stop_reason", j.at("stop_reason")},
                             {"timings", j.at("timings")}};
+      if (j.contains("refine_weights")) row["refine_weights"] = j["refine_weights"];
       std::cerr << "  " << method << ": " << j.at("psnr_db").get<double>() << " / "
                 << j.value("psnr_test_db", nlohmann::json()).dump() << " dB in " << j.at("seconds").get<double>()
                 << " s (" << 100 * over << " % over the budget; " << j.at("stop_reason").get<std::string>() << ")\n";
@@ -101,6 +93,17 @@ void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
 }
 }  // namespace
 
+std::vector<double> budgets_up_to(double top) {
+  std::vector<double> out;
+  for (double decade = 1; decade * 5 < top * 1.0001; decade *= 10)
+    for (double f : {5.0, 10.0, 20.0})
+      if (decade * f < top * 0.999) out.push_back(decade * f);
+  out.push_back(top);
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
+}
+
 void add_frontier_bench(CLI::App& bench, const GlobalOptions& global) {
   auto a = std::make_shared<FrontierArgs>();
   auto* cmd = bench.add_subcommand("frontier", "Held-out PSNR against wall time of den's default and every method");
@@ -109,7 +112,8 @@ void add_frontier_bench(CLI::App& bench, const GlobalOptions& global) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_option("--out", a->out, "folder for frontier.csv, frontier.json and frontier.png")->capture_default_str();
-  cmd->add_option("--methods", a->methods, "methods to run")->capture_default_str();
+  cmd->add_option("--methods", a->methods, "methods to run (den fit's, and den-unrefined: den without the "
+                  "closing refinement of the weights)")->capture_default_str();
   cmd->add_option("--seed", a->seed, "seed");
   cmd->callback([a, &global] { run_frontier(*a, global); });
 }

@@ -2,6 +2,8 @@
 // The den program's subcommands: each file adds one to the CLI11 app.
 #include <CLI/CLI.hpp>
 
+#include <vector>
+
 namespace den::cli {
 
 /// Options every subcommand shares.
@@ -31,5 +33,7 @@ void add_scale_bench(CLI::App& bench, const GlobalOptions& global);
 
 /// Apply --threads (at::set_num_threads; LibTorch here starts at 1 thread unless told).
 void apply_threads(const GlobalOptions& global);
+/// The benches' budgets: 5, 10, 20, 50, 100, 200, ... up to and including `top` (bench_frontier.cpp).
+std::vector<double> budgets_up_to(double top);
 
 }  // namespace den::cli

@@ -28,7 +28,7 @@ struct FitArgs {
        no_fresnel = !kBrdf.fresnel(), exact_shadowing = kRun.exact_shadowing(), general_model = kRun.general_model();
   int64_t checkpoint_epochs = kTrain.checkpoint_epochs(), texture_size = kRun.texture_size();
   bool no_visibility = !kRun.visibility(), all_images = kRun.all_images();
-  bool no_shadow_horizons = !kRun.shadow_horizons();
+  bool no_shadow_horizons = !kRun.shadow_horizons(), no_refine_weights = !kRun.refine_weights();
   bool keep_faulty = kRun.keep_faulty_images(), half_observations = kTrain.half_observations();
   std::string model = kRun.auto_terms() ? "auto" : "given", test_split = kRun.test_split();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
@@ -92,6 +92,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .texture_size(a->texture_size)
                      .visibility(!a->no_visibility)
                      .shadow_horizons(!a->no_shadow_horizons)
+                     .refine_weights(!a->no_refine_weights)
                      .all_images(a->all_images)
                      .trainer(trainer)
                      .resume(a->resume)
@@ -181,6 +182,10 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_flag("--no-shadow-horizons", a->no_shadow_horizons,
                 "normal maps: the height field's shadows only, without the horizon maps fitted to the training "
                 "photographs' shadows (adopted by default where a validation split shows they predict shadows)");
+  cmd->add_flag("--no-refine-weights", a->no_refine_weights,
+                "den, rden: keep the encoder's blend weights, without the closing exact solve of each point's "
+                "weights under the learnt bases (adopted by default where a validation split of the training "
+                "images shows it predicts them better)");
   cmd->add_flag("--all-images", a->all_images, "images/: every image's photo, rendering and error (default: three)");
   cmd->add_option("--checkpoint-epochs", a->checkpoint_epochs, "checkpoint every N epochs (0: not by count)");
   cmd->add_option("--checkpoint-seconds", a->checkpoint_seconds, "checkpoint every S seconds (0: not by time)");

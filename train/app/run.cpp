@@ -135,6 +135,20 @@ TrainingShard training_shard(const RunOptions& o, const CaptureSplit& split, boo
   return t;
 }
 
+/// den fit's closing exact step on DEN's result (train/refine_weights.h): each point's weights under the bases
+/// DEN learnt, kept only where a validation split of the training images shows it predicts them better; an
+/// adopted refinement adds a point to the trace.
+void refine_den_fit(const RunOptions& o, const CaptureSplit& split, Fitted& f, std::vector<TracePoint>& trace,
+                    const PhaseClock& clock) {
+  const RefineWeightsOptions ro;
+  const auto bases = *tabulated_model(*f.fit);
+  const auto weights = refine_weights(split.prep_train, bases, f.fit->weights(), ro);
+  f.run["refine_weights"] = weights.report(ro.ridges());
+  if (!weights.adopted) return;
+  f.fit = make_tabulated_fit(o.method(), weights.z, bases);
+  trace.push_back({clock.total(), weights.train_mse});
+}
+
 Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& out) {
   const auto& split = pc.split;
   const auto& comm = o.communicator();
@@ -153,11 +167,17 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   comm.max(times);
   const double init_s = times[0].item<double>(), pass_s = times[1].item<double>();
   clock.mark("init");
+  f.run["pass_seconds"] = pass_s;
   auto trainer = o.trainer();
   // The budget covers the whole fit, as the baselines' do: training gets what the start leaves of it, less
   // three full passes: the trainer's closing evaluation (measured on pot1 at up to twice the pass above, its
   // memory no longer warm) and the final encoding (less than one).
-  if (trainer.seconds() > 0) trainer.seconds(std::max(1e-3, trainer.seconds() - init_s - 3 * pass_s));
+  // The weights' refinement after training (train/refine_weights.h) took 6-8 full passes on pot1 and cat; it is
+  // reserved 8 and runs only if the budget also leaves training a pass.
+  const double refine_reserve = 8 * pass_s;
+  const double left = trainer.seconds() - init_s - 3 * pass_s;
+  const bool refine = o.refine_weights() && (trainer.seconds() <= 0 || left >= refine_reserve + pass_s);
+  if (trainer.seconds() > 0) trainer.seconds(std::max(1e-3, left - (refine ? refine_reserve : 0.0)));
   trainer.parallel(shard.parallel);
   if (!out.empty()) {
     trainer.checkpoint((out / "checkpoint.pt").string()).resume(o.resume());
@@ -188,7 +208,14 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   f.fit = den_result(o.method(), model, split);
   clock.mark("encode");
   // The curve's clock is the fit's, from its start (the k-means start included), as the baselines' is.
-  for (const auto& l : r.history) f.fit->trace.push_back({init_s + l.seconds, l.loss});
+  std::vector<TracePoint> trace;
+  for (const auto& l : r.history) trace.push_back({init_s + l.seconds, l.loss});
+  if (o.refine_weights() && !refine) f.run["refine_weights"] = {{"adopted", false}, {"why", "no time left for it"}};
+  if (refine) {
+    refine_den_fit(o, split, f, trace, clock);
+    clock.mark("refine_weights");
+  }
+  f.fit->trace = std::move(trace);
   f.run["seconds"] = clock.total();
   return f;
 }
@@ -237,8 +264,13 @@ void describe(nlohmann::json& j, const Capture& c, const CaptureSplit& s, const 
 
 void write_outputs(const fs::path& out, const RunOptions& o, const PreparedCapture& pc, const FittedSvbrdf& fit,
                    const nlohmann::json& metrics) {
-  write_text(out / "model.json", model_json(o, pc, o.method(), o.n_c()).dump(1));
-  if (!is_den(o.method())) write_state(out / "fit.pt", fit);
+  auto model = model_json(o, pc, o.method(), o.n_c());
+  // DEN's weights refined after training are not the encoder's: fit.pt holds them (train/refine_weights.h).
+  const bool refined = is_den(o.method()) && metrics.contains("refine_weights") &&
+                       metrics["refine_weights"].value("adopted", false);
+  model["refined_weights"] = refined;
+  write_text(out / "model.json", model.dump(1));
+  if (!is_den(o.method()) || refined) write_state(out / "fit.pt", fit);
   write_basis(out, fit);
   write_images(out, fit, pc.capture, pc.split, o.all_images());
   write_trace(out / "trace.csv", fit);
@@ -465,14 +497,14 @@ std::unique_ptr<FittedSvbrdf> load_fit(const fs::path& dir, const nlohmann::json
     const auto dtype = m.value("dtype", std::string("float32")) == "float64" ? torch::kFloat64 : torch::kFloat32;
     auto model = make_model(m.at("n_c"), pc.capture, 0, m.value("exact_shadowing", false), dtype);
     load_model_state((dir / "checkpoint.pt").string(), model);  // refusals name it; load_saved_model adds model.json
-    return den_result(method, model, pc.split);
+    if (!m.value("refined_weights", false)) return den_result(method, model, pc.split);
   }
-  TORCH_CHECK(method == "io" || method == "dsc" || method == "acls", "den: ", (dir / "model.json").string(),
-              ": unknown method '", method, "'");
+  TORCH_CHECK(is_den(method) || method == "io" || method == "dsc" || method == "acls", "den: ",
+              (dir / "model.json").string(), ": unknown method '", method, "'");
   auto state = read_state(dir / "fit.pt");
   std::unique_ptr<FittedSvbrdf> fit;
   try {
-    if (method == "io") fit = load_tabulated_fit("io", state);
+    if (method == "io" || is_den(method)) fit = load_tabulated_fit(method, state);  // DEN: refined weights
     else if (method == "dsc") fit = load_dsc(state);
     else fit = load_acls(state);
   } catch (const c10::Error& e) {

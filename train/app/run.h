@@ -5,6 +5,7 @@
 #include <den/train/app/split.h>
 #include <den/train/fitted_svbrdf.h>
 #include <den/train/init.h>
+#include <den/train/refine_weights.h>
 #include <den/train/trainer.h>
 
 #include <nlohmann/json.hpp>
@@ -58,6 +59,10 @@ struct RunOptions {
   /// Normal-map captures: horizon maps fitted to the training photographs' shadows where the height field misses
   /// them, adopted only if they predict a validation split's shadows (train/app/shadow_refine.h).
   TORCH_ARG(bool, shadow_horizons) = true;
+  /// DEN: after training, each point's blend weights solved exactly under the bases DEN learnt, a ridge towards
+  /// the encoder's weights whose strength a validation split of the training images chooses; adopted only where
+  /// it lowers that split's error (train/refine_weights.h; metrics.json "refine_weights").
+  TORCH_ARG(bool, refine_weights) = true;
   /// images/ holds every image's photo, rendering and error map (default: three, see write_images).
   TORCH_ARG(bool, all_images) = false;
   TORCH_ARG(bool, resume) = false;

@@ -338,6 +338,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
   int64_t iterations = 0;
   double previous = trace.back().mse;
   std::vector<double> refit_s(static_cast<size_t>(n_c), 0.0);  // each cluster's last refit, seconds
+  double refit_total_s = 0, refit_points = 0;                     // every refit so far: seconds, points
   CookTorranceClusters best_p = p;
   torch::Tensor best_labels = labels;
   while (true) {
@@ -355,8 +356,11 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
     comm.sum(members);
     for (int64_t c = 0; c < n_c; ++c) {
       // Out of time: the clusters not refitted keep their BRDF (each refit is its own least squares). A refit is
-      // expected to take as long as the same cluster's last one (the first pass: as long as nothing).
-      if ((c > 0 || iterations > 0) && spent(errors_pass_s + refit_s[c])) {
+      // expected to take as long as the same cluster's last one; in the first pass, the refits so far per point
+      // times its points (the first refit of all has no estimate).
+      const double expected = refit_s[c] > 0 ? refit_s[c]
+                              : refit_points > 0 ? refit_total_s / refit_points * members[c].item<double>() : 0.0;
+      if ((c > 0 || iterations > 0) && spent(errors_pass_s + expected)) {
         cut_short = true;
         break;
       }
@@ -365,6 +369,8 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
       const double refit_start = elapsed();
       auto fit = fit_cluster(gather_cluster(d, points, comm), options.f0(), C);
       refit_s[c] = comm.max(elapsed() - refit_start);
+      refit_total_s += refit_s[c];
+      refit_points += members[c].item<double>();
       q.kd[c].copy_(fit.kd);
       q.ks[c].copy_(fit.ks);
       q.alpha[c] = fit.alpha;

@@ -1,0 +1,146 @@
+#include <den/train/refine_weights.h>
+
+#include <den/brdf/microfacet.h>
+#include <den/solve/nonnegative_qp.h>
+
+#include <chrono>
+#include <cmath>
+
+namespace den {
+namespace {
+constexpr int64_t kRefineChunk = 1024;  // points per chunk: bounds the [p, m, n_c, C] renderings
+
+/// Per point the normal equations of the least squares ||R z - I||^2 over a set of columns (images):
+/// H = R^T R [n_p, n_c, n_c], g = R^T I [n_p, n_c], c = I^T I [n_p].
+struct NormalEquations {
+  torch::Tensor H, g, c;
+  /// ||R z - I||^2 summed over the points, for z [n_p, n_c].
+  double sse(const torch::Tensor& z) const {
+    auto zHz = torch::einsum("pc,pcd,pd->p", {z, H, z});
+    return (zHz - 2 * (g * z).sum(1) + c).sum().item<double>();
+  }
+};
+
+/// The normal equations of the fitting columns, of the validation columns (`validation_columns` [m], 1 where
+/// validating) and of all of them, for every point of `train`.
+struct ColumnSplit {
+  NormalEquations fit, validation, all;
+};
+
+ColumnSplit normal_equations(const PreparedObservations& train, const TabulatedSvbrdf& model,
+                             const torch::Tensor& validation_columns) {
+  const int64_t C = train.channels(), m = train.m();
+  // The validation columns' weight per value of a point's [m C] observation vector.
+  const auto val = validation_columns.to(torch::kFloat64).view({m, 1}).expand({m, C}).reshape({1, 1, m * C});
+  std::vector<torch::Tensor> H[2], g[2], c[2];
+  for (int64_t s = 0; s < train.n_p(); s += kRefineChunk) {
+    const auto idx = torch::arange(s, std::min(train.n_p(), s + kRefineChunk), torch::kInt64);
+    const auto chunk = train.select(idx);
+    const int64_t p = chunk.n_p();
+    auto rho = eval_bases(model, chunk.terms);                                  // [p, m, n_c, C]
+    auto R = (rho * chunk.radiance.unsqueeze(2)).permute({0, 2, 1, 3}).reshape({p, -1, m * C});  // masked: 0
+    auto I = chunk.target.reshape({p, 1, m * C});                                // zero where masked
+    // One product gives both splits' H, g and c: rows [R; I] and the same rows on the validation columns only,
+    // against columns [R; I]: [p, 2 (n_c + 1), n_c + 1].
+    auto RI = torch::cat({R, I}, 1).to(torch::kFloat64);                        // [p, n_c + 1, m C]
+    auto prod = torch::bmm(torch::cat({RI, RI * val}, 1), RI.transpose(1, 2));
+    const int64_t n_c = R.size(1), K = n_c + 1;
+    for (int k = 0; k < 2; ++k) {  // k = 0: all columns (the fitting ones once the validation is taken off)
+      auto block = prod.narrow(1, k * K, K);
+      H[k].push_back(block.narrow(1, 0, n_c).narrow(2, 0, n_c));
+      g[k].push_back(block.narrow(1, 0, n_c).select(2, n_c));
+      c[k].push_back(block.select(1, n_c).select(1, n_c));
+    }
+  }
+  auto join = [&](int k) { return NormalEquations{torch::cat(H[k]), torch::cat(g[k]), torch::cat(c[k])}; };
+  auto all = join(0), validation = join(1);
+  NormalEquations fit{all.H - validation.H, all.g - validation.g, all.c - validation.c};
+  return {fit, validation, all};
+}
+
+/// argmin over the simplex of ||R z - I||^2 + lambda s ||z - z0||^2, s = trace(H) / n_c per point.
+/// x0: the active-set solver's warm start.
+torch::Tensor solve_ridge(const NormalEquations& ne, const torch::Tensor& z0, double lambda, const torch::Tensor& x0) {
+  const int64_t n_c = z0.size(1);
+  auto s = (lambda * ne.H.diagonal(0, 1, 2).sum(1) / static_cast<double>(n_c)).view({-1, 1});  // [n_p, 1]
+  auto H = ne.H + s.unsqueeze(2) * torch::eye(n_c, ne.H.options()).unsqueeze(0);
+  auto g = ne.g + s * z0;
+  return solve_nonnegative_qp(H, g, NonnegativeQp::Simplex, x0).x;
+}
+}  // namespace
+
+nlohmann::json WeightRefinement::report(const std::vector<double>& ridges) const {
+  nlohmann::json j;
+  j["what"] = "each point's blend weights solved exactly under the fit's bases, a ridge towards the fit's own "
+              "weights whose strength a validation split of the training images chose";
+  j["adopted"] = adopted;
+  j["ridge"] = adopted ? nlohmann::json(ridge) : nlohmann::json(nullptr);
+  j["validation_images"] = validation_images;
+  j["validation_points"] = validation_points;
+  j["validation_sse_start"] = validation_sse_start;
+  nlohmann::json tried = nlohmann::json::array();
+  for (size_t k = 0; k < ridges.size() && k < validation_sse.size(); ++k)
+    tried.push_back({{"ridge", ridges[k]}, {"validation_sse", validation_sse[k]}});
+  j["tried"] = tried;
+  j["train_mse_start"] = train_mse_start >= 0 ? nlohmann::json(train_mse_start) : nlohmann::json(nullptr);
+  j["train_mse"] = train_mse >= 0 ? nlohmann::json(train_mse) : nlohmann::json(nullptr);
+  j["seconds"] = seconds;
+  return j;
+}
+
+WeightRefinement refine_weights(const PreparedObservations& train, const TabulatedSvbrdf& model,
+                                const torch::Tensor& z0, const RefineWeightsOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  const int64_t every = options.validation_every();
+  TORCH_CHECK(every >= 2, "refine_weights: validation_every must be at least 2, got ", every);
+  TORCH_CHECK(z0.dim() == 2 && z0.size(0) == train.n_p() && z0.size(1) == model.n_c(), "refine_weights: z0 must ",
+              "be [n_p, n_c] = [", train.n_p(), ", ", model.n_c(), "], got ", z0.sizes());
+  for (double r : options.ridges())
+    TORCH_CHECK(std::isfinite(r) && r >= 0, "refine_weights: every ridge must be finite and >= 0, got ", r);
+  WeightRefinement out;
+  out.z = z0;
+  const int64_t m = train.m();
+  if (train.n_p() == 0 || m < 2 * every || options.ridges().empty()) return out;
+
+  auto val_cols = torch::zeros({m}, torch::kFloat64);
+  for (int64_t k = every - 1; k < m; k += every) val_cols[k] = 1.0;
+  out.validation_images = val_cols.sum().item<int64_t>();
+  const auto z_start = z0.to(torch::kFloat64);
+  const double n_values = std::max<int64_t>(1, train.n_values());
+
+  // Each ridge's weights from the fitting columns, scored on the validation columns, on evenly spaced points:
+  // a decision that costs a fraction of the refinement where it is not adopted.
+  const int64_t n_p = train.n_p(), stride = options.validation_points() > 0
+                                                 ? std::max<int64_t>(1, n_p / options.validation_points()) : 1;
+  const auto rows = torch::arange(0, n_p, stride, torch::kInt64);
+  const auto sample = normal_equations(stride == 1 ? train : train.select(rows), model, val_cols);
+  const auto z_rows = stride == 1 ? z_start : z_start.index_select(0, rows);
+  out.validation_points = rows.size(0);
+  out.validation_sse_start = sample.validation.sse(z_rows);
+  double best = out.validation_sse_start;
+  torch::Tensor warm = z_rows;
+  for (double lambda : options.ridges()) {  // each solve starts from the previous ridge's weights
+    warm = solve_ridge(sample.fit, z_rows, lambda, warm);
+    const double sse = sample.validation.sse(warm);
+    out.validation_sse.push_back(sse);
+    if (sse < best) {
+      best = sse;
+      out.ridge = lambda;
+    }
+  }
+  out.adopted = out.ridge >= 0 && best < (1.0 - options.min_validation_gain()) * out.validation_sse_start;
+  if (!out.adopted) {
+    out.ridge = -1;
+    out.train_mse_start = out.train_mse = -1;  // not measured: nothing changed
+  } else {  // the chosen ridge, solved for every point from every training image
+    const auto all = stride == 1 ? sample.all : normal_equations(train, model, val_cols).all;
+    const auto z = solve_ridge(all, z_start, out.ridge, z_start);
+    out.train_mse_start = all.sse(z_start) / n_values;
+    out.train_mse = all.sse(z) / n_values;
+    out.z = z.to(z0.scalar_type());
+  }
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+}  // namespace den
