@@ -14,7 +14,7 @@
 // point's least-squares optimum under the bases it learnt; the exact solve is. Where the free optimum over-fits
 // the training lights (one material under few highlight lights, as on the DiLiGenT balls), the validation split
 // picks a large lambda or none: lambdas are scored by the squared error of every validation_every-th training
-// image under weights solved from the others, over validation_points evenly spaced points (the held-out images
+// image under weights solved from the others, over evenly spaced points (validation_points; the held-out images
 // are never read), and the refinement is adopted only if the best lowers it by more than min_validation_gain
 // against z0. The chosen lambda is then solved for every point from every training image.
 #include <den/data/observations.h>
@@ -31,8 +31,9 @@ struct RefineWeightsOptions {
   /// The ridge strengths tried (relative, see above), each >= 0, best in decreasing order (each solve starts from
   /// the previous one's weights); 0 is the free least-squares optimum.
   TORCH_ARG(std::vector<double>, ridges) = std::vector<double>({0.1, 0.01, 0.0});
-  /// The ridge is chosen on this many points, evenly spaced (0: all): one strength for the whole capture, which
-  /// a sample decides as well as every point, at a fraction of the solves.
+  /// The ridge is chosen on every (n_p / validation_points)-th point (0: all), so on validation_points to twice as
+  /// many: one strength for the whole capture, which a sample decides as well as every point, at a fraction of
+  /// the solves.
   TORCH_ARG(int64_t, validation_points) = 10000;
   /// Every validation_every-th training image validates (>= 2).
   TORCH_ARG(int64_t, validation_every) = 4;
