@@ -165,6 +165,29 @@ TEST(ShadowRefine, AnOccluderTheNormalsMissIsFoundAndPredictsHeldOutShadows) {
   EXPECT_LT(b, 0.9) << "the occluder shadows too little of the held-out images to test anything";
 }
 
+TEST(ShadowRefine, ADecisionOnAQuarterOfThePointsAdoptsTheSameHorizons) {
+  // The decision on every 4th point, then horizons fitted at every point: the same horizons as a decision on
+  // all of them, for a third of the decision's work.
+  const auto c = builtin_with_occluder(true);
+  const auto split = den::split_capture(c, 8);
+  const auto all = den::refine_shadows(c, split, den::ShadowRefineOptions().decision_points(0));
+  const auto quarter = den::refine_shadows(c, split, den::ShadowRefineOptions().decision_points(c.obs.n_p() / 4));
+  ASSERT_TRUE(all.adopted) << all.report().dump();
+  ASSERT_TRUE(quarter.adopted) << quarter.report().dump();
+  EXPECT_EQ(all.validation_points, c.obs.n_p());
+  EXPECT_LE(quarter.validation_points, c.obs.n_p() / 4 + 1);
+  EXPECT_GE(quarter.validation_points, c.obs.n_p() / 4);
+  EXPECT_LT(quarter.validation_sse_horizons, 0.5 * quarter.validation_sse_geometric) << quarter.report().dump();
+  EXPECT_TRUE(torch::equal(all.horizons.set, quarter.horizons.set));
+  EXPECT_TRUE(torch::equal(all.horizons.elevation, quarter.horizons.elevation));
+  EXPECT_TRUE(torch::equal(all.V, quarter.V));
+  // and a convex capture adopts none on the sample either
+  const auto convex = builtin_with_occluder(false);
+  const auto none = den::refine_shadows(convex, den::split_capture(convex, 8),
+                                        den::ShadowRefineOptions().decision_points(convex.obs.n_p() / 4));
+  EXPECT_FALSE(none.adopted) << none.report().dump();
+}
+
 TEST(ShadowRefine, AConvexCaptureAdoptsNone) {
   const auto c = builtin_with_occluder(false);
   const auto split = den::split_capture(c, 8);

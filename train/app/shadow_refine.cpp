@@ -2,8 +2,12 @@
 
 #include <den/data/radiance.h>
 #include <den/io/files.h>
+#include <den/brdf/microfacet.h>
+#include <den/solve/nonnegative_qp.h>
 #include <den/train/baselines/io.h>
+#include <den/train/tabulated_fit.h>
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -11,22 +15,43 @@
 
 namespace den {
 namespace {
+constexpr int64_t kLitChunk = 1024;  // points per chunk: bounds the [p, m, n_c, C] renderings
 
-/// A first fit's rendering of the training images as if every light reached every point [n_p, m', C]: IO's
-/// tables from a subsample of points, then each point's exact z under them.
-torch::Tensor lit_rendering(const Capture& c, const CaptureSplit& split, const ShadowRefineOptions& o) {
+/// The first fit's tables: IO with n_c bases and `iterations` alternations on a seeded subsample of points.
+std::unique_ptr<FittedSvbrdf> first_fit(const Capture& c, const CaptureSplit& split, const ShadowRefineOptions& o) {
   const auto& train = split.prep_train;
   auto gen = at::detail::createCPUGenerator(o.seed());
   const int64_t n_p = train.n_p();
   const auto points = torch::randperm(n_p, gen, torch::kInt64).slice(0, 0, std::min(o.points(), n_p));
   const auto base = BaselineOptions().n_c(o.n_c()).seed(o.seed()).f0(c.f0);
-  const auto tables = fit_io(train.select(points), BaselineOptions(base).max_iterations(o.iterations()));
-  const auto B = tables->state().at("B");
-  const auto z0 = torch::full({n_p, B.size(1)}, 1.0 / static_cast<double>(B.size(1)), torch::kFloat64);
-  const auto fit = fit_io_from(train, B, z0, BaselineOptions(base).max_iterations(1), IoOptions().update_tables(false));
-  auto lit = train;  // the same observations with every light reaching every point
-  lit.radiance = radiance(c.obs, /*visibility=*/false).index_select(1, torch::tensor(split.train));
-  return fit->render(lit);
+  return fit_io(train.select(points), BaselineOptions(base).max_iterations(o.iterations()));
+}
+
+/// The first fit's rendering of the training images at the points `rows` as if every light reached every point
+/// [rows, m', C]: each point's exact z under the first fit's tables (IO's z step: the least squares over the
+/// simplex, through the height field's V), in one pass over chunks of points that renders as it solves.
+torch::Tensor lit_rendering(const Capture& c, const CaptureSplit& split, const TabulatedSvbrdf& model,
+                            const torch::Tensor& rows) {
+  const auto train = split.prep_train.select(rows);
+  const int64_t n_p = train.n_p(), m = train.m(), C = train.channels(), n_c = model.n_c();
+  // every light reaching every point: the training images' radiance without V
+  const auto lit_radiance =
+      radiance(c.obs, /*visibility=*/false).index_select(0, rows).index_select(1, torch::tensor(split.train));
+  auto out = torch::empty({n_p, m, C}, torch::kFloat64);
+  const auto z0 = torch::full({kLitChunk, n_c}, 1.0 / static_cast<double>(n_c), torch::kFloat64);
+  for (int64_t s = 0; s < n_p; s += kLitChunk) {
+    const auto idx = torch::arange(s, std::min(n_p, s + kLitChunk), torch::kInt64);
+    const auto chunk = train.select(idx).to(torch::kFloat64);  // as IO solves: in float64
+    const int64_t p = chunk.n_p();
+    const auto rho = eval_bases(model, chunk.terms);                                           // [p, m, n_c, C]
+    const auto R = rho * chunk.radiance.unsqueeze(2);                                          // zero where masked
+    const auto H = torch::einsum("pmcx,pmdx->pcd", {R, R});
+    const auto g = torch::einsum("pmcx,pmx->pc", {R, chunk.target});
+    const auto z = solve_nonnegative_qp(H, g, NonnegativeQp::Simplex, z0.narrow(0, 0, p)).x;  // [p, n_c]
+    const auto lit = lit_radiance.index_select(0, idx).to(torch::kFloat64).unsqueeze(2);       // [p, m, 1, C]
+    out.narrow(0, s, p).copy_(torch::einsum("pmcx,pc->pmx", {rho * lit, z}));
+  }
+  return out;
 }
 
 /// sum((I - V R)^2) over valid observations (V [n_p, k], the others [n_p, k, C]).
@@ -46,25 +71,40 @@ ShadowRefinement refine_shadows(const Capture& c, const CaptureSplit& split, con
   r.tried = true;
   torch::NoGradGuard no_grad;
   const auto images = torch::tensor(split.train);
-  const auto R = lit_rendering(c, split, o).to(torch::kFloat64);
-  const auto I = c.obs.I.index_select(1, images).to(torch::kFloat64);
-  const auto M = c.obs.M.index_select(1, images);
-  const auto Vg = c.obs.V.index_select(1, images).to(torch::kFloat64);
+  const auto tables = first_fit(c, split, o);
+  const auto& model = *tabulated_model(*tables);
   const auto L = c.light_dirs.index_select(0, images);
-  // Validation: every validation_every-th training image.
-  std::vector<int64_t> fit_cols, val_cols;
-  for (int64_t k = 0; k < n_train; ++k) (k % o.validation_every() == o.validation_every() - 1 ? val_cols : fit_cols).push_back(k);
-  const auto f = torch::tensor(fit_cols), v = torch::tensor(val_cols);
-  auto cols = [](const torch::Tensor& t, const torch::Tensor& idx) { return t.index_select(1, idx); };
-  const auto trial = fit_shadow_horizons(cols(I, f), cols(R, f), cols(M, f), cols(Vg, f), L.index_select(0, f),
-                                         o.horizons());
-  const auto V_val = trial.visibility(L.index_select(0, v), cols(Vg, v));
-  r.validation_images = static_cast<int64_t>(val_cols.size());
-  r.validation_sse_geometric = masked_sse(cols(I, v), cols(R, v), cols(Vg, v), cols(M, v));
-  r.validation_sse_horizons = masked_sse(cols(I, v), cols(R, v), V_val, cols(M, v));
+  // The training images' photographs, masks and height-field V at the points `rows`, in float64.
+  auto photos = [&](const torch::Tensor& rows) {
+    auto at = [&](const torch::Tensor& t) { return t.index_select(0, rows).index_select(1, images); };
+    return std::array<torch::Tensor, 3>{at(c.obs.I).to(torch::kFloat64), at(c.obs.M), at(c.obs.V).to(torch::kFloat64)};
+  };
+  // The decision, on evenly spaced points (every (n_p / decision_points)-th): horizons fitted to every
+  // validation_every-th training image's complement, scored on those images.
+  const int64_t n_p = c.obs.n_p();
+  const int64_t stride = o.decision_points() > 0 ? std::max<int64_t>(1, n_p / o.decision_points()) : 1;
+  const auto sample = torch::arange(0, n_p, stride, torch::kInt64);
+  r.validation_points = sample.size(0);
+  {
+    const auto R = lit_rendering(c, split, model, sample);
+    const auto [I, M, Vg] = photos(sample);
+    std::vector<int64_t> fit_cols, val_cols;
+    for (int64_t k = 0; k < n_train; ++k)
+      (k % o.validation_every() == o.validation_every() - 1 ? val_cols : fit_cols).push_back(k);
+    const auto f = torch::tensor(fit_cols), v = torch::tensor(val_cols);
+    auto cols = [](const torch::Tensor& t, const torch::Tensor& idx) { return t.index_select(1, idx); };
+    const auto trial = fit_shadow_horizons(cols(I, f), cols(R, f), cols(M, f), cols(Vg, f), L.index_select(0, f),
+                                           o.horizons());
+    const auto V_val = trial.visibility(L.index_select(0, v), cols(Vg, v));
+    r.validation_images = static_cast<int64_t>(val_cols.size());
+    r.validation_sse_geometric = masked_sse(cols(I, v), cols(R, v), cols(Vg, v), cols(M, v));
+    r.validation_sse_horizons = masked_sse(cols(I, v), cols(R, v), V_val, cols(M, v));
+  }
   r.adopted = r.validation_sse_horizons < (1.0 - o.min_validation_gain()) * r.validation_sse_geometric;
-  if (r.adopted) {
-    r.horizons = fit_shadow_horizons(I, R, M, Vg, L, o.horizons());
+  if (r.adopted) {  // horizons from every training image at every point
+    const auto all = torch::arange(n_p, torch::kInt64);
+    const auto [I, M, Vg] = photos(all);
+    r.horizons = fit_shadow_horizons(I, lit_rendering(c, split, model, all), M, Vg, L, o.horizons());
     r.V = r.horizons.visibility(c.light_dirs, c.obs.V);
     const auto valid = c.obs.M.sum().item<double>();
     r.changed_fraction = valid > 0 ? ((r.V != c.obs.V) & c.obs.M).sum().item<double>() / valid : 0.0;
@@ -79,6 +119,7 @@ nlohmann::json ShadowRefinement::report() const {
   j["method"] = "horizon maps fitted to the training photographs' shadows (den/scene/shadow_horizons.h), kept "
                 "where they lower the error of a validation split of the training images";
   j["validation_images"] = validation_images;
+  j["validation_points"] = validation_points;
   j["validation_sse_height_field"] = validation_sse_geometric;
   j["validation_sse_horizons"] = validation_sse_horizons;
   j["validation_sse_ratio"] = validation_sse_geometric > 0 ? validation_sse_horizons / validation_sse_geometric : 1.0;

@@ -3,13 +3,15 @@
 // (den/scene/shadow_horizons.h), and kept only where they predict the shadows of images they were not fitted to.
 //
 // After the split and the faulty-image screening, on a normal-map capture with the height field's V:
-//  1. a first fit of the training images: IO's tables from a seeded subsample of points (ShadowRefineOptions),
-//     then every point's exact z under them (one z step), rendered as if every light reached every point;
-//  2. horizons fitted to three in four training images, scored on the fourth (every 4th training image: a
-//     validation split of the training lights; the held-out images are never read): adopted only if they lower
-//     the validation images' squared error, against the height field's V, by more than min_validation_gain;
-//  3. adopted: horizons fitted to every training image give the capture's V for all images (training and held
-//     out); the split is prepared again with it. Every method then fits and scores through that V.
+//  1. a first fit of the training images: IO's tables from a seeded subsample of points (ShadowRefineOptions);
+//     a point's exact z under them (one z step) gives its rendering as if every light reached it;
+//  2. the decision, on every (n_p / decision_points)-th point: horizons fitted to three in four training images,
+//     scored on the fourth (every 4th training image: a validation split of the training lights; the held-out
+//     images are never read), adopted only if they lower the validation images' squared error, against the
+//     height field's V, by more than min_validation_gain;
+//  3. adopted: horizons fitted to every training image at every point give the capture's V for all images
+//     (training and held out); the split is prepared again with it. Every method then fits and scores through
+//     that V.
 // metrics.json's "shadow_horizons" says what was tried, the validation figures and what was adopted.
 #include <den/scene/shadow_horizons.h>
 #include <den/train/app/split.h>
@@ -26,6 +28,9 @@ struct ShadowRefineOptions {
   TORCH_ARG(int64_t, points) = 3000;
   TORCH_ARG(int64_t, n_c) = 3;
   TORCH_ARG(int64_t, iterations) = 2;
+  /// The decision is taken on every (n_p / decision_points)-th point (0: every point); adopted horizons are then
+  /// fitted at every point.
+  TORCH_ARG(int64_t, decision_points) = 10000;
   /// One training image in this many validates the horizons fitted to the others.
   TORCH_ARG(int64_t, validation_every) = 4;
   /// Horizons are adopted when they remove more than this share of the validation images' squared error.
@@ -40,6 +45,7 @@ struct ShadowRefinement {
   torch::Tensor V;               ///< [n_p, m] the capture's V with the horizons (defined when adopted)
   double validation_sse_geometric = 0, validation_sse_horizons = 0;
   int64_t validation_images = 0;
+  int64_t validation_points = 0;  ///< the points the decision was taken on
   double changed_fraction = 0;   ///< share of the capture's valid observations whose V changed (when adopted)
   double seconds = 0;
   nlohmann::json report() const;  ///< metrics.json's "shadow_horizons"
