@@ -138,6 +138,34 @@ TEST(NonnegativeQp, TooSmallBudgetReturnsFeasibleIterateAndHonestResidual) {
   EXPECT_GE(cs.x.min().item<double>(), 0.0);
 }
 
+TEST(NonnegativeQp, ATimeLimitEndsTheSolveWithAFeasibleIterateMarkedUnconverged) {
+  // K = 800, 2 problems (about 0.3 s and 7 iterations, above): 1 ms ends it in its first iterations.
+  auto [H, g] = nnls_problems(2, 800, 1200, 5);
+  const auto full = den::solve_nonnegative_qp(H, g, NonnegativeQp::Bounds);
+  auto t0 = std::chrono::steady_clock::now();
+  const auto cut = den::solve_nonnegative_qp(H, g, NonnegativeQp::Bounds, {}, 0, 1e-3);
+  const double cut_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_TRUE(full.converged);
+  EXPECT_FALSE(cut.converged);
+  EXPECT_GT(cut.kkt_residual, 1e-6);
+  EXPECT_GE(cut.x.min().item<double>(), 0.0);
+  EXPECT_TRUE(torch::isfinite(cut.x).all().item<bool>());
+  // A limit the solve does not reach changes nothing.
+  const auto roomy = den::solve_nonnegative_qp(H, g, NonnegativeQp::Bounds, {}, 0, 1000.0);
+  EXPECT_TRUE(roomy.converged);
+  EXPECT_TRUE(torch::equal(roomy.x, full.x));
+  std::cout << "[ K = 800 Bounds, 1 ms ] " << cut_s << " s, kkt " << cut.kkt_residual << "\n";
+  // Simplex: the last primal iterate, on the simplex.
+  auto [Hs, gs] = random_problems(50, 8, 2);
+  const auto cs = den::solve_nonnegative_qp(Hs, gs, NonnegativeQp::Simplex, {}, 0, 1e-9);
+  EXPECT_FALSE(cs.converged);
+  EXPECT_LT((cs.x.sum(1) - 1).abs().max().item<double>(), 1e-12);
+  EXPECT_GE(cs.x.min().item<double>(), 0.0);
+  EXPECT_TRUE(den::solve_nonnegative_qp(Hs, gs, NonnegativeQp::Simplex).converged);
+  // Out of iterations is unconverged too.
+  EXPECT_FALSE(den::solve_nonnegative_qp(H, g, NonnegativeQp::Bounds, {}, 1).converged);
+}
+
 TEST(NonnegativeQp, SingularHessianHasFiniteMinimiser) {
   // Variable 2 has no data (zero row and column, g_2 = 0) and variables 0, 1 are collinear (H rank 1 on
   // them): the ridge makes the minimiser unique and finite, the unobserved variable stays 0.

@@ -63,6 +63,29 @@ TEST(RefineWeights, FindsEachPointsWeightsUnderTheTrueBases) {
   EXPECT_LT((sampled.z - r.z).abs().max().item<double>(), 1e-12);
 }
 
+TEST(RefineWeights, ABudgetWithNoTimeForThePassAdoptsNothingAndARoomyOneChangesNothing) {
+  // The ridge chosen on a sample, then the pass over every point within options.seconds: with no time left for
+  // one chunk nothing changes; with time to spare the weights are those of the unbudgeted pass, bit for bit.
+  const auto pb = problem();
+  const auto o = den::RefineWeightsOptions().validation_points(100);
+  const auto unbudgeted = den::refine_weights(pb.train, pb.model, pb.uniform, o);
+  const auto none = den::refine_weights(pb.train, pb.model, pb.uniform, den::RefineWeightsOptions(o).seconds(1e-9));
+  const auto roomy = den::refine_weights(pb.train, pb.model, pb.uniform, den::RefineWeightsOptions(o).seconds(1e6));
+  ASSERT_TRUE(unbudgeted.adopted);
+  EXPECT_EQ(unbudgeted.points_refined, pb.train.n_p());
+  EXPECT_FALSE(none.adopted);
+  EXPECT_EQ(none.points_refined, 0);
+  EXPECT_TRUE(torch::equal(none.z, pb.uniform));
+  EXPECT_NE(none.report(o.ridges()).dump().find("no time"), std::string::npos) << none.report(o.ridges()).dump();
+  ASSERT_TRUE(roomy.adopted);
+  EXPECT_EQ(roomy.points_refined, pb.train.n_p());
+  EXPECT_TRUE(torch::equal(roomy.z, unbudgeted.z));
+  EXPECT_EQ(roomy.train_mse, unbudgeted.train_mse);
+  den::test::expect_error_with(
+      [&] { den::refine_weights(pb.train, pb.model, pb.uniform, den::RefineWeightsOptions().seconds(-1.0)); },
+      {"seconds", ">= 0"});
+}
+
 TEST(RefineWeights, KeepsWeightsThatFreeWeightsWouldOnlyOverFit) {
   // Starting from the truth with noisy photographs, any other weights fit the training images' noise: the free
   // solve lowers no validation error, so nothing is adopted and the weights come back untouched.

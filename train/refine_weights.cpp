@@ -22,7 +22,7 @@ struct NormalEquations {
 };
 
 /// The normal equations of the fitting columns, of the validation columns (`validation_columns` [m], 1 where
-/// validating) and of all of them, for every point of `train`.
+/// validating) and of all of them, for every point of `train`; undefined validation_columns: `all` alone.
 struct ColumnSplit {
   NormalEquations fit, validation, all;
 };
@@ -30,8 +30,10 @@ struct ColumnSplit {
 ColumnSplit normal_equations(const PreparedObservations& train, const TabulatedSvbrdf& model,
                              const torch::Tensor& validation_columns) {
   const int64_t C = train.channels(), m = train.m();
+  const bool split = validation_columns.defined();
   // The validation columns' weight per value of a point's [m C] observation vector.
-  const auto val = validation_columns.to(torch::kFloat64).view({m, 1}).expand({m, C}).reshape({1, 1, m * C});
+  const auto val = split ? validation_columns.to(torch::kFloat64).view({m, 1}).expand({m, C}).reshape({1, 1, m * C})
+                         : torch::Tensor();
   std::vector<torch::Tensor> H[2], g[2], c[2];
   for (int64_t s = 0; s < train.n_p(); s += kRefineChunk) {
     const auto idx = torch::arange(s, std::min(train.n_p(), s + kRefineChunk), torch::kInt64);
@@ -43,9 +45,9 @@ ColumnSplit normal_equations(const PreparedObservations& train, const TabulatedS
     // One product gives both splits' H, g and c: rows [R; I] and the same rows on the validation columns only,
     // against columns [R; I]: [p, 2 (n_c + 1), n_c + 1].
     auto RI = torch::cat({R, I}, 1).to(torch::kFloat64);                        // [p, n_c + 1, m C]
-    auto prod = torch::bmm(torch::cat({RI, RI * val}, 1), RI.transpose(1, 2));
+    auto prod = torch::bmm(split ? torch::cat({RI, RI * val}, 1) : RI, RI.transpose(1, 2));
     const int64_t n_c = R.size(1), K = n_c + 1;
-    for (int k = 0; k < 2; ++k) {  // k = 0: all columns (the fitting ones once the validation is taken off)
+    for (int k = 0; k < (split ? 2 : 1); ++k) {  // k = 0: all columns (the fitting ones once the validation is taken off)
       auto block = prod.narrow(1, k * K, K);
       H[k].push_back(block.narrow(1, 0, n_c).narrow(2, 0, n_c));
       g[k].push_back(block.narrow(1, 0, n_c).select(2, n_c));
@@ -53,7 +55,9 @@ ColumnSplit normal_equations(const PreparedObservations& train, const TabulatedS
     }
   }
   auto join = [&](int k) { return NormalEquations{torch::cat(H[k]), torch::cat(g[k]), torch::cat(c[k])}; };
-  auto all = join(0), validation = join(1);
+  auto all = join(0);
+  if (!split) return {{}, {}, all};
+  auto validation = join(1);
   NormalEquations fit{all.H - validation.H, all.g - validation.g, all.c - validation.c};
   return {fit, validation, all};
 }
@@ -66,6 +70,44 @@ torch::Tensor solve_ridge(const NormalEquations& ne, const torch::Tensor& z0, do
   auto H = ne.H + s.unsqueeze(2) * torch::eye(n_c, ne.H.options()).unsqueeze(0);
   auto g = ne.g + s * z0;
   return solve_nonnegative_qp(H, g, NonnegativeQp::Simplex, x0).x;
+}
+/// The chosen ridge (out.ridge) for every point of `train` from every training image, chunk by chunk; with a
+/// budget (options.seconds() from `start`), the chunks stop where the next would end past it (its time taken as
+/// the slowest chunk's so far, with a margin of a fifth) and the points not reached keep z0: each point's
+/// weights are their own least squares, so the ridge chosen on the sample applies to any subset of them.
+/// Sets out.z, points_refined, full_pass_s and the sums of squares (train_mse_start, train_mse: not yet divided,
+/// -1 when the pass did not reach every point).
+void refine_every_point(const PreparedObservations& train, const TabulatedSvbrdf& model, const torch::Tensor& z0,
+                        const RefineWeightsOptions& options, std::chrono::steady_clock::time_point start,
+                        WeightRefinement& out) {
+  using clock = std::chrono::steady_clock;
+  auto since = [](clock::time_point t) { return std::chrono::duration<double>(clock::now() - t).count(); };
+  const auto pass_start = clock::now();
+  const int64_t n_p = train.n_p();
+  std::vector<torch::Tensor> parts;
+  double sse_start = 0, sse = 0, slowest = 0;
+  int64_t s = 0;
+  for (; s < n_p; s += kRefineChunk) {
+    if (options.seconds() > 0 && since(start) + 1.2 * slowest > options.seconds()) break;
+    const auto chunk_start = clock::now();
+    const auto idx = torch::arange(s, std::min(n_p, s + kRefineChunk), torch::kInt64);
+    const auto ne = normal_equations(train.select(idx), model, torch::Tensor()).all;
+    const auto zc = z0.index_select(0, idx);
+    const auto z = solve_ridge(ne, zc, out.ridge, zc);
+    sse_start += ne.sse(zc);
+    sse += ne.sse(z);
+    parts.push_back(z);
+    slowest = std::max(slowest, since(chunk_start));
+  }
+  out.points_refined = std::min(s, n_p);
+  if (s < n_p) parts.push_back(z0.narrow(0, s, n_p - s));
+  out.z = torch::cat(parts);
+  const bool every = out.points_refined == n_p;
+  out.train_mse_start = every ? sse_start : -1;
+  out.train_mse = every ? sse : -1;
+  if (!every) out.why = "the budget ended the pass over every point: " + std::to_string(out.points_refined) + " of " +
+                        std::to_string(n_p) + " refined, the others keep the fit's weights";
+  out.full_pass_s = since(pass_start);
 }
 }  // namespace
 
@@ -84,6 +126,9 @@ nlohmann::json WeightRefinement::report(const std::vector<double>& ridges) const
   j["tried"] = tried;
   j["train_mse_start"] = train_mse_start >= 0 ? nlohmann::json(train_mse_start) : nlohmann::json(nullptr);
   j["train_mse"] = train_mse >= 0 ? nlohmann::json(train_mse) : nlohmann::json(nullptr);
+  if (!why.empty()) j["why"] = why;
+  j["points_refined"] = points_refined;
+  if (full_pass_s >= 0) j["full_pass_seconds"] = full_pass_s;
   j["seconds"] = seconds;
   return j;
 }
@@ -93,6 +138,8 @@ WeightRefinement refine_weights(const PreparedObservations& train, const Tabulat
   const auto start = std::chrono::steady_clock::now();
   const int64_t every = options.validation_every();
   TORCH_CHECK(every >= 2, "refine_weights: validation_every must be at least 2, got ", every);
+  TORCH_CHECK(std::isfinite(options.seconds()) && options.seconds() >= 0,
+              "refine_weights: seconds must be finite and >= 0, got ", options.seconds());
   TORCH_CHECK(z0.dim() == 2 && z0.size(0) == train.n_p() && z0.size(1) == model.n_c(), "refine_weights: z0 must ",
               "be [n_p, n_c] = [", train.n_p(), ", ", model.n_c(), "], got ", z0.sizes());
   for (double r : options.ridges())
@@ -132,12 +179,26 @@ WeightRefinement refine_weights(const PreparedObservations& train, const Tabulat
   if (!out.adopted) {
     out.ridge = -1;
     out.train_mse_start = out.train_mse = -1;  // not measured: nothing changed
-  } else {  // the chosen ridge, solved for every point from every training image
-    const auto all = stride == 1 ? sample.all : normal_equations(train, model, val_cols).all;
-    const auto z = solve_ridge(all, z_start, out.ridge, z_start);
-    out.train_mse_start = all.sse(z_start) / n_values;
-    out.train_mse = all.sse(z) / n_values;
+  } else if (stride == 1) {  // the chosen ridge from every training image: the sample is every point
+    const auto z = solve_ridge(sample.all, z_start, out.ridge, z_start);
+    out.points_refined = n_p;
+    out.train_mse_start = sample.all.sse(z_start) / n_values;
+    out.train_mse = sample.all.sse(z) / n_values;
     out.z = z.to(z0.scalar_type());
+  } else {
+    refine_every_point(train, model, z_start, options, start, out);
+    if (out.points_refined == 0) {  // the budget left no time for a chunk: nothing changed
+      out.adopted = false;
+      out.ridge = -1;
+      out.why = "no time for the pass over every point";
+      out.z = z0;
+    } else {
+      if (out.train_mse >= 0) {
+        out.train_mse_start /= n_values;
+        out.train_mse /= n_values;
+      }
+      out.z = out.z.to(z0.scalar_type());
+    }
   }
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;

@@ -22,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <string>
 #include <vector>
 
 namespace den {
@@ -39,6 +40,10 @@ struct RefineWeightsOptions {
   TORCH_ARG(int64_t, validation_every) = 4;
   /// Adopted only if the validation squared error falls by more than this fraction against z0.
   TORCH_ARG(double, min_validation_gain) = 0.002;
+  /// The step's time (0: none). When the ridge was chosen on a sample, the pass over every point goes chunk by
+  /// chunk and stops where the next chunk would end past this; the points it did not reach keep z0
+  /// (WeightRefinement::points_refined, why).
+  TORCH_ARG(double, seconds) = 0;
 };
 
 struct WeightRefinement {
@@ -47,11 +52,15 @@ struct WeightRefinement {
   double ridge = -1;                  ///< the chosen lambda (-1: none adopted)
   double validation_sse_start = 0;    ///< validation squared error under z0
   std::vector<double> validation_sse; ///< per ridge of the options, in their order
-  /// Training MSE (all training images) under z0 and under z; measured only when adopted (-1 otherwise).
+  /// Training MSE (all training images) under z0 and under z; measured only when adopted and every point was
+  /// refined (-1 otherwise).
   double train_mse_start = -1;
   double train_mse = -1;
   int64_t validation_images = 0;
   int64_t validation_points = 0;      ///< the points the ridge was chosen on
+  int64_t points_refined = 0;         ///< when adopted: the points given the refined weights (all but on a budget)
+  std::string why;                    ///< the budget cut the pass short (or left no time for it): how ("" otherwise)
+  double full_pass_s = -1;            ///< with a sample and adopted: the seconds of the pass over every point
   double seconds = 0;
   /// metrics.json's "refine_weights".
   nlohmann::json report(const std::vector<double>& ridges) const;

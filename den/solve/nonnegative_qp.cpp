@@ -13,6 +13,9 @@
 // and columns of fixed variables replaced by identity rows (so x_i = 0 there), and converged problems are
 // dropped from the working batch.
 #include <den/solve/nonnegative_qp.h>
+
+#include <chrono>
+#include <cmath>
 #include <den/util/checks.h>
 
 #include <algorithm>
@@ -142,6 +145,13 @@ torch::Tensor kkt_residuals(const torch::Tensor& H, const torch::Tensor& g, cons
   return torch::maximum(torch::maximum(r, feas), (-x).clamp_min(0).amax(1));
 }
 
+// The end of a solve's time (max_seconds), checked once per iteration; none when max_seconds is 0.
+struct Deadline {
+  bool set = false;
+  std::chrono::steady_clock::time_point at;
+  bool passed() const { return set && std::chrono::steady_clock::now() >= at; }
+};
+
 struct Outcome {
   torch::Tensor x;          // [B, K]
   torch::Tensor converged;  // [B] bool
@@ -151,7 +161,7 @@ struct Outcome {
 // Block principal pivoting for Bounds. Hr [B, K, K] the ridged matrices, ridge [B], F0 [B, K] bool: the
 // initial free set.
 Outcome block_pivoting(const torch::Tensor& Hr, const torch::Tensor& ridge, const torch::Tensor& g,
-                       const torch::Tensor& F0, int64_t max_it) {
+                       const torch::Tensor& F0, int64_t max_it, const Deadline& deadline) {
   const int64_t B = Hr.size(0), K = Hr.size(1);
   auto x_out = torch::zeros({B, K}, Hr.options());
   auto conv_out = torch::zeros({B}, torch::kBool);
@@ -164,7 +174,9 @@ Outcome block_pivoting(const torch::Tensor& Hr, const torch::Tensor& ridge, cons
   auto ninf = torch::full({B}, K + 1, torch::kInt64);
   auto alpha = torch::full({B}, 3, torch::kInt64);
   auto position = torch::arange(1, K + 1, torch::kInt64);  // for "the largest infeasible index"
+  torch::Tensor x_last;  // the last iterate of the problems not yet solved
   for (int64_t it = 0; it < max_it && idx.numel() > 0; ++it) {
+    if (deadline.passed()) break;
     auto x = solver.solve(gw, F, nullptr);
     auto Hx = solver.apply(x);
     auto tol = (kSignTol * problem_scale(Hx, gw)).unsqueeze(1);
@@ -201,16 +213,16 @@ Outcome block_pivoting(const torch::Tensor& Hr, const torch::Tensor& ridge, cons
     auto single = torch::zeros_like(V).scatter_(1, last.unsqueeze(1), true);
     auto flip = torch::where(full_exchange.unsqueeze(1), V, single);
     F = F ^ flip;
-    if (it + 1 == max_it) {  // out of budget: hand the clamped iterate to the fallback
-      x_out.index_copy_(0, idx, x.clamp_min(0));
-    }
+    x_last = x;
   }
+  // out of iterations or time: hand the clamped iterate to the fallback
+  if (idx.numel() > 0 && x_last.defined()) x_out.index_copy_(0, idx, x_last.clamp_min(0));
   return {x_out, conv_out, it_out};
 }
 
 // Primal active-set method (Lawson-Hanson; with sum x = 1 for Simplex). Hr, ridge as above; x0 feasible [B, K].
 Outcome primal_active_set(const torch::Tensor& Hr, const torch::Tensor& ridge, const torch::Tensor& g,
-                          const torch::Tensor& x0, bool simplex, int64_t max_it) {
+                          const torch::Tensor& x0, bool simplex, int64_t max_it, const Deadline& deadline) {
   const int64_t B = Hr.size(0);
   auto x_out = x0.clone();
   auto conv_out = torch::zeros({B}, torch::kBool);
@@ -220,6 +232,7 @@ Outcome primal_active_set(const torch::Tensor& Hr, const torch::Tensor& ridge, c
   auto gw = g, x = x0.clone();
   auto F = x > 0;
   for (int64_t it = 0; it < max_it && idx.numel() > 0; ++it) {
+    if (deadline.passed()) break;  // (each iterate is feasible and no worse than the last)
     torch::Tensor t;
     auto z = solver.solve(gw, F, &t);
     auto Hz = solver.apply(z);
@@ -276,7 +289,13 @@ torch::Tensor simplex_start(const torch::Tensor& x0) {
 }  // namespace
 
 QpResult solve_nonnegative_qp(const torch::Tensor& H_in, const torch::Tensor& g_in, NonnegativeQp kind,
-                              const torch::Tensor& x0_in, int64_t max_iterations) {
+                              const torch::Tensor& x0_in, int64_t max_iterations, double max_seconds) {
+  Deadline deadline;
+  if (max_seconds > 0) {
+    deadline.set = true;
+    deadline.at = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                         std::chrono::duration<double>(max_seconds));
+  }
   check_finite(H_in, "solve_nonnegative_qp: H");
   check_finite(g_in, "solve_nonnegative_qp: g");
   check_shape(H_in, "solve_nonnegative_qp: H", {-1, -1, -1}, "[B, K, K]");
@@ -285,6 +304,8 @@ QpResult solve_nonnegative_qp(const torch::Tensor& H_in, const torch::Tensor& g_
               shape_string(H_in));
   TORCH_CHECK(H_in.size(1) >= 1, "solve_nonnegative_qp: H must be [B, K, K] with K >= 1, got ", shape_string(H_in));
   TORCH_CHECK(max_iterations >= 0, "solve_nonnegative_qp: max_iterations must be >= 0, got ", max_iterations);
+  TORCH_CHECK(std::isfinite(max_seconds) && max_seconds >= 0, "solve_nonnegative_qp: max_seconds must be finite and ",
+              ">= 0, got ", max_seconds);
   const int64_t B = H_in.size(0), K = H_in.size(1);
   const bool simplex = kind == NonnegativeQp::Simplex;
   const auto out_dtype = H_in.scalar_type();
@@ -314,19 +335,21 @@ QpResult solve_nonnegative_qp(const torch::Tensor& H_in, const torch::Tensor& g_
   Outcome out;
   if (!simplex) {
     auto F0 = x0.defined() ? (x0 > 0) : torch::zeros({B, K}, torch::kBool);
-    out = block_pivoting(Hr, ridge, g, F0, max_iterations);
+    out = block_pivoting(Hr, ridge, g, F0, max_iterations, deadline);
     auto left = (~out.converged).nonzero().squeeze(1);
     if (left.numel() > 0) {
       auto sub = primal_active_set(Hr.index_select(0, left), ridge.index_select(0, left), g.index_select(0, left),
-                                   out.x.index_select(0, left), false, max_iterations);
+                                   out.x.index_select(0, left), false, max_iterations, deadline);
+      out.converged.index_copy_(0, left, sub.converged);
       out.x.index_copy_(0, left, sub.x);
       out.iterations.index_copy_(0, left, out.iterations.index_select(0, left) + sub.iterations);
     }
   } else {
     auto start = x0.defined() ? simplex_start(x0) : torch::full({B, K}, 1.0 / static_cast<double>(K), H.options());
-    out = primal_active_set(Hr, ridge, g, start, true, max_iterations);
+    out = primal_active_set(Hr, ridge, g, start, true, max_iterations, deadline);
   }
   result.iterations = out.iterations.max().item<int64_t>();
+  result.converged = out.converged.all().item<bool>();
   result.kkt_residual = kkt_residuals(H, g, out.x, simplex).max().item<double>();
   result.x = out.x.to(out_dtype);
   return result;

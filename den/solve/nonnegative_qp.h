@@ -16,6 +16,7 @@ enum class NonnegativeQp { Bounds, Simplex };
 struct QpResult {
   torch::Tensor x;           ///< [B, K] the minimisers (x >= 0; rows sum to 1 for Simplex)
   int64_t iterations = 0;    ///< active-set iterations used (the largest over the batch)
+  bool converged = true;     ///< every problem solved to the KKT conditions (false: out of iterations or time)
   double kkt_residual = 0;   ///< largest violation of the KKT conditions over the batch, relative to max|g| (below)
 };
 
@@ -27,7 +28,10 @@ struct QpResult {
 /// allowed. kkt_residual: the largest over the batch of the gradient's sign or complementarity violation,
 /// relative to max(max|g|, max|H x|) (the floor keeps g = 0 problems meaningful), and for Simplex |sum x - 1|;
 /// it is measured with the caller's H (without the internal ridge). ~1e-15 at convergence.
+/// max_seconds > 0: the solve stops before the first iteration that would start after that much wall time and
+/// returns the last iterate, x >= 0 (rows on the simplex for Simplex), with converged false: a budgeted caller's
+/// bound on a solve whose iterations it cannot count beforehand. 0: no limit.
 QpResult solve_nonnegative_qp(const torch::Tensor& H, const torch::Tensor& g, NonnegativeQp kind,
-                              const torch::Tensor& x0 = {}, int64_t max_iterations = 0);
+                              const torch::Tensor& x0 = {}, int64_t max_iterations = 0, double max_seconds = 0);
 
 }  // namespace den

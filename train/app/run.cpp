@@ -140,13 +140,15 @@ TrainingShard training_shard(const RunOptions& o, const CaptureSplit& split, boo
 /// adopted refinement adds a point to the trace.
 void refine_den_fit(const RunOptions& o, const CaptureSplit& split, Fitted& f, std::vector<TracePoint>& trace,
                     const PhaseClock& clock) {
-  const RefineWeightsOptions ro;
+  // The step's time: what the fit's budget leaves (the step refuses a full pass it estimates past it).
+  const double budget = o.trainer().seconds();
+  const auto ro = RefineWeightsOptions().seconds(budget > 0 ? std::max(1e-3, budget - clock.total()) : 0.0);
   const auto bases = *tabulated_model(*f.fit);
   const auto weights = refine_weights(split.prep_train, bases, f.fit->weights(), ro);
   f.run["refine_weights"] = weights.report(ro.ridges());
   if (!weights.adopted) return;
   f.fit = make_tabulated_fit(o.method(), weights.z, bases);
-  trace.push_back({clock.total(), weights.train_mse});
+  if (weights.train_mse >= 0) trace.push_back({clock.total(), weights.train_mse});  // (unmeasured when partial)
 }
 
 Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& out) {
@@ -173,7 +175,8 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   // three full passes: the trainer's closing evaluation (measured on pot1 at up to twice the pass above, its
   // memory no longer warm) and the final encoding (less than one).
   // The weights' refinement after training (train/refine_weights.h) took 6-8 full passes on pot1 and cat; it is
-  // reserved 8 and runs only if the budget also leaves training a pass.
+  // reserved 8 and runs only if the budget also leaves training a pass. It keeps the budget itself: its pass over
+  // every point stops where the budget ends (refine_den_fit).
   const double refine_reserve = 8 * pass_s;
   const double left = trainer.seconds() - init_s - 3 * pass_s;
   const bool refine = o.refine_weights() && (trainer.seconds() <= 0 || left >= refine_reserve + pass_s);

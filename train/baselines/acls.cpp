@@ -103,9 +103,12 @@ torch::Tensor smoothness_matrix(int64_t n_c, int64_t n_h, int64_t n_d) {
 // The chunks are summed in a random order until `budget` has `reserve` seconds left (at least one chunk): the
 // least squares over a random subset of the points when time runs short.
 // In a data-parallel fit every rank sums all of its chunks and the normal equations are summed over the ranks.
+// The solve (the non-negative least squares after the sums) ends where `budget` has `solve_reserve` seconds
+// left; *converged says whether it finished, *solve_s the seconds it took.
 torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Tensor& tables0,
                          const torch::Tensor& S, double smoothness, const Budget& budget, double reserve,
-                         at::Generator& gen, const Communicator& comm) {
+                         double solve_reserve, at::Generator& gen, const Communicator& comm, double* solve_s,
+                         bool* converged) {
   const int64_t n_c = tables0.size(0), C = tables0.size(1), n_h = tables0.size(2), n_d = tables0.size(3);
   const int64_t cells = n_h * n_d, K = n_c * cells, Q = 4 * n_c;
   auto H = torch::zeros({C, K * K}, kF64);
@@ -140,13 +143,19 @@ torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Ten
   }
   comm.sum(H);
   comm.sum(g);
+  const auto solve_start = std::chrono::steady_clock::now();
   auto Hk = H.view({C, K, K});
   // The smoothness weight, relative to the data's mean curvature per unknown so that it is unit-free (and
   // invariant to the w-f scale). A channel without data (mean diagonal 0) gets the plain weight.
   auto mean_diag = torch::diagonal(Hk, 0, 1, 2).mean(1);
   auto lambda = smoothness * torch::where(mean_diag > 0, mean_diag, torch::ones_like(mean_diag));
   Hk = Hk + lambda.view({C, 1, 1}) * S.unsqueeze(0);
-  auto x = solve_nonnegative_qp(Hk, g, NonnegativeQp::Bounds, tables0.permute({1, 0, 2, 3}).reshape({C, K})).x;
+  const double max_s = budget.seconds() > 0 ? std::max(1e-3, budget.seconds() - budget.elapsed() - solve_reserve) : 0.0;
+  const auto qp = solve_nonnegative_qp(Hk, g, NonnegativeQp::Bounds, tables0.permute({1, 0, 2, 3}).reshape({C, K}),
+                                       0, max_s);
+  const auto& x = qp.x;
+  *converged = qp.converged;
+  *solve_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - solve_start).count();
   return x.view({C, n_c, n_h, n_d}).permute({1, 0, 2, 3}).contiguous();
 }
 
@@ -218,9 +227,15 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   torch::Tensor tables = torch::ones({n_c, C, n_h, n_d}, kF64);
   normalise(w, tables, comm);
   auto gen = at::detail::createCPUGenerator(options.seed());
-  // The first table step leaves time for the loss after it: a pass estimated from one chunk's rendering.
-  tables = table_step(d, w, tables, S, acls.smoothness(), step_budget,
-                      comm.max(estimated_pass_seconds(d, w, tables)), gen, comm);
+  // The first table step leaves time for the loss after it: a pass estimated from one chunk's rendering. Its
+  // solve has no estimate yet (the later steps reserve the last solve's time: solve_s).
+  // A first solve the budget cut short is still taken: the tables it starts from are a placeholder, not a fit.
+  double solve_s = 0;
+  bool converged = true;
+  const double first_pass_s = comm.max(estimated_pass_seconds(d, w, tables));
+  tables = table_step(d, w, tables, S, acls.smoothness(), step_budget, first_pass_s, first_pass_s, gen, comm,
+                      &solve_s, &converged);
+  solve_s = comm.max(solve_s);
 
   const double loss_start = agreed_elapsed();
   std::vector<TracePoint> trace{{elapsed(), training_mse(d, w, tables, comm)}};
@@ -238,13 +253,27 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
     }
     bool complete = true;
     w = weight_step(d, tables, w, step_budget, &complete);
-    if (!complete || spent(loss_pass_s)) {  // points solved so far keep their w; the tables stay
+    // What a table step leaves after its sums: its solve (the last one's time, with a margin of a fifth) and the
+    // loss after it. The solves' times vary (16-bit ball, 30 s: 0.66, 4.0, 1.0, 0.57, 0.52 s), so the solve is
+    // also cut where only the loss pass is left, and a cut solve keeps the tables it started from. Before both,
+    // a 5-s fit there ran 15.3 s: the second step's sums ended in time, its solve did not.
+    const double table_reserve = loss_pass_s + 1.2 * solve_s;
+    if (!complete || spent(table_reserve)) {  // points solved so far keep their w; the tables stay
       ++iterations;
       stop_reason = "seconds";
       break;
     }
     normalise(w, tables, comm);
-    tables = table_step(d, w, tables, S, acls.smoothness(), step_budget, loss_pass_s, gen, comm);
+    double step_solve_s = 0;
+    auto next = table_step(d, w, tables, S, acls.smoothness(), step_budget, table_reserve, loss_pass_s, gen, comm,
+                           &step_solve_s, &converged);
+    solve_s = comm.max(step_solve_s);
+    if (!converged && spent(loss_pass_s)) {  // the budget ended the solve: its iterate may fit worse than the tables
+      ++iterations;
+      stop_reason = "seconds";
+      break;
+    }
+    tables = std::move(next);
     ++iterations;
     const double previous = trace.back().mse;
     trace.push_back({elapsed(), training_mse(d, w, tables, comm)});

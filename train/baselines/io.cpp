@@ -77,9 +77,12 @@ ZStep z_step(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z
 /// The table step's least squares, solved exactly: with z fixed and S, F held at B's, I^ is linear in the
 /// entries of B* (each observation reads two NDF samples and k_d of every basis). Returns the minimiser. The
 /// normal equations are summed over chunks of points in a random order until `budget` has `reserve` seconds
-/// left (at least one chunk): a least squares over a random subset of the points when time runs short.
+/// left (at least one chunk): a least squares over a random subset of the points when time runs short. The solve
+/// ends where `solve_reserve` is left (the loss pass after it); undefined: the budget ended it. *solve_s: the
+/// seconds it took.
 torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z, double smoothness,
-                             const Budget& budget, double reserve, at::Generator& gen) {
+                             const Budget& budget, double reserve, double solve_reserve, at::Generator& gen,
+                             double* solve_s) {
   const int64_t n_s = pb.n_s, n_c = pb.n_c, C = pb.C, K3 = 3 * n_c, K = (n_s + 1) * n_c;
   const auto model = pb.model(B);  // S and F held at B's
   // The rendering per unit NDF value: S, F and the cosines of each observation, with D = 1 and k_d = 0.
@@ -167,8 +170,13 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
   auto mu = (H.diagonal(0, 1, 2).mean(1) * 1e-9).clamp_min(1e-30).view({C, 1});
   H += torch::diag_embed(mu.expand({C, K}));
   g += mu * x0;
-  auto x = solve_nonnegative_qp(H, g, NonnegativeQp::Bounds, x0).x;
-  return x.view({C, n_c, n_s + 1}).permute({2, 1, 0}).contiguous();
+  const double max_s =
+      budget.seconds() > 0 ? std::max(1e-3, budget.seconds() - budget.elapsed() - solve_reserve) : 0.0;
+  const auto solve_start = std::chrono::steady_clock::now();
+  const auto qp = solve_nonnegative_qp(H, g, NonnegativeQp::Bounds, x0, 0, max_s);
+  *solve_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - solve_start).count();
+  if (!qp.converged && budget.seconds() > 0 && budget.spent(solve_reserve)) return {};
+  return qp.x.view({C, n_c, n_s + 1}).permute({2, 1, 0}).contiguous();
 }
 }  // namespace
 
@@ -237,6 +245,7 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
   double loss = loss_of(pb, B, z);
   // What a table step must leave for its line search: one loss pass, measured here (with a margin).
   const double loss_pass_s = 1.2 * pb.comm.max(elapsed() - loss_start);
+  double solve_s = -1;  // the last table solve's seconds (-1: none yet)
   record(loss);
   std::string stop = "iterations";
   int64_t it = 0;
@@ -258,15 +267,21 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
       record(loss);
     }
     if (!io.update_tables()) break;  // (stop stays "iterations": the one z step asked for is done)
-    if (spent(loss_pass_s)) {
+    // The table step's sums leave time for its solve (the last one's time with a margin of a fifth; before the
+    // first, a loss pass: at n_c 9 the solves took 0.4-1.0 s, the passes 0.4-1.1 s) and the loss pass after it.
+    const double sums_reserve = loss_pass_s + (solve_s >= 0 ? 1.2 * solve_s : loss_pass_s);
+    if (spent(sums_reserve)) {
       stop = "seconds";
       break;
     }
     // Table step with backtracking: the solution assumes S and F of the current tables; halve the step
-    // towards it until the true loss (S recomputed) does not rise. B + t (X - B) stays non-negative.
-    auto X = table_solution(pb, B, z, io.smoothness(), budget, loss_pass_s, gen);
+    // towards it until the true loss (S recomputed) does not rise. B + t (X - B) stays non-negative. A solve
+    // the budget ended (X undefined) leaves B as it is.
+    auto X = table_solution(pb, B, z, io.smoothness(), step_budget, sums_reserve, loss_pass_s, gen, &solve_s);
+    solve_s = pb.comm.max(solve_s);
     double t = 1.0;
-    for (int k = 0; k < 8; ++k, t *= 0.5) {
+    for (int k = 0; k < 8 && X.defined(); ++k, t *= 0.5) {
+      if (k > 0 && spent(loss_pass_s)) break;  // no time for a shorter step's loss pass: B stays
       auto B_try = B + t * (X - B);
       const double l = loss_of(pb, B_try, z);
       if (l <= loss) {
@@ -274,7 +289,6 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
         loss = l;
         break;
       }
-      if (spent(0.0)) break;  // no time for a shorter step: B stays
     }
     record(loss);
     if (spent(0.0)) {  // (a step the budget cut short says nothing about convergence)
