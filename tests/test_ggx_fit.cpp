@@ -119,6 +119,17 @@ TEST(GgxFit, BasisMaterialsAndTextures) {
   EXPECT_NEAR(tex.metallic_roughness[1][1][1].item<float>(),
               0.5 * (bases[0].fit.roughness + bases[1].fit.roughness), 1e-6);
   EXPECT_EQ(tex.metallic_roughness.select(2, 0).abs().max().item<float>(), 0.0f);
+  // Weights free in scale (den's refined weights may be): a texel at 0.6 of basis 0 has 0.6 of its colour and
+  // its roughness; one at 0.3 + 0.3 the mean roughness, not 0.6 of it.
+  auto zs = z.clone();
+  zs[0][0][0] = 0.6;
+  zs[1][1][0] = 0.3;
+  zs[1][1][1] = 0.3;
+  auto scaled = den::material_textures(bases, zs);
+  EXPECT_NEAR(scaled.base_color[0][0][0].item<float>(), 0.6f * tex.base_color[0][0][0].item<float>(), 1e-6);
+  EXPECT_NEAR(scaled.metallic_roughness[0][0][1].item<float>(), bases[0].fit.roughness, 1e-6);
+  EXPECT_NEAR(scaled.metallic_roughness[1][1][1].item<float>(),
+              0.5 * (bases[0].fit.roughness + bases[1].fit.roughness), 1e-6);
   den::test::expect_error_with([&] { den::material_textures(bases, torch::zeros({2, 2, 3})); },
                                {"weights", "n_c = 2"});
 }

@@ -50,10 +50,14 @@ TEST(RefineWeights, FindsEachPointsWeightsUnderTheTrueBases) {
   EXPECT_GT(r.validation_images, 0);
   EXPECT_GT(r.train_mse_start, 1e-6);
   EXPECT_LT(r.train_mse, 1e-12) << "from " << r.train_mse_start;
-  // The weights themselves are the truth's, and stay on the simplex.
+  // The weights themselves are the truth's (free in scale or not: the truth's sum to 1 and fit exactly), and
+  // on the simplex when only it is tried.
   EXPECT_LT((r.z - pb.z_true).abs().max().item<double>(), 1e-4);
   EXPECT_GE(r.z.min().item<double>(), -1e-12);
-  EXPECT_LT((r.z.sum(1) - 1).abs().max().item<double>(), 1e-9);
+  const auto on_simplex = den::refine_weights(pb.train, pb.model, pb.uniform, den::RefineWeightsOptions().free_scale(false));
+  ASSERT_TRUE(on_simplex.adopted);
+  EXPECT_LT((on_simplex.z - pb.z_true).abs().max().item<double>(), 1e-4);
+  EXPECT_LT((on_simplex.z.sum(1) - 1).abs().max().item<double>(), 1e-9);
   // The ridge chosen on a sample of the points (every k-th) is the same here, and then solved for every point.
   const auto sampled = den::refine_weights(pb.train, pb.model, pb.uniform, den::RefineWeightsOptions().validation_points(100));
   ASSERT_TRUE(sampled.adopted);
@@ -61,6 +65,30 @@ TEST(RefineWeights, FindsEachPointsWeightsUnderTheTrueBases) {
   EXPECT_GE(sampled.validation_points, 100);
   EXPECT_EQ(sampled.ridge, 0.0);
   EXPECT_LT((sampled.z - r.z).abs().max().item<double>(), 1e-12);
+}
+
+TEST(RefineWeights, PointsBrighterOrDarkerThanTheBasesTakeWeightsFreeInScale) {
+  // Each point's photographs scaled by its own factor in [0.6, 1.4] (an albedo the bases do not span): weights
+  // on the simplex cannot follow it, weights free in scale can, and the validation split chooses them.
+  auto pb = problem();
+  torch::manual_seed(3);
+  const auto a = 0.6 + 0.8 * torch::rand({pb.cap.obs.n_p(), 1}, torch::kFloat64);
+  pb.cap.obs.I = pb.cap.obs.I * a.unsqueeze(-1).to(pb.cap.obs.I.scalar_type());
+  pb.train = den::test::prepared(pb.cap.obs, pb.cap.brdf);
+  const auto r = den::refine_weights(pb.train, pb.model, pb.z_true);
+  ASSERT_TRUE(r.adopted) << r.report({0.1, 0.01, 0.0}).dump();
+  EXPECT_TRUE(r.free_scale);
+  EXPECT_EQ(r.ridge, 0.0);
+  ASSERT_EQ(r.validation_sse_free_scale.size(), 3u);
+  EXPECT_LT(r.validation_sse_free_scale.back(), 1e-3 * r.validation_sse.back());
+  EXPECT_LT(r.train_mse, 1e-12) << "from " << r.train_mse_start;
+  EXPECT_LT((r.z - a * pb.z_true).abs().max().item<double>(), 1e-4);  // the truth's weights times the scale
+  EXPECT_GE(r.z.min().item<double>(), -1e-12);
+  // Without the option, only the simplex is tried.
+  const auto simplex = den::refine_weights(pb.train, pb.model, pb.z_true, den::RefineWeightsOptions().free_scale(false));
+  EXPECT_FALSE(simplex.free_scale);
+  EXPECT_TRUE(simplex.validation_sse_free_scale.empty());
+  if (simplex.adopted) EXPECT_LT((simplex.z.sum(1) - 1).abs().max().item<double>(), 1e-9);
 }
 
 TEST(RefineWeights, ABudgetWithNoTimeForThePassAdoptsNothingAndARoomyOneChangesNothing) {

@@ -62,14 +62,15 @@ ColumnSplit normal_equations(const PreparedObservations& train, const TabulatedS
   return {fit, validation, all};
 }
 
-/// argmin over the simplex of ||R z - I||^2 + lambda s ||z - z0||^2, s = trace(H) / n_c per point.
-/// x0: the active-set solver's warm start.
-torch::Tensor solve_ridge(const NormalEquations& ne, const torch::Tensor& z0, double lambda, const torch::Tensor& x0) {
+/// argmin of ||R z - I||^2 + lambda s ||z - z0||^2, s = trace(H) / n_c per point, over the simplex or, with
+/// free_scale, over z >= 0. x0: the active-set solver's warm start.
+torch::Tensor solve_ridge(const NormalEquations& ne, const torch::Tensor& z0, double lambda, bool free_scale,
+                          const torch::Tensor& x0) {
   const int64_t n_c = z0.size(1);
   auto s = (lambda * ne.H.diagonal(0, 1, 2).sum(1) / static_cast<double>(n_c)).view({-1, 1});  // [n_p, 1]
   auto H = ne.H + s.unsqueeze(2) * torch::eye(n_c, ne.H.options()).unsqueeze(0);
   auto g = ne.g + s * z0;
-  return solve_nonnegative_qp(H, g, NonnegativeQp::Simplex, x0).x;
+  return solve_nonnegative_qp(H, g, free_scale ? NonnegativeQp::Bounds : NonnegativeQp::Simplex, x0).x;
 }
 /// The chosen ridge (out.ridge) for every point of `train` from every training image, chunk by chunk; with a
 /// budget (options.seconds() from `start`), the chunks stop where the next would end past it (its time taken as
@@ -93,7 +94,7 @@ void refine_every_point(const PreparedObservations& train, const TabulatedSvbrdf
     const auto idx = torch::arange(s, std::min(n_p, s + kRefineChunk), torch::kInt64);
     const auto ne = normal_equations(train.select(idx), model, torch::Tensor()).all;
     const auto zc = z0.index_select(0, idx);
-    const auto z = solve_ridge(ne, zc, out.ridge, zc);
+    const auto z = solve_ridge(ne, zc, out.ridge, out.free_scale, zc);
     sse_start += ne.sse(zc);
     sse += ne.sse(z);
     parts.push_back(z);
@@ -113,16 +114,20 @@ void refine_every_point(const PreparedObservations& train, const TabulatedSvbrdf
 
 nlohmann::json WeightRefinement::report(const std::vector<double>& ridges) const {
   nlohmann::json j;
-  j["what"] = "each point's blend weights solved exactly under the fit's bases, a ridge towards the fit's own "
-              "weights whose strength a validation split of the training images chose";
+  j["what"] = "each point's blend weights solved exactly under the fit's bases, on the simplex or free in scale "
+              "(z >= 0), a ridge towards the fit's own weights; the strength and the constraint chosen by a "
+              "validation split of the training images";
   j["adopted"] = adopted;
   j["ridge"] = adopted ? nlohmann::json(ridge) : nlohmann::json(nullptr);
+  j["free_scale"] = free_scale;
   j["validation_images"] = validation_images;
   j["validation_points"] = validation_points;
   j["validation_sse_start"] = validation_sse_start;
   nlohmann::json tried = nlohmann::json::array();
   for (size_t k = 0; k < ridges.size() && k < validation_sse.size(); ++k)
-    tried.push_back({{"ridge", ridges[k]}, {"validation_sse", validation_sse[k]}});
+    tried.push_back({{"ridge", ridges[k]}, {"free_scale", false}, {"validation_sse", validation_sse[k]}});
+  for (size_t k = 0; k < ridges.size() && k < validation_sse_free_scale.size(); ++k)
+    tried.push_back({{"ridge", ridges[k]}, {"free_scale", true}, {"validation_sse", validation_sse_free_scale[k]}});
   j["tried"] = tried;
   j["train_mse_start"] = train_mse_start >= 0 ? nlohmann::json(train_mse_start) : nlohmann::json(nullptr);
   j["train_mse"] = train_mse >= 0 ? nlohmann::json(train_mse) : nlohmann::json(nullptr);
@@ -165,22 +170,27 @@ WeightRefinement refine_weights(const PreparedObservations& train, const Tabulat
   out.validation_points = rows.size(0);
   out.validation_sse_start = sample.validation.sse(z_rows);
   double best = out.validation_sse_start;
-  torch::Tensor warm = z_rows;
-  for (double lambda : options.ridges()) {  // each solve starts from the previous ridge's weights
-    warm = solve_ridge(sample.fit, z_rows, lambda, warm);
-    const double sse = sample.validation.sse(warm);
-    out.validation_sse.push_back(sse);
-    if (sse < best) {
-      best = sse;
-      out.ridge = lambda;
+  for (const bool free_scale : {false, true}) {
+    if (free_scale && !options.free_scale()) break;
+    torch::Tensor warm = z_rows;
+    for (double lambda : options.ridges()) {  // each solve starts from the previous ridge's weights
+      warm = solve_ridge(sample.fit, z_rows, lambda, free_scale, warm);
+      const double sse = sample.validation.sse(warm);
+      (free_scale ? out.validation_sse_free_scale : out.validation_sse).push_back(sse);
+      if (sse < best) {  // (strictly: at a tie the simplex, tried first, stays)
+        best = sse;
+        out.ridge = lambda;
+        out.free_scale = free_scale;
+      }
     }
   }
   out.adopted = out.ridge >= 0 && best < (1.0 - options.min_validation_gain()) * out.validation_sse_start;
   if (!out.adopted) {
     out.ridge = -1;
+    out.free_scale = false;
     out.train_mse_start = out.train_mse = -1;  // not measured: nothing changed
   } else if (stride == 1) {  // the chosen ridge from every training image: the sample is every point
-    const auto z = solve_ridge(sample.all, z_start, out.ridge, z_start);
+    const auto z = solve_ridge(sample.all, z_start, out.ridge, out.free_scale, z_start);
     out.points_refined = n_p;
     out.train_mse_start = sample.all.sse(z_start) / n_values;
     out.train_mse = sample.all.sse(z) / n_values;
@@ -190,6 +200,7 @@ WeightRefinement refine_weights(const PreparedObservations& train, const Tabulat
     if (out.points_refined == 0) {  // the budget left no time for a chunk: nothing changed
       out.adopted = false;
       out.ridge = -1;
+      out.free_scale = false;
       out.why = "no time for the pass over every point";
       out.z = z0;
     } else {

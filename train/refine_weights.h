@@ -3,12 +3,14 @@
 // fit's bases, pulled towards the fit's own weights by a ridge whose strength a validation split of the
 // training images chooses.
 //
-//   z_p(lambda) = argmin over the simplex of  ||R_p z - I_p||^2 + lambda s_p ||z - z0_p||^2,
+//   z_p(lambda) = argmin of  ||R_p z - I_p||^2 + lambda s_p ||z - z0_p||^2  over the simplex (or z >= 0),
 //
 // R_p [m C, n_c] the bases' renderings of point p's training observations (as IO's z step has them), z0_p the
 // fit's weights (DEN's encoder output), s_p = trace(R_p^T R_p) / n_c so that lambda is free of the point's
-// brightness. lambda = 0 is IO's z step; lambda -> infinity keeps z0. Solved exactly per point (an active set on
-// the simplex, den/solve/nonnegative_qp.h) from the normal equations, in float64.
+// brightness. lambda = 0 is IO's z step; lambda -> infinity keeps z0. Solved exactly per point (an active set,
+// den/solve/nonnegative_qp.h) from the normal equations, in float64. Free in scale, a point's weights also carry
+// its brightness (ACLS's weights are free so; DEN's encoder ends in a softmax): where the bases do not span a
+// point's albedo, that lowers its error. The validation split chooses between the two as between the ridges.
 //
 // Why: DEN's encoder sees a point only through its n_c distances to the bases (Eq. 9), so its z is not each
 // point's least-squares optimum under the bases it learnt; the exact solve is. Where the free optimum over-fits
@@ -36,6 +38,9 @@ struct RefineWeightsOptions {
   /// many: one strength for the whole capture, which a sample decides as well as every point, at a fraction of
   /// the solves.
   TORCH_ARG(int64_t, validation_points) = 10000;
+  /// Also try every ridge with z >= 0 free in scale (not on the simplex): a point's weights then also carry its
+  /// brightness against the bases' (an albedo the n_c bases do not span). Chosen only where it validates best.
+  TORCH_ARG(bool, free_scale) = true;
   /// Every validation_every-th training image validates (>= 2).
   TORCH_ARG(int64_t, validation_every) = 4;
   /// Adopted only if the validation squared error falls by more than this fraction against z0.
@@ -50,8 +55,10 @@ struct WeightRefinement {
   torch::Tensor z;                    ///< [n_p, n_c] the refined weights (z0 itself when not adopted)
   bool adopted = false;
   double ridge = -1;                  ///< the chosen lambda (-1: none adopted)
+  bool free_scale = false;            ///< the chosen weights are free in scale (z >= 0), not on the simplex
   double validation_sse_start = 0;    ///< validation squared error under z0
-  std::vector<double> validation_sse; ///< per ridge of the options, in their order
+  std::vector<double> validation_sse; ///< per ridge of the options, in their order, on the simplex
+  std::vector<double> validation_sse_free_scale;  ///< the same free in scale (empty without options.free_scale)
   /// Training MSE (all training images) under z0 and under z; measured only when adopted and every point was
   /// refined (-1 otherwise).
   double train_mse_start = -1;

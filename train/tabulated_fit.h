@@ -6,8 +6,8 @@
 
 namespace den {
 
-/// z [n_p, n_c] (rows on the simplex) over `model` (a snapshot is kept, so later changes to the model's B* do not
-/// reach the fit). Rendered in the model's dtype through RP's kernel (render_svbrdf).
+/// z [n_p, n_c] (>= 0; rows on the simplex from DEN's encoder and IO, free in scale from refine_weights) over
+/// `model` (a snapshot is kept, so later changes to the model's B* do not reach the fit). Rendered in the model's dtype through RP's kernel (render_svbrdf).
 std::unique_ptr<FittedSvbrdf> make_tabulated_fit(const std::string& method, const torch::Tensor& z,
                                                  const TabulatedSvbrdf& model);
 

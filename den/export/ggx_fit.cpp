@@ -169,11 +169,14 @@ MaterialTextures material_textures(const std::vector<BasisMaterial>& bases, cons
   auto R = torch::stack(mr);      // [n_c, 3]
   auto z = weights.to(torch::kFloat32);
   // Texels without weight get the mean basis.
-  auto empty = (z.sum(2, true) <= 0).to(torch::kFloat32);
-  z = z + empty / static_cast<double>(n_c);
+  auto sum = z.sum(2, true);
+  z = z + (sum <= 0).to(torch::kFloat32) / static_cast<double>(n_c);
+  sum = z.sum(2, true);
   MaterialTextures t;
+  // The colour scales with the weights (free-scale weights carry a texel's brightness); roughness and
+  // metallic are averages, over the weights normalised to sum 1. Clamped to glTF's [0, 1].
   t.base_color = torch::matmul(z, C).clamp(0.0, 1.0).contiguous();
-  t.metallic_roughness = torch::matmul(z, R).clamp(0.0, 1.0).contiguous();
+  t.metallic_roughness = torch::matmul(z / sum, R).clamp(0.0, 1.0).contiguous();
   return t;
 }
 

@@ -86,14 +86,15 @@ std::vector<BasisMaterial> basis_materials(const torch::Tensor& B, const torch::
 
 /// The two glTF textures of a blended SVBRDF, linear float32 in [0, 1]:
 struct MaterialTextures {
-  torch::Tensor base_color;          ///< [H, W, 3]: sum_c z_c base_color_c
-  torch::Tensor metallic_roughness;  ///< [H, W, 3]: R = 0 (glTF's occlusion slot, unused), G = sum_c z_c
-                                     ///< roughness_c, B = sum_c z_c metallic_c
+  torch::Tensor base_color;          ///< [H, W, 3]: sum_c z_c base_color_c (clamped to [0, 1])
+  torch::Tensor metallic_roughness;  ///< [H, W, 3]: R = 0 (glTF's occlusion slot, unused), G = sum_c w_c
+                                     ///< roughness_c, B = sum_c w_c metallic_c, w = z / sum_c z_c
 };
 
 /// Blend the bases by per-texel weights [H, W, n_c] (float, finite, >= 0; texels whose weights sum to 0, e.g.
-/// uncovered ones, get the mean of the bases so the texture stays plausible under filtering). Weights are used
-/// as given (den's sum to 1). Throws c10::Error naming `weights` for a wrong shape or n_c.
+/// uncovered ones, get the mean of the bases so the texture stays plausible under filtering). The base colour
+/// takes the weights as given, so weights free in scale (den's refined ones may be) scale it; roughness and
+/// metallic take them normalised to sum 1. Throws c10::Error naming `weights` for a wrong shape or n_c.
 MaterialTextures material_textures(const std::vector<BasisMaterial>& bases, const torch::Tensor& weights);
 
 }  // namespace den
