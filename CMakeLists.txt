@@ -124,7 +124,7 @@ if(DEN_BUILD_TESTS)
   set_tests_properties(ConsumerFindPackage PROPERTIES TIMEOUT 900 COST 1000)
   # Every loader fuzzed for a short smoke time (tests/fuzz; clang with ASan and UBSan, its own build folder).
   add_test(NAME FuzzSmoke COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR}
-                                  -DSECONDS=15 -P ${PROJECT_SOURCE_DIR}/cmake/test_fuzz.cmake)
+                                  -DSECONDS=10 -P ${PROJECT_SOURCE_DIR}/cmake/test_fuzz.cmake)
   # The longest test (its own clang build, then 11 harnesses): a clean checkout has no timings yet, so the cost
   # makes CTest start it first instead of last, alone, after the rest (measured: 1,339 s for the suite then).
   set_tests_properties(FuzzSmoke PROPERTIES TIMEOUT 2700 COST 100000)

@@ -229,11 +229,13 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   auto gen = at::detail::createCPUGenerator(options.seed());
   // The first table step leaves time for the loss after it: a pass estimated from one chunk's rendering. Its
   // solve has no estimate yet (the later steps reserve the last solve's time: solve_s).
-  // A first solve the budget cut short is still taken: the tables it starts from are a placeholder, not a fit.
+  // Its sums also leave the solve an estimated pass (no solve has been timed yet; cat at 5 s, leaving none,
+  // cut the solve after its first iterations: 22.3 dB). A first solve the budget cut short is still taken: the
+  // tables it starts from are a placeholder, not a fit.
   double solve_s = 0;
   bool converged = true;
   const double first_pass_s = comm.max(estimated_pass_seconds(d, w, tables));
-  tables = table_step(d, w, tables, S, acls.smoothness(), step_budget, first_pass_s, first_pass_s, gen, comm,
+  tables = table_step(d, w, tables, S, acls.smoothness(), step_budget, 2 * first_pass_s, first_pass_s, gen, comm,
                       &solve_s, &converged);
   solve_s = comm.max(solve_s);
 
