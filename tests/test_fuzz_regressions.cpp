@@ -4,6 +4,7 @@
 #include "test_support.h"
 
 #include <den/io/exr.h>
+#include <den/io/rgbe.h>
 #include <den/io/tensor_file.h>
 #include <den/train/app/run.h>
 
@@ -46,6 +47,31 @@ void expect_refused(const std::string& path, const std::string& reason) {
     EXPECT_NE(msg.find(path), std::string::npos) << msg;
     EXPECT_NE(msg.find(reason), std::string::npos) << msg;
   }
+}
+
+TEST(FuzzRegression, RgbeSizeLineBeyondTheFileIsRefused) {
+  // fuzz_hdr, 2026-12-17: a size line of -Y 9223372036854775807 +X 2048; 4 H W overflowed int64 (UBSan) before
+  // anything checked it against the file. The same with sizes that do not overflow but that no file this short
+  // can hold, and a valid 1 x 1 flat image beside them.
+  den::test::TempDir dir;
+  const std::string header = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n";
+  for (const std::string size : {"-Y 9223372036854775807 +X 2048", "-Y 3 +X 9223372036854775807", "-Y 100000 +X 100"}) {
+    const auto path = dir.file("huge.hdr");
+    write(path, header + size + "\n" + std::string(64, '\x80'));
+    try {
+      den::read_rgbe(path);
+      ADD_FAILURE() << size << " was read";
+    } catch (const c10::Error& e) {
+      const std::string msg = e.what_without_backtrace();
+      EXPECT_NE(msg.find(path), std::string::npos) << msg;
+      EXPECT_NE(msg.find("more than the"), std::string::npos) << size << ": " << msg;
+    }
+  }
+  const auto ok = dir.file("one.hdr");
+  write(ok, header + "-Y 1 +X 1\n" + std::string("\x80\x40\x20\x81", 4));
+  const auto img = den::read_rgbe(ok);
+  ASSERT_EQ(img.sizes(), (std::vector<int64_t>{1, 1, 3}));
+  EXPECT_FLOAT_EQ(img[0][0][0].item<float>(), (128 + 0.5f) * std::ldexp(1.0f, 129 - 136));
 }
 
 TEST(FuzzRegression, ExrAttributeClaimingGigabytesIsRefused) {
