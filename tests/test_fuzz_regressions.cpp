@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <functional>
 
 namespace {
 
@@ -38,9 +39,11 @@ void write(const std::string& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary) << bytes;
 }
 
-void expect_refused(const std::string& path, const std::string& reason) {
+/// `read` (den::read_exr unless given) refuses `path` with an error naming it and saying `reason`.
+void expect_refused(const std::string& path, const std::string& reason,
+                    const std::function<void(const std::string&)>& read = [](const std::string& p) { den::read_exr(p); }) {
   try {
-    den::read_exr(path);
+    read(path);
     FAIL() << path << " was read";
   } catch (const c10::Error& e) {
     const std::string msg = e.what_without_backtrace();
@@ -58,14 +61,8 @@ TEST(FuzzRegression, RgbeSizeLineBeyondTheFileIsRefused) {
   for (const std::string size : {"-Y 9223372036854775807 +X 2048", "-Y 3 +X 9223372036854775807", "-Y 100000 +X 100"}) {
     const auto path = dir.file("huge.hdr");
     write(path, header + size + "\n" + std::string(64, '\x80'));
-    try {
-      den::read_rgbe(path);
-      ADD_FAILURE() << size << " was read";
-    } catch (const c10::Error& e) {
-      const std::string msg = e.what_without_backtrace();
-      EXPECT_NE(msg.find(path), std::string::npos) << msg;
-      EXPECT_NE(msg.find("more than the"), std::string::npos) << size << ": " << msg;
-    }
+    SCOPED_TRACE(size);
+    expect_refused(path, "more than the", [](const std::string& p) { den::read_rgbe(p); });
   }
   const auto ok = dir.file("one.hdr");
   write(ok, header + "-Y 1 +X 1\n" + std::string("\x80\x40\x20\x81", 4));

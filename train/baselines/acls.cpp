@@ -150,7 +150,7 @@ torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Ten
   auto mean_diag = torch::diagonal(Hk, 0, 1, 2).mean(1);
   auto lambda = smoothness * torch::where(mean_diag > 0, mean_diag, torch::ones_like(mean_diag));
   Hk = Hk + lambda.view({C, 1, 1}) * S.unsqueeze(0);
-  const double max_s = budget.seconds() > 0 ? std::max(1e-3, budget.seconds() - budget.elapsed() - solve_reserve) : 0.0;
+  const double max_s = budget.time_limit(solve_reserve);
   const auto qp = solve_nonnegative_qp(Hk, g, NonnegativeQp::Bounds, tables0.permute({1, 0, 2, 3}).reshape({C, K}),
                                        0, max_s);
   const auto& x = qp.x;

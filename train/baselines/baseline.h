@@ -6,6 +6,7 @@
 #include <den/train/fitted_svbrdf.h>
 #include <den/util/interrupt.h>
 
+#include <algorithm>
 #include <chrono>
 #include <functional>
 
@@ -48,6 +49,11 @@ class Budget {
     return stop_requested() || (seconds_ > 0 && elapsed() + reserve >= seconds_);
   }
   double seconds() const { return seconds_; }
+  /// The seconds left before only `reserve` remains, at least 1 ms; 0 without a budget (no limit, as
+  /// solve_nonnegative_qp's max_seconds reads it).
+  double time_limit(double reserve) const {
+    return seconds_ > 0 ? std::max(1e-3, seconds_ - elapsed() - reserve) : 0.0;
+  }
 
  private:
   double seconds_;

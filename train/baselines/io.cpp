@@ -170,8 +170,7 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
   auto mu = (H.diagonal(0, 1, 2).mean(1) * 1e-9).clamp_min(1e-30).view({C, 1});
   H += torch::diag_embed(mu.expand({C, K}));
   g += mu * x0;
-  const double max_s =
-      budget.seconds() > 0 ? std::max(1e-3, budget.seconds() - budget.elapsed() - solve_reserve) : 0.0;
+  const double max_s = budget.time_limit(solve_reserve);
   const auto solve_start = std::chrono::steady_clock::now();
   const auto qp = solve_nonnegative_qp(H, g, NonnegativeQp::Bounds, x0, 0, max_s);
   *solve_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - solve_start).count();
