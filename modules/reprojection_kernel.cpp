@@ -28,6 +28,100 @@ void check_rp_inputs(const torch::Tensor& z, const torch::Tensor& B, const torch
 }
 }  // namespace
 
+namespace {
+/// What the forward's points read and write; C (1 or 3) is a compile-time constant of the bodies.
+template <typename scalar_t>
+struct RpForwardArgs {
+  detail::BasisView<scalar_t> view;
+  const scalar_t* z;          // [n_p, n_c]
+  const scalar_t* radiance;   // [n_p, m, C]
+  scalar_t* out;              // [n_p, m, C]
+};
+
+template <typename scalar_t, int64_t kC>
+struct RpForwardPoints {
+  static DEN_ALWAYS_INLINE void run(const RpForwardArgs<scalar_t>& a, int64_t begin, int64_t end) {
+    const auto& view = a.view;
+    const int64_t n_c = view.n_c, K = view.nc3(), m = view.m;
+    std::vector<scalar_t> rho(K), w1(K);
+    for (int64_t x = begin; x < end; ++x) {
+      const scalar_t* zx = a.z + x * n_c;
+      for (int64_t j = 0; j < m; ++j) {
+        const int64_t obs = x * m + j;
+        const scalar_t* r = a.radiance + obs * kC;
+        bool lit = false;
+        for (int64_t col = 0; col < kC; ++col) lit |= r[col] != scalar_t(0);
+        if (!lit) continue;  // masked, unlit or back-facing: renders 0 and needs no basis values
+        int64_t k0;
+        scalar_t t;
+        view.eval(obs, rho.data(), w1.data(), k0, t);
+        // sum_c z_c rho_c, the colours side by side (independent sums rather than one chain per colour).
+        scalar_t acc[kC] = {};
+        for (int64_t c = 0; c < n_c; ++c)
+          for (int64_t col = 0; col < kC; ++col) acc[col] += zx[c] * rho[c * kC + col];
+        for (int64_t col = 0; col < kC; ++col) a.out[obs * kC + col] = acc[col] * r[col];
+      }
+    }
+  }
+};
+
+/// What the backward's blocks read and write.
+template <typename scalar_t>
+struct RpBackwardArgs {
+  detail::BasisView<scalar_t> view;
+  const scalar_t* z;         // [n_p, n_c]
+  const scalar_t* radiance;  // [n_p, m, C]
+  const scalar_t* grad;      // [n_p, m, C]
+  scalar_t* dz;              // [n_p, n_c] or null
+  scalar_t* partial;         // [blocks, (n_s + 1) n_c C] or null
+  int64_t n_p, per_block, B_size;
+};
+
+template <typename scalar_t, int64_t kC>
+struct RpBackwardBlocks {
+  static DEN_ALWAYS_INLINE void run(const RpBackwardArgs<scalar_t>& a, int64_t b_begin, int64_t b_end) {
+    const auto& view = a.view;
+    const int64_t n_c = view.n_c, K = view.nc3(), n_s = view.n_s, m = view.m;
+    std::vector<scalar_t> rho(K), w1(K), e(K);
+    for (int64_t b = b_begin; b < b_end; ++b) {
+      scalar_t* acc = a.partial ? a.partial + b * a.B_size : nullptr;
+      const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
+      for (int64_t x = b * a.per_block; x < x_end; ++x) {
+        const scalar_t* zx = a.z + x * n_c;
+        for (int64_t j = 0; j < m; ++j) {
+          const int64_t obs = x * m + j;
+          // dL/d rho for this observation: the upstream gradient times L (i.n) M (W2 of Eq. 12).
+          scalar_t g[kC];
+          bool any = false;
+          for (int64_t col = 0; col < kC; ++col) {
+            g[col] = a.grad[obs * kC + col] * a.radiance[obs * kC + col];
+            any |= g[col] != scalar_t(0);
+          }
+          if (!any) continue;
+          int64_t k0;
+          scalar_t t;
+          view.eval(obs, rho.data(), w1.data(), k0, t);
+          if (a.dz) {
+            for (int64_t c = 0; c < n_c; ++c) {
+              scalar_t s = 0;
+              for (int64_t col = 0; col < kC; ++col) s += g[col] * rho[c * kC + col];
+              a.dz[x * n_c + c] += s;
+            }
+          }
+          if (acc) {
+            // Eq. 11 for the table: z_c W1 W2 scattered into the two interpolated samples; k_d gets z_c W2 / pi.
+            for (int64_t c = 0; c < n_c; ++c)
+              for (int64_t col = 0; col < kC; ++col) e[c * kC + col] = g[col] * zx[c];
+            detail::scatter_basis_gradient(acc, K, n_s, k0, t, e.data(), w1.data());
+          }
+        }
+      }
+    }
+  }
+};
+
+}  // namespace
+
 torch::Tensor reprojection_forward(const torch::Tensor& z, const torch::Tensor& B, const torch::Tensor& f0,
                                    const ObservationTerms& terms, const ShadowTables& st,
                                    const torch::Tensor& radiance) {
@@ -36,33 +130,12 @@ torch::Tensor reprojection_forward(const torch::Tensor& z, const torch::Tensor& 
   auto out = torch::zeros({n_p, m, C}, B.options());
   AT_DISPATCH_FLOATING_TYPES(B.scalar_type(), "reprojection_forward", [&] {
     std::vector<torch::Tensor> keep;
-    auto view = detail::make_basis_view<scalar_t>(B, f0, terms, st, keep);
     auto zc = z.contiguous();
     auto rc = radiance.contiguous();
-    const scalar_t* zp = zc.data_ptr<scalar_t>();
-    const scalar_t* rp = rc.data_ptr<scalar_t>();
-    scalar_t* op = out.data_ptr<scalar_t>();
-    const int64_t n_c = view.n_c, K = view.nc3();
+    const RpForwardArgs<scalar_t> args{detail::make_basis_view<scalar_t>(B, f0, terms, st, keep),
+                                       zc.data_ptr<scalar_t>(), rc.data_ptr<scalar_t>(), out.data_ptr<scalar_t>()};
     at::parallel_for(0, n_p, 16, [&](int64_t begin, int64_t end) {
-      std::vector<scalar_t> rho(K), w1(K);
-      for (int64_t x = begin; x < end; ++x) {
-        const scalar_t* zx = zp + x * n_c;
-        for (int64_t j = 0; j < m; ++j) {
-          const int64_t obs = x * m + j;
-          const scalar_t* r = rp + obs * C;
-          bool lit = false;
-          for (int64_t col = 0; col < C; ++col) lit |= r[col] != scalar_t(0);
-          if (!lit) continue;  // masked, unlit or back-facing: renders 0 and needs no basis values
-          int64_t k0;
-          scalar_t t;
-          view.eval(obs, rho.data(), w1.data(), k0, t);
-          for (int64_t col = 0; col < C; ++col) {
-            scalar_t acc = 0;
-            for (int64_t c = 0; c < n_c; ++c) acc += zx[c] * rho[c * C + col];
-            op[obs * C + col] = acc * r[col];
-          }
-        }
-      }
+      detail::run_for_channels<RpForwardPoints, scalar_t>(C, args, begin, end);
     });
   });
   return out;
@@ -75,7 +148,7 @@ std::pair<torch::Tensor, torch::Tensor> reprojection_backward(const torch::Tenso
                                                               bool need_B) {
   check_rp_inputs(z, B, f0, terms, radiance);
   check_shape(grad_out, "grad_out", {terms.n_p(), terms.m(), B.size(2)}, "[n_p, m, C] like the layer's output");
-  const int64_t n_p = terms.n_p(), m = terms.m(), C = B.size(2);
+  const int64_t n_p = terms.n_p(), C = B.size(2);
   torch::Tensor dz, dB;
   if (!need_z && !need_B) return {dz, dB};
   if (need_z) dz = torch::zeros_like(z);
@@ -85,62 +158,20 @@ std::pair<torch::Tensor, torch::Tensor> reprojection_backward(const torch::Tenso
   if (need_B) partial = torch::zeros({blocks, B_size}, B.options());
   AT_DISPATCH_FLOATING_TYPES(B.scalar_type(), "reprojection_backward", [&] {
     std::vector<torch::Tensor> keep;
-    auto view = detail::make_basis_view<scalar_t>(B, f0, terms, st, keep);
     auto zc = z.contiguous();
     auto rc = radiance.contiguous();
     auto gc = grad_out.to(B.scalar_type()).contiguous();
-    const scalar_t* zp = zc.data_ptr<scalar_t>();
-    const scalar_t* rp = rc.data_ptr<scalar_t>();
-    const scalar_t* gp = gc.data_ptr<scalar_t>();
-    scalar_t* dzp = need_z ? dz.data_ptr<scalar_t>() : nullptr;
-    scalar_t* pp = need_B ? partial.data_ptr<scalar_t>() : nullptr;
-    const int64_t n_c = view.n_c, K = view.nc3(), n_s = view.n_s;
-    const int64_t per_block = (n_p + blocks - 1) / blocks;
+    const RpBackwardArgs<scalar_t> args{detail::make_basis_view<scalar_t>(B, f0, terms, st, keep),
+                                        zc.data_ptr<scalar_t>(),
+                                        rc.data_ptr<scalar_t>(),
+                                        gc.data_ptr<scalar_t>(),
+                                        need_z ? dz.data_ptr<scalar_t>() : nullptr,
+                                        need_B ? partial.data_ptr<scalar_t>() : nullptr,
+                                        n_p,
+                                        (n_p + blocks - 1) / blocks,
+                                        B_size};
     at::parallel_for(0, blocks, 1, [&](int64_t b_begin, int64_t b_end) {
-      std::vector<scalar_t> rho(K), w1(K), g(C);
-      for (int64_t b = b_begin; b < b_end; ++b) {
-        scalar_t* acc = pp ? pp + b * B_size : nullptr;
-        const int64_t x_end = std::min(n_p, (b + 1) * per_block);
-        for (int64_t x = b * per_block; x < x_end; ++x) {
-          const scalar_t* zx = zp + x * n_c;
-          for (int64_t j = 0; j < m; ++j) {
-            const int64_t obs = x * m + j;
-            // dL/d rho for this observation: the upstream gradient times L (i.n) M (W2 of Eq. 12).
-            bool any = false;
-            for (int64_t col = 0; col < C; ++col) {
-              g[col] = gp[obs * C + col] * rp[obs * C + col];
-              any |= g[col] != scalar_t(0);
-            }
-            if (!any) continue;
-            int64_t k0;
-            scalar_t t;
-            view.eval(obs, rho.data(), w1.data(), k0, t);
-            if (dzp) {
-              for (int64_t c = 0; c < n_c; ++c) {
-                scalar_t s = 0;
-                for (int64_t col = 0; col < C; ++col) s += g[col] * rho[c * C + col];
-                dzp[x * n_c + c] += s;
-              }
-            }
-            if (acc) {
-              // Eq. 11 for the table: z_c W1 W2 scattered into the two interpolated samples; k_d gets z_c W2 / pi.
-              scalar_t* a0 = acc + k0 * K;
-              scalar_t* a1 = acc + (k0 + 1 < n_s ? k0 + 1 : k0) * K;
-              scalar_t* akd = acc + n_s * K;
-              for (int64_t c = 0; c < n_c; ++c) {
-                for (int64_t col = 0; col < C; ++col) {
-                  const int64_t k = c * C + col;
-                  const scalar_t a = g[col] * zx[c];
-                  const scalar_t gd = a * w1[k];
-                  a0[k] += (scalar_t(1) - t) * gd;
-                  a1[k] += t * gd;
-                  akd[k] += a * scalar_t(M_1_PI);
-                }
-              }
-            }
-          }
-        }
-      }
+      detail::run_for_channels<RpBackwardBlocks, scalar_t>(C, args, b_begin, b_end);
     });
   });
   if (need_B) dB = partial.sum(0).reshape(B.sizes());

@@ -11,7 +11,7 @@
 
 namespace {
 
-const std::string kModels = std::string(DEN_SHARED_DIR) + "/data/gltf/";
+const std::string kAtlasModels = std::string(DEN_SHARED_DIR) + "/data/gltf/";
 
 // A mesh from flat lists: uvs (2 per vertex), triangles (3 per triangle); positions an affine map of the uvs
 // (P = (2u + 1, -3v, 0.5u + v)) and normals +z unless given.
@@ -154,7 +154,7 @@ TEST(AtlasErrors, BadSizeNoCoverageAndFarUvs) {
 }
 
 TEST(AtlasModels, SuzanneCoverageMatchesUvArea) {
-  const std::string path = kModels + "Suzanne/Suzanne.gltf";
+  const std::string path = kAtlasModels + "Suzanne/Suzanne.gltf";
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "glTF model not found at " << path << ": skipping";
   const auto mesh = den::load_gltf(path);
   const int64_t size = 512;

@@ -18,7 +18,7 @@ namespace {
 using den::test::TempDir;
 using nlohmann::json;
 
-const std::string kModels = std::string(DEN_SHARED_DIR) + "/data/gltf/";
+const std::string kMeshModels = std::string(DEN_SHARED_DIR) + "/data/gltf/";
 
 #define REQUIRE_MODEL(path) \
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "glTF model not found at " << (path) << ": skipping"
@@ -308,8 +308,8 @@ TEST(MeshModels, SuzanneBoxTexturedDuck) {
   for (const Case& c : {Case{"Suzanne/Suzanne.gltf", 3936, 0.99}, Case{"BoxTextured/BoxTextured.gltf", 12, 1.0},
                         Case{"Duck/Duck.gltf", 4212, 0.98}}) {
     SCOPED_TRACE(c.file);
-    REQUIRE_MODEL(kModels + c.file);
-    const auto m = den::load_gltf(kModels + c.file);
+    REQUIRE_MODEL(kMeshModels + c.file);
+    const auto m = den::load_gltf(kMeshModels + c.file);
     EXPECT_EQ(m.n_triangles(), c.triangles);
     expect_well_formed(m);
     EXPECT_GE(front_facing_share(m), c.front);
@@ -317,8 +317,8 @@ TEST(MeshModels, SuzanneBoxTexturedDuck) {
 }
 
 TEST(MeshModels, BoxTexturedRootMatrix) {
-  REQUIRE_MODEL(kModels + "BoxTextured/BoxTextured.gltf");
-  const auto m = den::load_gltf(kModels + "BoxTextured/BoxTextured.gltf");
+  REQUIRE_MODEL(kMeshModels + "BoxTextured/BoxTextured.gltf");
+  const auto m = den::load_gltf(kMeshModels + "BoxTextured/BoxTextured.gltf");
   expect_close(den::mesh_bounds(m), rows({-0.5, -0.5, -0.5, 0.5, 0.5, 0.5}, 3));
   // Every vertex normal is its face's normal, after the root's rotation.
   const auto t = m.triangles.to(torch::kLong);
@@ -326,8 +326,8 @@ TEST(MeshModels, BoxTexturedRootMatrix) {
 }
 
 TEST(MeshModels, DamagedHelmetGlbRotation) {
-  REQUIRE_MODEL(kModels + "DamagedHelmet/DamagedHelmet.glb");
-  const auto m = den::load_gltf(kModels + "DamagedHelmet/DamagedHelmet.glb");
+  REQUIRE_MODEL(kMeshModels + "DamagedHelmet/DamagedHelmet.glb");
+  const auto m = den::load_gltf(kMeshModels + "DamagedHelmet/DamagedHelmet.glb");
   EXPECT_EQ(m.n_triangles(), 46356 / 3);
   expect_well_formed(m);
   EXPECT_GE(front_facing_share(m), 0.98);
@@ -337,8 +337,8 @@ TEST(MeshModels, DamagedHelmetGlbRotation) {
 }
 
 TEST(MeshModels, BoxWithoutTexcoordIsRejected) {
-  REQUIRE_MODEL(kModels + "Box/Box.gltf");
-  expect_error(kModels + "Box/Box.gltf", {"Box.gltf", "mesh 'Mesh'", "primitive 0", "TEXCOORD_0"});
+  REQUIRE_MODEL(kMeshModels + "Box/Box.gltf");
+  expect_error(kMeshModels + "Box/Box.gltf", {"Box.gltf", "mesh 'Mesh'", "primitive 0", "TEXCOORD_0"});
 }
 
 }  // namespace

@@ -13,7 +13,7 @@
 
 namespace {
 
-const std::string kModels = std::string(DEN_SHARED_DIR) + "/data/gltf/";
+const std::string kRaySceneModels = std::string(DEN_SHARED_DIR) + "/data/gltf/";
 const float kInf = std::numeric_limits<float>::infinity();
 
 // A mesh of positions (3 per vertex) and triangles (3 per triangle); normals and uvs are not used by RayScene.
@@ -97,7 +97,7 @@ TEST(RaySceneBox, PointsOutsideAFaceSeeInFrontNotBehind) {
 }
 
 TEST(RaySceneSelfIntersection, ConvexMeshAtlasSeesAlongItsNormals) {
-  const std::string path = kModels + "BoxTextured/BoxTextured.gltf";  // Box.gltf's cube, with TEXCOORD_0
+  const std::string path = kRaySceneModels + "BoxTextured/BoxTextured.gltf";  // Box.gltf's cube, with TEXCOORD_0
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "glTF model not found at " << path << ": skipping";
   auto mesh = den::load_gltf(path);
   // Its faces sit on the tiles u in [0, 1], ..., [5, 6] (each shows the whole texture): squeezed into [0, 1] so
@@ -146,7 +146,7 @@ TEST(RaySceneMove, MovedSceneAnswersAndTheOldOneRefuses) {
 }
 
 TEST(RaySceneThreads, TwoThreadsAgreeWithOne) {
-  const std::string path = kModels + "DamagedHelmet/DamagedHelmet.glb";
+  const std::string path = kRaySceneModels + "DamagedHelmet/DamagedHelmet.glb";
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "glTF model not found at " << path << ": skipping";
   const den::RayScene scene(den::load_gltf(path));
   const int64_t k = 200000;

@@ -1,5 +1,6 @@
 #include <den/train/trainer.h>
 
+#include <den/util/checks.h>
 #include <den/util/interrupt.h>
 
 #include <algorithm>
@@ -158,6 +159,24 @@ void add_prior(StepContext& c) {
   if (c.options.smoothness() > 0) smoothness_prior(c.model, c.options.smoothness()).backward();
 }
 
+}  // namespace
+
+HeldOutLights hold_out_lights(const PreparedObservations& batch, const torch::Tensor& hidden) {
+  check_shape(hidden, "hidden", {batch.n_p(), batch.m()}, "bool [n_p, m] like the batch");
+  HeldOutLights h;
+  h.hidden = hidden;
+  h.seen = batch;
+  h.seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
+  h.scored = batch;
+  h.scored.radiance = batch.radiance * hidden.unsqueeze(-1).to(batch.radiance.scalar_type());
+  return h;
+}
+
+HeldOutLights hold_out_lights(const PreparedObservations& batch, double fraction, at::Generator& gen) {
+  return hold_out_lights(batch, torch::rand({batch.n_p(), batch.m()}, gen, batch.target.options()) < fraction);
+}
+
+namespace {
 /// One optimiser step on `batch`; returns the batch's loss (Eq. 10, over the hidden observations with the
 /// light hold-out) with the count of values it averages (0: nothing to fit, no step taken).
 SquaredError train_batch(StepContext& c, const PreparedObservations& batch) {
@@ -166,10 +185,8 @@ SquaredError train_batch(StepContext& c, const PreparedObservations& batch) {
   const auto& options = c.options;
   if (options.light_holdout() > 0) {
     // z must predict the observations hidden from DM from the others.
-    auto hidden = torch::rand({batch.n_p(), batch.m()}, c.gen, batch.target.options()) < options.light_holdout();
-    PreparedObservations seen = batch;
-    seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
-    error = squared_error(c.model->forward(seen, batch).rendered, batch, hidden);
+    const auto h = hold_out_lights(batch, options.light_holdout(), c.gen);
+    error = squared_error(c.model->forward(h.seen, h.scored).rendered, batch, h.hidden);
   } else {
     error = squared_error(c.model->forward(batch).rendered, batch);
   }
@@ -204,9 +221,8 @@ SquaredError train_batch_parallel(StepContext& c, const ObservationSource& data,
   SquaredError local;
   if (batch.n_p() > 0 && batch.n_values() > 0) {
     if (hidden.defined()) {
-      PreparedObservations seen = batch;
-      seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
-      local = squared_error(c.model->forward(seen, batch).rendered, batch, hidden);
+      const auto h = hold_out_lights(batch, hidden);
+      local = squared_error(c.model->forward(h.seen, h.scored).rendered, batch, h.hidden);
     } else {
       local = squared_error(c.model->forward(batch).rendered, batch);
     }

@@ -88,6 +88,19 @@ struct FitResult {
   double allreduce_seconds = 0;
 };
 
+/// One batch under the light hold-out (TrainerOptions::light_holdout): DM sees `seen` (the hidden observations'
+/// weights zeroed), RP renders `scored` (the others' radiance zeroed, so RP skips them: only the hidden ones
+/// enter the loss, whose value and gradient are those of rendering every observation), and the loss counts
+/// `hidden` ([n_p, m] bool).
+struct HeldOutLights {
+  PreparedObservations seen, scored;
+  torch::Tensor hidden;
+};
+/// `hidden` drawn as the trainer does (each observation hidden with probability `fraction`); `hidden_rows`, when
+/// given, is the pattern to use instead ([n_p, m] bool: a data-parallel rank's part of the batch's draw).
+HeldOutLights hold_out_lights(const PreparedObservations& batch, double fraction, at::Generator& gen);
+HeldOutLights hold_out_lights(const PreparedObservations& batch, const torch::Tensor& hidden);
+
 /// The hash of prepared observations a checkpoint's fingerprint holds ("data"): what a resumed run must match.
 std::string hash_observations(const PreparedObservations& data);
 

@@ -2,6 +2,7 @@
 // The per-observation evaluation shared by the RP and DM kernels: every basis and colour of B* at one
 // observation, in the stable form of DESIGN.md 3, with S and F held fixed (Eq. 11). Internal to modules/.
 #include <den/brdf/microfacet.h>
+#include <den/modules/detail/kernel_isa.h>
 
 #include <cmath>
 #include <cstdint>
@@ -30,7 +31,7 @@ struct BasisView {
 
   /// Basis values rho[c * C + col] and the factor w1[c * C + col] that multiplies the interpolated NDF value,
   /// at observation `obs` (= x * m + j). Also returns the NDF lookup through k0 and t.
-  inline void eval(int64_t obs, scalar_t* rho, scalar_t* w1, int64_t& k0, scalar_t& t) const {
+  DEN_ALWAYS_INLINE void eval(int64_t obs, scalar_t* rho, scalar_t* w1, int64_t& k0, scalar_t& t) const {
     const int64_t K = nc3();
     k0 = h_index[obs];
     t = h_weight[obs];
@@ -75,6 +76,40 @@ struct BasisView {
     for (int64_t k = 0; k < K; ++k) rho[k] = kd[k] * kInvPi + (D0[k] + t * (D1[k] - D0[k])) * w1[k];
   }
 };
+
+/// The k loop of scatter_basis_gradient where the two NDF samples are distinct rows (restrict: vectorised).
+template <typename scalar_t>
+DEN_ALWAYS_INLINE void scatter_two_rows(scalar_t* __restrict a0, scalar_t* __restrict a1, scalar_t* __restrict akd,
+                                        const scalar_t* __restrict e, const scalar_t* __restrict w1, scalar_t t,
+                                        int64_t K) {
+  constexpr scalar_t kInvPi = scalar_t(M_1_PI);
+  for (int64_t k = 0; k < K; ++k) {
+    const scalar_t gd = e[k] * w1[k];
+    a0[k] += (scalar_t(1) - t) * gd;
+    a1[k] += t * gd;
+    akd[k] += e[k] * kInvPi;
+  }
+}
+
+/// Eq. 11 for the table, one observation: its dL/d rho (e[k], k = c C + col) into a block's gradient buffer acc
+/// [(n_s + 1) K]: e W1 into the two interpolated NDF samples (weights 1 - t and t), e / pi into k_d.
+template <typename scalar_t>
+DEN_ALWAYS_INLINE void scatter_basis_gradient(scalar_t* acc, int64_t K, int64_t n_s, int64_t k0, scalar_t t,
+                                              const scalar_t* e, const scalar_t* w1) {
+  scalar_t* akd = acc + n_s * K;
+  scalar_t* a0 = acc + k0 * K;
+  if (k0 + 1 < n_s) return scatter_two_rows(a0, a0 + K, akd, e, w1, t, K);
+  // The last sample: its weight t is 0 (ndf_table.h; eval reads no row beyond it), so all of e W1 lands on it.
+  for (int64_t k = 0; k < K; ++k) a0[k] += e[k] * w1[k], akd[k] += e[k] * scalar_t(M_1_PI);
+}
+
+/// Body<scalar_t, C> for the channel count of `C` (1 or 3, as check_basis allows).
+template <template <typename, int64_t> class Body, typename scalar_t, typename Args>
+void run_for_channels(int64_t C, const Args& args, int64_t begin, int64_t end) {
+  if (C == 3) return run_kernel<Body<scalar_t, 3>>(args, begin, end);
+  TORCH_CHECK(C == 1, "the layers' kernels take 1 or 3 colour channels, not ", C);
+  run_kernel<Body<scalar_t, 1>>(args, begin, end);
+}
 
 /// Build the view from the terms and the (detached) shadow tables; all tensors converted to scalar_t and made
 /// contiguous into `keep`, which must outlive the view.

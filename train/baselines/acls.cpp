@@ -15,15 +15,15 @@ namespace {
 
 
 // The training (or rendering) data in float64.
-struct Data {
+struct AclsData {
   torch::Tensor Y;  // [n_p, m, C] target, zero where masked
   torch::Tensor R;  // [n_p, m, C] radiance L (i.n) M: the factor from reflectance to pixel
   torch::Tensor M;  // [n_p, m] bool
   BivariateLookup lookup;
 };
 
-Data make_data(const PreparedObservations& obs, int64_t n_h, int64_t n_d) {
-  Data d;
+AclsData make_data(const PreparedObservations& obs, int64_t n_h, int64_t n_d) {
+  AclsData d;
   d.M = obs.mask;
   d.Y = obs.target.to(torch::kFloat64).contiguous();
   d.R = obs.radiance.to(torch::kFloat64).contiguous();
@@ -32,12 +32,12 @@ Data make_data(const PreparedObservations& obs, int64_t n_h, int64_t n_d) {
 }
 
 // Rendered pixels [n_p, m, C] of weights w [n_p, n_c] and tables.
-torch::Tensor render_data(const Data& d, const torch::Tensor& w, const torch::Tensor& tables) {
+torch::Tensor render_data(const AclsData& d, const torch::Tensor& w, const torch::Tensor& tables) {
   return render_bivariate(d.lookup, d.R, w, tables);
 }
 
 // Training MSE: squared error over valid values / (valid observations x C), over every rank's points.
-double training_mse(const Data& d, const torch::Tensor& w, const torch::Tensor& tables, const Communicator& comm) {
+double acls_training_mse(const AclsData& d, const torch::Tensor& w, const torch::Tensor& tables, const Communicator& comm) {
   double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
   double sse = n_values > 0 ? (render_data(d, w, tables) - d.Y).pow(2).sum().item<double>() : 0.0;
   if (comm.distributed()) {
@@ -53,7 +53,7 @@ double training_mse(const Data& d, const torch::Tensor& w, const torch::Tensor& 
 
 // w step: per point, min over w >= 0 of sum_{j, k} (y_jk - R_jk sum_c w_c f_ck(j))^2. w0 warm-starts. When the
 // budget ends it, the points it reached are solved and the others keep w0 (*complete says which happened).
-torch::Tensor weight_step(const Data& d, const torch::Tensor& tables, const torch::Tensor& w0, const Budget& budget,
+torch::Tensor weight_step(const AclsData& d, const torch::Tensor& tables, const torch::Tensor& w0, const Budget& budget,
                           bool* complete) {
   const int64_t n_p = d.Y.size(0), n_c = tables.size(0);
   auto H = torch::zeros({n_p, n_c, n_c}, kF64);
@@ -105,7 +105,7 @@ torch::Tensor smoothness_matrix(int64_t n_c, int64_t n_h, int64_t n_d) {
 // In a data-parallel fit every rank sums all of its chunks and the normal equations are summed over the ranks.
 // The solve (the non-negative least squares after the sums) ends where `budget` has `solve_reserve` seconds
 // left; *converged says whether it finished, *solve_s the seconds it took.
-torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Tensor& tables0,
+torch::Tensor table_step(const AclsData& d, const torch::Tensor& w, const torch::Tensor& tables0,
                          const torch::Tensor& S, double smoothness, const Budget& budget, double reserve,
                          double solve_reserve, at::Generator& gen, const Communicator& comm, double* solve_s,
                          bool* converged) {
@@ -160,7 +160,7 @@ torch::Tensor table_step(const Data& d, const torch::Tensor& w, const torch::Ten
 }
 
 // Seconds of a training_mse pass, from the time of rendering its first chunk (with a margin of a fifth).
-double estimated_pass_seconds(const Data& d, const torch::Tensor& w, const torch::Tensor& tables) {
+double estimated_pass_seconds(const AclsData& d, const torch::Tensor& w, const torch::Tensor& tables) {
   const auto chunks = point_chunks(d.Y.size(0), d.Y.size(1));
   if (chunks.empty()) return 0.0;
   const auto [p0, p1] = chunks.front();
@@ -206,7 +206,7 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
 
   // The k-means start shared with DEN and DSC: a low quantile of each point's reflectance, k-means++ on it.
   auto init = kmeans_start(train, options);
-  Data d = make_data(train, n_h, n_d);
+  AclsData d = make_data(train, n_h, n_d);
   auto S = smoothness_matrix(n_c, n_h, n_d);
   // A data-parallel fit: the ranks take every decision together (the slowest rank's clock, any rank's stop
   // request), and their w and table steps run whole (a step cut by the budget on one rank only would leave the
@@ -240,7 +240,7 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   solve_s = comm.max(solve_s);
 
   const double loss_start = agreed_elapsed();
-  std::vector<TracePoint> trace{{elapsed(), training_mse(d, w, tables, comm)}};
+  std::vector<TracePoint> trace{{elapsed(), acls_training_mse(d, w, tables, comm)}};
   const double loss_pass_s = 1.2 * (agreed_elapsed() - loss_start);  // what a table step leaves for the loss after it
   if (options.on_iteration()) options.on_iteration()(trace.back());
   std::string stop_reason = "converged";
@@ -278,7 +278,7 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
     tables = std::move(next);
     ++iterations;
     const double previous = trace.back().mse;
-    trace.push_back({elapsed(), training_mse(d, w, tables, comm)});
+    trace.push_back({elapsed(), acls_training_mse(d, w, tables, comm)});
     if (options.on_iteration()) options.on_iteration()(trace.back());
     if (spent(0.0)) {  // (a table step the budget cut short says nothing about convergence)
       stop_reason = "seconds";

@@ -33,15 +33,15 @@ constexpr double kF0Min = 0.01;
 constexpr int64_t kF0Grid = 25;
 
 // The training data in float64, flattened per point: what both the fit and the reassignment read.
-struct Data {
+struct DscData {
   torch::Tensor Y;         // [n_p, m, C] target, zero where masked
   torch::Tensor R;         // [n_p, m, C] radiance L (i.n) M
   torch::Tensor M;         // [n_p, m] bool
   std::array<torch::Tensor, 4> cos;  // (i.n, o.n, h.n, i.h), each [n_p, m]
 };
 
-Data make_data(const PreparedObservations& obs) {
-  Data d;
+DscData make_data(const PreparedObservations& obs) {
+  DscData d;
   d.M = obs.mask;
   d.cos = dsc_cosines(obs.cosines.to(torch::kFloat64));
   d.Y = obs.target.to(torch::kFloat64).contiguous();
@@ -66,7 +66,7 @@ struct ClusterData {
   int64_t n_values() const { return N_all * C; }
 };
 
-ClusterData gather_cluster(const Data& d, const torch::Tensor& points, const Communicator& comm) {
+ClusterData gather_cluster(const DscData& d, const torch::Tensor& points, const Communicator& comm) {
   const int64_t C = d.Y.size(2);
   auto valid = d.M.index_select(0, points).reshape({-1}).nonzero().squeeze(1);
   ClusterData c;
@@ -262,12 +262,12 @@ ClusterFit fit_cluster(const ClusterData& c, double f0_fixed, int64_t C) {
 // Each point's squared error under every cluster's BRDF, [n_c, n_p]. Fused (den/brdf/cook_torrance.h): the tensor
 // form rendered [n_p, m, C] per cluster with ~25 temporaries each, about 35 s for all clusters on pot1. One
 // evaluation per pass serves both the pass's training MSE (the current labels' entries) and the reassignment.
-torch::Tensor point_errors(const Data& d, const CookTorranceClusters& p) {
+torch::Tensor point_errors(const DscData& d, const CookTorranceClusters& p) {
   return cook_torrance_point_sse(d.cos, d.R, d.Y, p.kd, p.ks, p.alpha, p.f0);
 }
 
 // The training MSE of `labels` from point_errors, over every rank's points.
-double training_mse(const Data& d, const torch::Tensor& E, const torch::Tensor& labels, const Communicator& comm) {
+double dsc_training_mse(const DscData& d, const torch::Tensor& E, const torch::Tensor& labels, const Communicator& comm) {
   double n_values = static_cast<double>(d.M.sum().item<int64_t>() * d.Y.size(2));
   double sse = n_values > 0 ? E.gather(0, labels.unsqueeze(0)).sum().item<double>() : 0.0;
   if (comm.distributed()) {
@@ -304,7 +304,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
   // The k-means start shared with DEN: a low quantile of each point's reflectance, k-means++ on it in RGB.
   auto init = kmeans_start(train, options);
   torch::Tensor labels = init.labels.to(torch::kInt64);
-  Data d = make_data(train);
+  DscData d = make_data(train);
 
   // F0 is fitted per cluster with alpha, k_d and k_s. It shows only in (1 - i.h)^5, which is below 1e-4 for most
   // half angles of a photometric-stereo rig (i.h > 0.85 when lights are within ~60 degrees of the view), so it is
@@ -330,7 +330,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
 
   auto record = [&](double mse) { return TracePoint{elapsed(), mse}; };
   const double errors_start = elapsed();
-  std::vector<TracePoint> trace{record(training_mse(d, point_errors(d, p), labels, comm))};
+  std::vector<TracePoint> trace{record(dsc_training_mse(d, point_errors(d, p), labels, comm))};
   const double errors_pass_s = 1.2 * comm.max(elapsed() - errors_start);  // what the refits leave
   if (options.on_iteration()) options.on_iteration()(trace.back());
 
@@ -377,7 +377,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
       q.f0[c] = fit.f0;
     }
     auto E = point_errors(d, q);
-    const double mse = training_mse(d, E, labels, comm);
+    const double mse = dsc_training_mse(d, E, labels, comm);
     ++iterations;
     trace.push_back(record(mse));
     if (options.on_iteration()) options.on_iteration()(trace.back());
