@@ -34,8 +34,8 @@ template <typename scalar_t, int64_t kC>
 struct DmForwardPoints {
   static DEN_ALWAYS_INLINE void run(const DmForwardArgs<scalar_t>& a, int64_t begin, int64_t end) {
     const auto& view = a.view;
-    const int64_t n_c = view.n_c, K = view.nc3(), m = view.m;
-    std::vector<scalar_t> rho(K), w1(K);
+    const int64_t n_c = view.n_c, m = view.m;
+    std::vector<scalar_t> rho(view.kp()), w1(view.kp());
     for (int64_t x = begin; x < end; ++x) {
       scalar_t wsum = 0;
       scalar_t* dx = a.d + x * n_c;
@@ -71,15 +71,15 @@ struct DmBackwardArgs {
   const scalar_t* dm_weight;  // [n_p, m]
   const scalar_t* grad;       // [n_p, n_c]
   scalar_t* partial;          // [blocks, (n_s + 1) n_c C]
-  int64_t n_p, per_block, B_size;
+  int64_t n_p, per_block, B_size;  // B_size: a block's buffer, (n_s + 1) kp
 };
 
 template <typename scalar_t, int64_t kC>
 struct DmBackwardBlocks {
   static DEN_ALWAYS_INLINE void run(const DmBackwardArgs<scalar_t>& a, int64_t b_begin, int64_t b_end) {
     const auto& view = a.view;
-    const int64_t n_c = view.n_c, K = view.nc3(), n_s = view.n_s, m = view.m;
-    std::vector<scalar_t> rho(K), w1(K), e(K);
+    const int64_t n_c = view.n_c, m = view.m;
+    std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
     for (int64_t b = b_begin; b < b_end; ++b) {
       scalar_t* acc = a.partial + b * a.B_size;
       const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
@@ -102,7 +102,7 @@ struct DmBackwardBlocks {
             for (int64_t col = 0; col < kC; ++col)
               e[c * kC + col] = gw * (rho[c * kC + col] - o[col]);  // d d_c / d rho_c
           }
-          detail::scatter_basis_gradient(acc, K, n_s, k0, t, e.data(), w1.data());
+          detail::scatter_basis_gradient(acc, view, k0, t, e.data(), w1.data());
         }
       }
     }
@@ -137,7 +137,7 @@ torch::Tensor distance_measure_backward(const torch::Tensor& grad_out, const tor
   const int64_t n_p = terms.n_p(), C = B.size(2), n_c = B.size(1);
   check_shape(grad_out, "grad_out", {n_p, n_c}, "[n_p, n_c] like the layer's output");
   const int64_t blocks = detail::reduction_blocks(n_p);
-  const int64_t B_size = B.numel();
+  const int64_t B_size = B.size(0) * detail::padded_entries(B.size(1) * B.size(2));
   auto partial = torch::zeros({blocks, B_size}, B.options());
   AT_DISPATCH_FLOATING_TYPES(B.scalar_type(), "distance_measure_backward", [&] {
     std::vector<torch::Tensor> keep;
@@ -156,7 +156,7 @@ torch::Tensor distance_measure_backward(const torch::Tensor& grad_out, const tor
       detail::run_for_channels<DmBackwardBlocks, scalar_t>(C, args, b_begin, b_end);
     });
   });
-  return partial.sum(0).reshape(B.sizes());
+  return detail::unpad_table_gradient(partial, B);
 }
 
 }  // namespace den

@@ -15,6 +15,11 @@ int64_t reduction_blocks(int64_t n_p) {
   // buffers ((n_s + 1) n_c C values each) stay small.
   return std::max<int64_t>(1, std::min<int64_t>(64, (n_p + 15) / 16));
 }
+
+torch::Tensor unpad_table_gradient(const torch::Tensor& partial, const torch::Tensor& B) {
+  const int64_t K = B.size(1) * B.size(2);
+  return partial.sum(0).reshape({B.size(0), padded_entries(K)}).narrow(1, 0, K).reshape(B.sizes());
+}
 }  // namespace detail
 
 namespace {
@@ -42,8 +47,8 @@ template <typename scalar_t, int64_t kC>
 struct RpForwardPoints {
   static DEN_ALWAYS_INLINE void run(const RpForwardArgs<scalar_t>& a, int64_t begin, int64_t end) {
     const auto& view = a.view;
-    const int64_t n_c = view.n_c, K = view.nc3(), m = view.m;
-    std::vector<scalar_t> rho(K), w1(K);
+    const int64_t n_c = view.n_c, m = view.m;
+    std::vector<scalar_t> rho(view.kp()), w1(view.kp());
     for (int64_t x = begin; x < end; ++x) {
       const scalar_t* zx = a.z + x * n_c;
       for (int64_t j = 0; j < m; ++j) {
@@ -74,15 +79,15 @@ struct RpBackwardArgs {
   const scalar_t* grad;      // [n_p, m, C]
   scalar_t* dz;              // [n_p, n_c] or null
   scalar_t* partial;         // [blocks, (n_s + 1) n_c C] or null
-  int64_t n_p, per_block, B_size;
+  int64_t n_p, per_block, B_size;  // B_size: a block's buffer, (n_s + 1) kp
 };
 
 template <typename scalar_t, int64_t kC>
 struct RpBackwardBlocks {
   static DEN_ALWAYS_INLINE void run(const RpBackwardArgs<scalar_t>& a, int64_t b_begin, int64_t b_end) {
     const auto& view = a.view;
-    const int64_t n_c = view.n_c, K = view.nc3(), n_s = view.n_s, m = view.m;
-    std::vector<scalar_t> rho(K), w1(K), e(K);
+    const int64_t n_c = view.n_c, m = view.m;
+    std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
     for (int64_t b = b_begin; b < b_end; ++b) {
       scalar_t* acc = a.partial ? a.partial + b * a.B_size : nullptr;
       const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
@@ -112,7 +117,7 @@ struct RpBackwardBlocks {
             // Eq. 11 for the table: z_c W1 W2 scattered into the two interpolated samples; k_d gets z_c W2 / pi.
             for (int64_t c = 0; c < n_c; ++c)
               for (int64_t col = 0; col < kC; ++col) e[c * kC + col] = g[col] * zx[c];
-            detail::scatter_basis_gradient(acc, K, n_s, k0, t, e.data(), w1.data());
+            detail::scatter_basis_gradient(acc, view, k0, t, e.data(), w1.data());
           }
         }
       }
@@ -153,8 +158,8 @@ std::pair<torch::Tensor, torch::Tensor> reprojection_backward(const torch::Tenso
   if (!need_z && !need_B) return {dz, dB};
   if (need_z) dz = torch::zeros_like(z);
   const int64_t blocks = detail::reduction_blocks(n_p);
-  const int64_t B_size = B.numel();
-  torch::Tensor partial;  // [blocks, (n_s + 1) n_c C]
+  const int64_t B_size = B.size(0) * detail::padded_entries(B.size(1) * B.size(2));
+  torch::Tensor partial;  // [blocks, (n_s + 1) kp]
   if (need_B) partial = torch::zeros({blocks, B_size}, B.options());
   AT_DISPATCH_FLOATING_TYPES(B.scalar_type(), "reprojection_backward", [&] {
     std::vector<torch::Tensor> keep;
@@ -174,7 +179,7 @@ std::pair<torch::Tensor, torch::Tensor> reprojection_backward(const torch::Tenso
       detail::run_for_channels<RpBackwardBlocks, scalar_t>(C, args, b_begin, b_end);
     });
   });
-  if (need_B) dB = partial.sum(0).reshape(B.sizes());
+  if (need_B) dB = detail::unpad_table_gradient(partial, B);
   return {dz, dB};
 }
 

@@ -10,14 +10,24 @@
 namespace den {
 namespace detail {
 
-/// Pointers into contiguous tensors; one instance per kernel call.
+/// Lanes the flat (basis, colour) loops run in: each table row is padded to a multiple of 8 entries, so that
+/// every loop over them is whole AVX vectors of float (two of double), with no remainder loop.
+constexpr int64_t kBasisLanes = 8;
+/// n_c C entries padded to a whole number of lanes.
+inline int64_t padded_entries(int64_t nc3) { return (nc3 + kBasisLanes - 1) / kBasisLanes * kBasisLanes; }
+
+/// Pointers into contiguous tensors; one instance per kernel call. The tables are copies with their n_c C
+/// entries (k = c C + col) padded to a row stride of kp() = blocks * kBasisLanes: B* and k_s with zeros, Lambda
+/// with ones, so that a padded entry evaluates to rho = 0 and w1 = 0 (or 1 / (4 (i.n)(o.n)) without shadowing,
+/// still with rho = 0). Consumers read entries k < nc3() only.
 template <typename scalar_t>
 struct BasisView {
   int64_t n_s, n_t, n_c, C, m;
-  const scalar_t* B;        // [n_s + 1, n_c, C]
-  const scalar_t* ks;       // [n_c, C]        (shadowing)
-  const scalar_t* lambda;   // [n_t, n_c, C]   (shadowing)
-  const scalar_t* f0;       // [n_c]           (Fresnel)
+  int64_t blocks;           // kp() / kBasisLanes
+  const scalar_t* B;        // [n_s + 1, kp]
+  const scalar_t* ks;       // [kp]            (shadowing)
+  const scalar_t* lambda;   // [n_t, kp]       (shadowing)
+  const scalar_t* f0;       // [kp]: F0 of each entry's basis (Fresnel)
   const int64_t* h_index;   // [n_p, m]
   const scalar_t* h_weight;
   const int64_t* i_index;   // (shadowing)
@@ -28,52 +38,52 @@ struct BasisView {
   const scalar_t* inv_cos;  // (no shadowing)
 
   int64_t nc3() const { return n_c * C; }
+  /// The padded row stride, a multiple of kBasisLanes (written so that the compiler can tell).
+  int64_t kp() const { return blocks * kBasisLanes; }
 
   /// Basis values rho[c * C + col] and the factor w1[c * C + col] that multiplies the interpolated NDF value,
-  /// at observation `obs` (= x * m + j). Also returns the NDF lookup through k0 and t.
-  DEN_ALWAYS_INLINE void eval(int64_t obs, scalar_t* rho, scalar_t* w1, int64_t& k0, scalar_t& t) const {
-    const int64_t K = nc3();
+  /// at observation `obs` (= x * m + j), for all kp() entries. Also returns the NDF lookup through k0 and t.
+  DEN_ALWAYS_INLINE void eval(int64_t obs, scalar_t* __restrict rho, scalar_t* __restrict w1, int64_t& k0,
+                              scalar_t& t) const {
+    const int64_t Kp = kp();
     k0 = h_index[obs];
     t = h_weight[obs];
-    const scalar_t* D0 = B + k0 * K;
+    const scalar_t* D0 = B + k0 * Kp;
     // weight 0 at the last sample: index k0 + 1 is never needed there, so read k0 again (stays in bounds).
-    const scalar_t* D1 = B + (t > scalar_t(0) ? k0 + 1 : k0) * K;
-    const scalar_t* kd = B + n_s * K;
+    const scalar_t* D1 = B + (t > scalar_t(0) ? k0 + 1 : k0) * Kp;
+    const scalar_t* kd = B + n_s * Kp;
     // Geometry factor per (c, col): k_s^2 / (4 Lambda(i) Lambda(o)), or 1 / (4 (i.n)(o.n)) without shadowing.
     if (lambda != nullptr) {
       const int64_t ii = i_index[obs];
       const scalar_t iw = i_weight[obs];
-      const scalar_t* Li0 = lambda + ii * K;
-      const scalar_t* Li1 = lambda + (iw > scalar_t(0) ? ii + 1 : ii) * K;
+      const scalar_t* Li0 = lambda + ii * Kp;
+      const scalar_t* Li1 = lambda + (iw > scalar_t(0) ? ii + 1 : ii) * Kp;
       if (o_index != nullptr) {
         const int64_t oi = o_index[obs];
         const scalar_t ow = o_weight[obs];
-        const scalar_t* Lo0 = lambda + oi * K;
-        const scalar_t* Lo1 = lambda + (ow > scalar_t(0) ? oi + 1 : oi) * K;
-        for (int64_t k = 0; k < K; ++k) {
+        const scalar_t* Lo0 = lambda + oi * Kp;
+        const scalar_t* Lo1 = lambda + (ow > scalar_t(0) ? oi + 1 : oi) * Kp;
+        for (int64_t k = 0; k < Kp; ++k) {
           const scalar_t lam_i = Li0[k] + iw * (Li1[k] - Li0[k]);
           const scalar_t lam_o = Lo0[k] + ow * (Lo1[k] - Lo0[k]);
           w1[k] = scalar_t(0.25) * ks[k] * ks[k] / (lam_i * lam_o);
         }
       } else {
-        for (int64_t k = 0; k < K; ++k) {
+        for (int64_t k = 0; k < Kp; ++k) {
           const scalar_t r = ks[k] / (Li0[k] + iw * (Li1[k] - Li0[k]));
           w1[k] = scalar_t(0.25) * r * r;
         }
       }
     } else {
       const scalar_t g = inv_cos[obs];
-      for (int64_t k = 0; k < K; ++k) w1[k] = g;
+      for (int64_t k = 0; k < Kp; ++k) w1[k] = g;
     }
     if (schlick != nullptr) {
       const scalar_t s = schlick[obs];
-      for (int64_t c = 0; c < n_c; ++c) {
-        const scalar_t F = f0[c] + (scalar_t(1) - f0[c]) * s;
-        for (int64_t col = 0; col < C; ++col) w1[c * C + col] *= F;
-      }
+      for (int64_t k = 0; k < Kp; ++k) w1[k] *= f0[k] + (scalar_t(1) - f0[k]) * s;
     }
     constexpr scalar_t kInvPi = scalar_t(M_1_PI);
-    for (int64_t k = 0; k < K; ++k) rho[k] = kd[k] * kInvPi + (D0[k] + t * (D1[k] - D0[k])) * w1[k];
+    for (int64_t k = 0; k < Kp; ++k) rho[k] = kd[k] * kInvPi + (D0[k] + t * (D1[k] - D0[k])) * w1[k];
   }
 };
 
@@ -81,9 +91,9 @@ struct BasisView {
 template <typename scalar_t>
 DEN_ALWAYS_INLINE void scatter_two_rows(scalar_t* __restrict a0, scalar_t* __restrict a1, scalar_t* __restrict akd,
                                         const scalar_t* __restrict e, const scalar_t* __restrict w1, scalar_t t,
-                                        int64_t K) {
+                                        int64_t blocks) {
   constexpr scalar_t kInvPi = scalar_t(M_1_PI);
-  for (int64_t k = 0; k < K; ++k) {
+  for (int64_t k = 0; k < blocks * kBasisLanes; ++k) {
     const scalar_t gd = e[k] * w1[k];
     a0[k] += (scalar_t(1) - t) * gd;
     a1[k] += t * gd;
@@ -91,17 +101,23 @@ DEN_ALWAYS_INLINE void scatter_two_rows(scalar_t* __restrict a0, scalar_t* __res
   }
 }
 
-/// Eq. 11 for the table, one observation: its dL/d rho (e[k], k = c C + col) into a block's gradient buffer acc
-/// [(n_s + 1) K]: e W1 into the two interpolated NDF samples (weights 1 - t and t), e / pi into k_d.
+/// Eq. 11 for the table, one observation: its dL/d rho (e[k], k = c C + col, zero in the padding) into a
+/// block's gradient buffer acc [(n_s + 1) kp] (the view's padded layout): e W1 into the two interpolated NDF
+/// samples (weights 1 - t and t), e / pi into k_d.
 template <typename scalar_t>
-DEN_ALWAYS_INLINE void scatter_basis_gradient(scalar_t* acc, int64_t K, int64_t n_s, int64_t k0, scalar_t t,
-                                              const scalar_t* e, const scalar_t* w1) {
-  scalar_t* akd = acc + n_s * K;
-  scalar_t* a0 = acc + k0 * K;
-  if (k0 + 1 < n_s) return scatter_two_rows(a0, a0 + K, akd, e, w1, t, K);
+DEN_ALWAYS_INLINE void scatter_basis_gradient(scalar_t* acc, const BasisView<scalar_t>& view, int64_t k0,
+                                              scalar_t t, const scalar_t* e, const scalar_t* w1) {
+  const int64_t Kp = view.kp();
+  scalar_t* akd = acc + view.n_s * Kp;
+  scalar_t* a0 = acc + k0 * Kp;
+  if (k0 + 1 < view.n_s) return scatter_two_rows(a0, a0 + Kp, akd, e, w1, t, view.blocks);
   // The last sample: its weight t is 0 (ndf_table.h; eval reads no row beyond it), so all of e W1 lands on it.
-  for (int64_t k = 0; k < K; ++k) a0[k] += e[k] * w1[k], akd[k] += e[k] * scalar_t(M_1_PI);
+  for (int64_t k = 0; k < Kp; ++k) a0[k] += e[k] * w1[k], akd[k] += e[k] * scalar_t(M_1_PI);
 }
+
+/// The table gradient [blocks, (n_s + 1) kp] of a backward's blocks, summed in block order and unpadded to B's
+/// shape [n_s + 1, n_c, C].
+torch::Tensor unpad_table_gradient(const torch::Tensor& partial, const torch::Tensor& B);
 
 /// Body<scalar_t, C> for the channel count of `C` (1 or 3, as check_basis allows).
 template <template <typename, int64_t> class Body, typename scalar_t, typename Args>
@@ -134,10 +150,18 @@ BasisView<scalar_t> make_basis_view(const torch::Tensor& B, const torch::Tensor&
   v.n_c = B.size(1);
   v.C = B.size(2);
   v.m = terms.m();
-  v.B = static_cast<const scalar_t*>(hold(B, dtype));
-  v.ks = static_cast<const scalar_t*>(hold(st.ks, dtype));
-  v.lambda = static_cast<const scalar_t*>(hold(st.lambda, dtype));
-  v.f0 = static_cast<const scalar_t*>(hold(f0, dtype));
+  v.blocks = padded_entries(v.nc3()) / kBasisLanes;
+  // The tables as rows of n_c C entries, padded to kp with `fill`.
+  auto padded = [&](const torch::Tensor& t, double fill) -> const scalar_t* {
+    if (!t.defined()) return nullptr;
+    auto rows = t.to(dtype).reshape({-1, v.nc3()});
+    keep.push_back(torch::constant_pad_nd(rows, {0, v.kp() - v.nc3()}, fill).contiguous());
+    return keep.back().data_ptr<scalar_t>();
+  };
+  v.B = padded(B, 0.0);
+  v.ks = padded(st.ks, 0.0);
+  v.lambda = padded(st.lambda, 1.0);
+  v.f0 = f0.defined() ? padded(f0.to(dtype).unsqueeze(1).expand({v.n_c, v.C}), 0.0) : nullptr;
   v.h_index = static_cast<const int64_t*>(hold(terms.h.index, torch::kInt64));
   v.h_weight = static_cast<const scalar_t*>(hold(terms.h.weight, dtype));
   v.i_index = static_cast<const int64_t*>(hold(terms.i.index, torch::kInt64));
