@@ -33,6 +33,14 @@ DenOutput DenImpl::forward(const PreparedObservations& seen, const PreparedObser
   return out;
 }
 
+SquaredError DenImpl::squared_error(const PreparedObservations& seen, const PreparedObservations& obs,
+                                    const torch::Tensor& scored) {
+  TORCH_CHECK(seen.n_p() == obs.n_p() && seen.m() == obs.m(), "Den squared_error: seen [", seen.n_p(), ", ",
+              seen.m(), "] and obs [", obs.n_p(), ", ", obs.m(), "] must hold the same points and images");
+  const auto d = options.trainable_dm() ? dm->forward(seen, rp->B) : dm->forward(seen);
+  return rp->squared_error(encoder->forward(d), obs, scored);
+}
+
 void DenImpl::sync_dm() { dm->copy_from(rp->B.detach()); }
 
 void DenImpl::set_basis(const torch::Tensor& B) {

@@ -36,6 +36,10 @@ class DenImpl : public torch::nn::Cloneable<DenImpl> {
   /// z from `seen` (DM and encoder), the rendering of all of `obs` (RP): the same points, `seen` with some
   /// observations' DM weights zeroed (the trainer's light hold-out, TrainerOptions::light_holdout).
   DenOutput forward(const PreparedObservations& seen, const PreparedObservations& obs);
+  /// The training step's error: z from `seen` as in forward(seen, obs), then squared_error(rendering of obs,
+  /// obs, scored) with its gradients, fused (ReProjectionImpl::squared_error): the rendering is not formed.
+  SquaredError squared_error(const PreparedObservations& seen, const PreparedObservations& obs,
+                             const torch::Tensor& scored = {});
   /// Blend weights alone (no rendering), e.g. to export the weight map.
   torch::Tensor encode(const PreparedObservations& obs);
 

@@ -35,7 +35,8 @@ torch::Tensor EncoderImpl::forward(const torch::Tensor& d) {
   const auto n = layers->size();
   for (size_t k = 0; k < n; ++k) {
     x = layers[k]->as<torch::nn::Linear>()->forward(x);
-    if (k + 1 < n) x = torch::tanh(x);
+    // In place: Linear's backward needs its input and weight, not its output, so no copy is kept of it.
+    if (k + 1 < n) x = x.tanh_();
   }
   return torch::softmax(x, 1);
 }

@@ -3,6 +3,7 @@
 #include <den/brdf/microfacet.h>
 #include <den/util/checks.h>
 #include <den/modules/reprojection_function.h>
+#include <den/modules/reprojection_loss.h>
 
 namespace den {
 
@@ -27,6 +28,13 @@ torch::Tensor ReProjectionImpl::forward(const torch::Tensor& z, const PreparedOb
     return render(z, eval_bases(svbrdf_, obs.terms, ShadowMode::Exact), obs.radiance);
   }
   return reprojection(z, svbrdf_, obs);
+}
+
+SquaredError ReProjectionImpl::squared_error(const torch::Tensor& z, const PreparedObservations& obs,
+                                             const torch::Tensor& scored) {
+  if (options.exact_shadowing()) return den::squared_error(forward(z, obs), obs, scored);
+  check_shape(z, "z", {obs.n_p(), options.n_c()}, "[n_p, n_c] matching the observations and B");
+  return reprojection_squared_error(z, svbrdf_, obs, scored);
 }
 
 void ReProjectionImpl::set_basis(const torch::Tensor& value) {

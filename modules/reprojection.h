@@ -3,6 +3,7 @@
 // tabulated basis BRDFs B*, its trainable weight.
 #include <den/data/observations.h>
 #include <den/model/tabulated_svbrdf.h>
+#include <den/modules/loss.h>
 
 #include <torch/torch.h>
 
@@ -28,6 +29,11 @@ class ReProjectionImpl : public torch::nn::Cloneable<ReProjectionImpl> {
 
   /// I^ [n_p, m, C] from z [n_p, n_c] for the observations `obs` (their n_p must match z's).
   torch::Tensor forward(const torch::Tensor& z, const PreparedObservations& obs);
+
+  /// squared_error(forward(z, obs), obs, scored) with its gradients, without forming I^ (the fused
+  /// reprojection_squared_error; with exact_shadowing, rendered and scored as written).
+  SquaredError squared_error(const torch::Tensor& z, const PreparedObservations& obs,
+                             const torch::Tensor& scored = {});
 
   /// Replace B* [n_s + 1, n_c, C] (e.g. by an initialisation); keeps the parameter's dtype.
   void set_basis(const torch::Tensor& B);

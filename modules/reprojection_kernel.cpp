@@ -106,19 +106,8 @@ struct RpBackwardBlocks {
           int64_t k0;
           scalar_t t;
           view.eval(obs, rho.data(), w1.data(), k0, t);
-          if (a.dz) {
-            for (int64_t c = 0; c < n_c; ++c) {
-              scalar_t s = 0;
-              for (int64_t col = 0; col < kC; ++col) s += g[col] * rho[c * kC + col];
-              a.dz[x * n_c + c] += s;
-            }
-          }
-          if (acc) {
-            // Eq. 11 for the table: z_c W1 W2 scattered into the two interpolated samples; k_d gets z_c W2 / pi.
-            for (int64_t c = 0; c < n_c; ++c)
-              for (int64_t col = 0; col < kC; ++col) e[c * kC + col] = g[col] * zx[c];
-            detail::scatter_basis_gradient(acc, view, k0, t, e.data(), w1.data());
-          }
+          detail::rp_observation_gradients<scalar_t, kC>(view, g, rho.data(), w1.data(), zx, k0, t,
+                                                          a.dz ? a.dz + x * n_c : nullptr, acc, e.data());
         }
       }
     }

@@ -1,5 +1,6 @@
-// The training step's light hold-out (train/trainer.h, hold_out_lights): RP renders only the observations the
-// loss scores, and the loss and every gradient are those of rendering all of them.
+// The training step's light hold-out (train/trainer.h, hold_out_lights) and error (DenImpl::squared_error, RP
+// fused with the loss): DM sees only the observations not hidden, and the step's loss and every gradient are
+// those of rendering the batch and scoring the hidden observations.
 #include <gtest/gtest.h>
 
 #include <den/modules/den.h>
@@ -9,48 +10,41 @@
 
 namespace {
 /// The loss and the gradients of every parameter after one backward.
-std::pair<double, std::vector<torch::Tensor>> loss_and_grads(den::Den& model, const torch::Tensor& rendered,
-                                                             const den::PreparedObservations& batch,
-                                                             const torch::Tensor& hidden) {
-  model->zero_grad();
-  auto loss = den::squared_error(rendered, batch, hidden).mse();
+std::pair<double, std::vector<torch::Tensor>> loss_and_grads(den::Den& model, const den::SquaredError& e) {
+  auto loss = e.mse();
   loss.backward();
   std::vector<torch::Tensor> grads;
   for (const auto& p : model->parameters())
     if (p.grad().defined()) grads.push_back(p.grad().clone());
+  model->zero_grad();
   return {loss.item<double>(), grads};
 }
 }  // namespace
 
-TEST(HeldOutLights, RenderingOnlyTheScoredObservationsLeavesTheLossAndGradientsUnchanged) {
-  const auto c = den::random_layer_case(64, 12, 3, 3, den::BrdfOptions(), torch::kFloat32, 5);
+TEST(HeldOutLights, TheStepsFusedErrorIsTheScoredErrorOfTheRendering) {
+  const auto c = den::random_layer_case(64, 12, 3, 3, den::BrdfOptions(), torch::kFloat64, 5);
   const auto batch = den::prepare(c.obs, c.brdf, "held-out case");
   torch::manual_seed(0);
   den::Den model(den::DenOptions(3, 3).brdf(c.brdf));
-  model->set_basis(c.B.to(torch::kFloat32));
+  model->to(torch::kFloat64);
+  model->set_basis(c.B);
   auto gen = at::detail::createCPUGenerator(9);
   const auto h = den::hold_out_lights(batch, 0.5, gen);
 
-  const auto hidden = h.hidden.unsqueeze(-1).expand_as(batch.radiance);
-  const auto lit = batch.radiance != 0;
-  ASSERT_GT((hidden & lit).sum().item<int64_t>(), 0) << "no hidden observation to score";
-  ASSERT_GT((~hidden & lit).sum().item<int64_t>(), 0) << "no seen observation to leave out";
-  EXPECT_TRUE(torch::equal(h.scored.radiance.masked_select(hidden), batch.radiance.masked_select(hidden)));
-  EXPECT_EQ(h.scored.radiance.masked_select(~hidden).abs().max().item<float>(), 0.0f);
+  ASSERT_GT((h.hidden & batch.mask).sum().item<int64_t>(), 0) << "no hidden observation to score";
+  ASSERT_GT((~h.hidden & batch.mask).sum().item<int64_t>(), 0) << "no seen observation for DM";
   EXPECT_TRUE(torch::equal(h.seen.dm_weight.masked_select(~h.hidden), batch.dm_weight.masked_select(~h.hidden)));
-  EXPECT_EQ(h.seen.dm_weight.masked_select(h.hidden).abs().max().item<float>(), 0.0f);
+  EXPECT_EQ(h.seen.dm_weight.masked_select(h.hidden).abs().max().item<double>(), 0.0);
 
-  const auto all = model->forward(h.seen, batch).rendered;
-  const auto [loss_all, grads_all] = loss_and_grads(model, all, batch, h.hidden);
-  const auto scored = model->forward(h.seen, h.scored).rendered;
-  const auto [loss_scored, grads_scored] = loss_and_grads(model, scored, batch, h.hidden);
-  // RP rendered the seen observations in the first pass only.
-  EXPECT_GT(all.masked_select(~hidden & lit).abs().max().item<float>(), 0.0f);
-  EXPECT_EQ(scored.masked_select(~hidden).abs().max().item<float>(), 0.0f);
-  EXPECT_TRUE(torch::equal(scored.masked_select(hidden), all.masked_select(hidden)));
-  EXPECT_EQ(loss_scored, loss_all);
-  ASSERT_EQ(grads_scored.size(), grads_all.size());
-  ASSERT_GT(grads_all.size(), 0u);
-  for (size_t k = 0; k < grads_all.size(); ++k)
-    EXPECT_TRUE(torch::equal(grads_scored[k], grads_all[k])) << "parameter " << k;
+  const auto [loss_plain, grads_plain] =
+      loss_and_grads(model, den::squared_error(model->forward(h.seen, batch).rendered, batch, h.hidden));
+  const auto [loss_fused, grads_fused] = loss_and_grads(model, model->squared_error(h.seen, batch, h.hidden));
+  EXPECT_NEAR(loss_fused, loss_plain, 1e-14 * loss_plain);
+  ASSERT_EQ(grads_fused.size(), grads_plain.size());
+  ASSERT_EQ(grads_plain.size(), model->parameters().size());  // the encoder's layers and B*: all trained
+  for (size_t k = 0; k < grads_plain.size(); ++k) {
+    const double scale = grads_plain[k].abs().max().item<double>();
+    EXPECT_GT(scale, 0.0) << "parameter " << k;
+    EXPECT_LE((grads_fused[k] - grads_plain[k]).abs().max().item<double>(), 1e-10 * scale) << "parameter " << k;
+  }
 }

@@ -60,7 +60,7 @@ double evaluate_mse(Den& model, const ObservationSource& data, int64_t batch_siz
   const int64_t n_p = data.n_p();
   for (int64_t start = 0; start < n_p; start += batch_size) {
     auto batch = data.range(start, std::min(n_p, start + batch_size));
-    sse += squared_error(model->forward(batch).rendered, batch).sse.item<double>();
+    sse += model->squared_error(batch, batch).sse.item<double>();
   }
   double n_values = static_cast<double>(data.n_values());
   if (communicator.distributed()) {
@@ -167,8 +167,6 @@ HeldOutLights hold_out_lights(const PreparedObservations& batch, const torch::Te
   h.hidden = hidden;
   h.seen = batch;
   h.seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
-  h.scored = batch;
-  h.scored.radiance = batch.radiance * hidden.unsqueeze(-1).to(batch.radiance.scalar_type());
   return h;
 }
 
@@ -186,9 +184,9 @@ SquaredError train_batch(StepContext& c, const PreparedObservations& batch) {
   if (options.light_holdout() > 0) {
     // z must predict the observations hidden from DM from the others.
     const auto h = hold_out_lights(batch, options.light_holdout(), c.gen);
-    error = squared_error(c.model->forward(h.seen, h.scored).rendered, batch, h.hidden);
+    error = c.model->squared_error(h.seen, batch, h.hidden);
   } else {
-    error = squared_error(c.model->forward(batch).rendered, batch);
+    error = c.model->squared_error(batch, batch);
   }
   if (error.n_values == 0) return error;
   auto loss = error.mse();
@@ -222,9 +220,9 @@ SquaredError train_batch_parallel(StepContext& c, const ObservationSource& data,
   if (batch.n_p() > 0 && batch.n_values() > 0) {
     if (hidden.defined()) {
       const auto h = hold_out_lights(batch, hidden);
-      local = squared_error(c.model->forward(h.seen, h.scored).rendered, batch, h.hidden);
+      local = c.model->squared_error(h.seen, batch, h.hidden);
     } else {
-      local = squared_error(c.model->forward(batch).rendered, batch);
+      local = c.model->squared_error(batch, batch);
     }
     if (local.n_values > 0) local.sse.backward();
   }

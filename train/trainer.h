@@ -89,11 +89,9 @@ struct FitResult {
 };
 
 /// One batch under the light hold-out (TrainerOptions::light_holdout): DM sees `seen` (the hidden observations'
-/// weights zeroed), RP renders `scored` (the others' radiance zeroed, so RP skips them: only the hidden ones
-/// enter the loss, whose value and gradient are those of rendering every observation), and the loss counts
-/// `hidden` ([n_p, m] bool).
+/// DM weights zeroed), and the loss scores `hidden` ([n_p, m] bool) of the batch's rendering.
 struct HeldOutLights {
-  PreparedObservations seen, scored;
+  PreparedObservations seen;
   torch::Tensor hidden;
 };
 /// `hidden` drawn as the trainer does (each observation hidden with probability `fraction`); `hidden_rows`, when

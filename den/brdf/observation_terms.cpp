@@ -63,7 +63,8 @@ ObservationTerms make_observation_terms(const torch::Tensor& P, const BrdfOption
   t.options = options;
   // Co-located: h = i = o, so theta_h = theta_i and i.h = 1.
   auto cos_o = options.colocated() ? cos_i : P01.select(2, 1);
-  t.cos_h = options.colocated() ? cos_i : P01.select(2, 2);
+  // Contiguous: gathered with every batch, and a view would keep all of P01 alive.
+  t.cos_h = (options.colocated() ? cos_i : P01.select(2, 2)).contiguous();
   t.h = ndf_lookup(t.cos_h, options.n_s());
   if (options.shadowing()) {
     t.i = shadow_lookup(cos_i, options.n_t());

@@ -84,20 +84,36 @@ double fma_rate(bool* avx2) {
   return 80.0 * static_cast<double>(iterations) * threads / best;
 }
 
-/// Float multiply-adds per second of the encoder's GEMMs at `rows` x its widths (forward shapes).
-double gemm_rate(int64_t rows, int64_t n_c) {
+/// Float multiply-adds per second of the encoder's GEMMs at `rows` x its widths (forward shapes). `halves`:
+/// each GEMM split by rows into two calls run side by side on two intra-op threads, as a second core would
+/// serve it (OpenBLAS itself runs one thread in den: den/util/blas.h).
+double gemm_rate(int64_t rows, int64_t n_c, bool halves) {
   static constexpr int64_t kWidths[] = {1, 2, 4, 8, 16, 8, 4, 2, 1};
-  std::vector<torch::Tensor> x, w;
+  std::vector<torch::Tensor> x, w, y;
   double macs = 0;
   for (size_t k = 0; k + 1 < std::size(kWidths); ++k) {
     x.push_back(torch::rand({rows, kWidths[k] * n_c}));
     w.push_back(torch::rand({kWidths[k + 1] * n_c, kWidths[k] * n_c}));
+    y.push_back(torch::empty({rows, kWidths[k + 1] * n_c}));
     macs += static_cast<double>(rows * kWidths[k] * kWidths[k + 1]) * n_c * n_c;
   }
+  const int64_t half = rows / 2;
   double best = 1e30;
   for (int r = 0; r < 20; ++r) {
     const auto t = Clock::now();
-    for (size_t k = 0; k < x.size(); ++k) (void)torch::mm(x[k], w[k].t());
+    for (size_t k = 0; k < x.size(); ++k) {
+      if (!halves) {
+        torch::mm_out(y[k], x[k], w[k].t());
+        continue;
+      }
+      at::parallel_for(0, 2, 1, [&](int64_t b, int64_t e) {
+        for (int64_t h = b; h < e; ++h) {
+          const int64_t begin = h * half, n = h == 0 ? half : rows - half;
+          auto out = y[k].narrow(0, begin, n);
+          torch::mm_out(out, x[k].narrow(0, begin, n), w[k].t());
+        }
+      });
+    }
     best = std::min(best, since(t));
   }
   return macs / best;
@@ -157,10 +173,9 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
       lap("dm_forward");
       auto z = model->encoder->forward(d);
       lap("encoder_forward");
-      auto rendered = model->rp->forward(z, h.scored);
-      lap("rp_forward");
-      auto loss = squared_error(rendered, batch, h.hidden).mse();
-      lap("loss");
+      // RP fused with the loss (ReProjectionImpl::squared_error): its Eq. 11 gradients are formed here too.
+      auto loss = model->rp->squared_error(z, batch, h.hidden).mse();
+      lap("rp_loss_forward");
       adam.zero_grad();
       loss.backward();
       lap("backward");
@@ -178,13 +193,15 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
   const double epoch = later[later.size() / 2];
 
   bool avx2 = false;
-  const double bandwidth = memory_bandwidth(), fma = fma_rate(&avx2), gemm = gemm_rate(bs, n_c);
+  const double bandwidth = memory_bandwidth(), fma = fma_rate(&avx2), gemm = gemm_rate(bs, n_c, false);
+  const double gemm_halves = gemm_rate(bs, n_c, true);
   const double bytes = static_cast<double>(observation_bytes(train));
   const double valid = train.mask.sum().item<double>();
-  // Inner-loop multiply-adds per valid observation, basis and channel: DM forward 3 (interpolate, S F, squared
-  // difference), RP forward 3 (interpolate, S F, the z-weighted sum), RP backward 6 (z's gradient, the two
-  // interpolation weights of the NDF, k_d, and the shading re-evaluated).
-  const double kernel_macs = 12.0 * valid * static_cast<double>(n_c * C);
+  // Inner-loop multiply-adds per valid observation, basis and channel. Each is evaluated once: by DM if seen (3:
+  // interpolate, S F, the squared difference), or, if hidden, by RP fused with the loss (7: interpolate, S F, the
+  // z-weighted sum, z's gradient, the two interpolation weights of the NDF and k_d).
+  const double p_hidden = to.light_holdout();
+  const double kernel_macs = ((1.0 - p_hidden) * 3.0 + p_hidden * 7.0) * valid * static_cast<double>(n_c * C);
   // The encoder: forward, and backward twice its cost (the gradients of the inputs and of the weights).
   static constexpr int64_t kWidths[] = {1, 2, 4, 8, 16, 8, 4, 2, 1};
   double per_point = 0;
@@ -200,7 +217,8 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
       {"n_c", n_c}, {"batch_size", bs}, {"epoch_s", epoch}, {"epochs_s", epoch_seconds}, {"parts", parts},
       {"parts_sum_s", parts_sum},
       {"machine", {{"memory_bandwidth_gb_s", bandwidth / 1e9}, {"fma_gmacs", fma / 1e9}, {"fma_avx2", avx2},
-                   {"encoder_gemm_gmacs", gemm / 1e9}}},
+                   {"encoder_gemm_gmacs", gemm / 1e9},
+                   {"encoder_gemm_two_halves_gmacs", gemm_halves / 1e9}}},
       {"bound", {{"observation_bytes", bytes}, {"bytes_s", t_bytes}, {"kernel_macs", kernel_macs},
                  {"kernel_fma_s", t_fma}, {"encoder_macs", encoder_macs}, {"encoder_gemm_s", t_gemm},
                  {"bound_s", bound}}},

@@ -115,6 +115,29 @@ DEN_ALWAYS_INLINE void scatter_basis_gradient(scalar_t* acc, const BasisView<sca
   for (int64_t k = 0; k < Kp; ++k) a0[k] += e[k] * w1[k], akd[k] += e[k] * scalar_t(M_1_PI);
 }
 
+/// RP's gradients from one observation, given g[col] = dL/d(sum_c z_c rho_c) (W2 of Eq. 12 included) and the
+/// observation's basis values: dz_c += sum_col g_col rho_c (into dz, a point's row, if not null), and Eq. 11
+/// for the table, z_c W1 W2 into the two interpolated samples and z_c W2 / pi into k_d (into acc, if not
+/// null; e is scratch of kp() entries, zero in the padding).
+template <typename scalar_t, int64_t kC>
+DEN_ALWAYS_INLINE void rp_observation_gradients(const BasisView<scalar_t>& view, const scalar_t* g,
+                                                const scalar_t* rho, const scalar_t* w1, const scalar_t* zx,
+                                                int64_t k0, scalar_t t, scalar_t* dz, scalar_t* acc, scalar_t* e) {
+  const int64_t n_c = view.n_c;
+  if (dz) {
+    for (int64_t c = 0; c < n_c; ++c) {
+      scalar_t s = 0;
+      for (int64_t col = 0; col < kC; ++col) s += g[col] * rho[c * kC + col];
+      dz[c] += s;
+    }
+  }
+  if (acc) {
+    for (int64_t c = 0; c < n_c; ++c)
+      for (int64_t col = 0; col < kC; ++col) e[c * kC + col] = g[col] * zx[c];
+    scatter_basis_gradient(acc, view, k0, t, e, w1);
+  }
+}
+
 /// The table gradient [blocks, (n_s + 1) kp] of a backward's blocks, summed in block order and unpadded to B's
 /// shape [n_s + 1, n_c, C].
 torch::Tensor unpad_table_gradient(const torch::Tensor& partial, const torch::Tensor& B);

@@ -20,6 +20,17 @@ std::pair<torch::Tensor, torch::Tensor> reprojection_backward(const torch::Tenso
                                                               const torch::Tensor& radiance, bool need_z,
                                                               bool need_B);
 
+/// Eq. 10's sum of squared errors of I^ over the observations `counted` (bool [n_p, m]: valid and scored), and
+/// from the same pass its gradients dz [n_p, n_c] and dB [n_s + 1, n_c, C] (Eq. 11; undefined where not
+/// needed). target [n_p, m, C] is I. The sum is accumulated in float64 and returned 0-d in B's dtype.
+struct ReprojectionSse {
+  torch::Tensor sse, dz, dB;
+};
+ReprojectionSse reprojection_sse(const torch::Tensor& z, const torch::Tensor& B, const torch::Tensor& f0,
+                                 const ObservationTerms& terms, const ShadowTables& st, const torch::Tensor& radiance,
+                                 const torch::Tensor& target, const torch::Tensor& counted, bool need_z,
+                                 bool need_B);
+
 /// Eq. 9: d [n_p, n_c].
 torch::Tensor distance_measure_forward(const torch::Tensor& B, const torch::Tensor& f0, const ObservationTerms& terms,
                                        const ShadowTables& st, const torch::Tensor& rho_obs,

@@ -1,0 +1,94 @@
+// RP fused with Eq. 10's squared error (modules/reprojection_loss.h) against RP's rendering scored by
+// squared_error: the same sum, count and gradients, for every layer case and model variant (float64).
+#include <gtest/gtest.h>
+
+#include <den/modules/layer_cases.h>
+#include <den/modules/reprojection_function.h>
+#include <den/modules/reprojection_loss.h>
+
+namespace {
+struct ErrorAndGrads {
+  double sse = 0;
+  int64_t n_values = 0;
+  torch::Tensor dz, dB;
+};
+
+/// The error of rendering c.z under c.B, and its gradients, by `error` (fused or not).
+template <typename Error>
+ErrorAndGrads error_and_grads(const den::LayerCase& c, const den::PreparedObservations& obs, const Error& error) {
+  auto z = c.z.to(torch::kFloat64).clone().requires_grad_(true);
+  auto B = c.B.to(torch::kFloat64).clone().requires_grad_(true);
+  const den::TabulatedSvbrdf model(B, c.f0.to(torch::kFloat64), c.brdf, c.name);
+  const den::SquaredError e = error(z, model);
+  e.sse.backward();
+  return {e.sse.item<double>(), e.n_values, z.grad(), B.grad()};
+}
+
+double relative_gap(const torch::Tensor& a, const torch::Tensor& b) {
+  const double scale = std::max(1e-300, b.abs().max().item<double>());
+  return (a - b).abs().max().item<double>() / scale;
+}
+
+std::vector<den::LayerCase> loss_cases() {
+  std::vector<den::LayerCase> cases;
+  for (const auto& brdf : {den::BrdfOptions().n_s(16).n_t(8), den::BrdfOptions().n_s(16).shadowing(false),
+                           den::BrdfOptions().n_s(16).n_t(8).colocated(true)})
+    for (int64_t C : {1, 3}) cases.push_back(den::random_layer_case(29, 9, 4, C, brdf, torch::kFloat64, 3 + C));
+  auto extremes = den::extreme_layer_cases(torch::kFloat64, 7);
+  cases.insert(cases.end(), extremes.begin(), extremes.end());
+  return cases;
+}
+}  // namespace
+
+TEST(ReProjectionLoss, MatchesRenderingThenSquaredErrorWithItsGradients) {
+  for (auto c : loss_cases()) {
+    // Valid observations with no light (L = 0): rendered 0 against a non-zero pixel, an error with no gradient.
+    c.obs.L = c.obs.L.expand_as(c.obs.I).clone();
+    c.obs.L.narrow(1, 0, 1).zero_();
+    const auto obs = den::prepare(c.obs, c.brdf, c.name);
+    auto gen = at::detail::createCPUGenerator(21);
+    const auto scored = torch::rand({obs.n_p(), obs.m()}, gen, torch::dtype(torch::kFloat64)) < 0.6;
+    for (const auto& s : {torch::Tensor(), scored}) {
+      const std::string what = c.name + (s.defined() ? ", scored subset" : ", all valid");
+      const auto fused = error_and_grads(c, obs, [&](const torch::Tensor& z, const den::TabulatedSvbrdf& m) {
+        return den::reprojection_squared_error(z, m, obs, s);
+      });
+      const auto plain = error_and_grads(c, obs, [&](const torch::Tensor& z, const den::TabulatedSvbrdf& m) {
+        return den::squared_error(den::reprojection(z, m, obs), obs, s);
+      });
+      EXPECT_EQ(fused.n_values, plain.n_values) << what;
+      EXPECT_NEAR(fused.sse, plain.sse, 1e-12 * std::max(1.0, plain.sse)) << what;
+      EXPECT_LE(relative_gap(fused.dz, plain.dz), 1e-11) << what << ": dz";
+      EXPECT_LE(relative_gap(fused.dB, plain.dB), 1e-11) << what << ": dB";
+    }
+  }
+}
+
+TEST(ReProjectionLoss, UnlitValidObservationsCountTheirPixelsWithoutGradient) {
+  auto c = den::random_layer_case(6, 5, 3, 3, den::BrdfOptions().n_s(16).n_t(8), torch::kFloat64, 5);
+  c.obs.M.fill_(true);
+  c.obs.L = torch::zeros_like(c.obs.I);  // every observation valid and unlit: I^ = 0
+  const auto obs = den::prepare(c.obs, c.brdf, c.name);
+  auto z = c.z.clone().requires_grad_(true);
+  const den::TabulatedSvbrdf model(c.B.clone().requires_grad_(true), c.f0, c.brdf, c.name);
+  const auto e = den::reprojection_squared_error(z, model, obs);
+  EXPECT_EQ(e.n_values, 6 * 5 * 3);
+  EXPECT_NEAR(e.sse.item<double>(), c.obs.I.pow(2).sum().item<double>(), 1e-12);
+  e.sse.backward();
+  EXPECT_EQ(z.grad().abs().max().item<double>(), 0.0);
+  EXPECT_EQ(model.basis().grad().abs().max().item<double>(), 0.0);
+}
+
+TEST(ReProjectionLoss, OnlyTheGradientsAskedForAreFormed) {
+  const auto c = den::random_layer_case(12, 7, 3, 3, den::BrdfOptions().n_s(16).n_t(8), torch::kFloat64, 8);
+  const auto obs = den::prepare(c.obs, c.brdf, c.name);
+  auto z = c.z.clone().requires_grad_(true);
+  const den::TabulatedSvbrdf model(c.B.clone(), c.f0, c.brdf, c.name);  // B constant
+  const auto e = den::reprojection_squared_error(z, model, obs);
+  e.sse.backward();
+  ASSERT_TRUE(z.grad().defined());
+  EXPECT_GT(z.grad().abs().max().item<double>(), 0.0);
+  EXPECT_FALSE(model.basis().grad().defined());
+  torch::NoGradGuard no_grad;
+  EXPECT_NEAR(den::reprojection_squared_error(c.z, model, obs).sse.item<double>(), e.sse.item<double>(), 1e-12);
+}
