@@ -166,7 +166,7 @@ HeldOutLights hold_out_lights(const PreparedObservations& batch, const torch::Te
   HeldOutLights h;
   h.hidden = hidden;
   h.seen = batch;
-  h.seen.dm_weight = batch.dm_weight * (~hidden).to(batch.dm_weight.scalar_type());
+  h.seen.dm_weight = batch.dm_weight.masked_fill(hidden, 0.0);
   return h;
 }
 
