@@ -1,6 +1,7 @@
 #include <den/train/refine_weights.h>
 
 #include <den/brdf/microfacet.h>
+#include <den/modules/basis_normal_equations.h>
 #include <den/solve/nonnegative_qp.h>
 
 #include <chrono>
@@ -8,7 +9,7 @@
 
 namespace den {
 namespace {
-constexpr int64_t kRefineChunk = 1024;  // points per chunk: bounds the [p, m, n_c, C] renderings
+constexpr int64_t kRefineChunk = 1024;  // points per chunk of the pass over every point: how often the budget is checked
 
 /// Per point the normal equations of the least squares ||R z - I||^2 over a set of columns (images):
 /// H = R^T R [n_p, n_c, n_c], g = R^T I [n_p, n_c], c = I^T I [n_p].
@@ -29,36 +30,11 @@ struct ColumnSplit {
 
 ColumnSplit normal_equations(const PreparedObservations& train, const TabulatedSvbrdf& model,
                              const torch::Tensor& validation_columns) {
-  const int64_t C = train.channels(), m = train.m();
-  const bool split = validation_columns.defined();
-  // The validation columns' weight per value of a point's [m C] observation vector.
-  const auto val = split ? validation_columns.to(torch::kFloat64).view({m, 1}).expand({m, C}).reshape({1, 1, m * C})
-                         : torch::Tensor();
-  std::vector<torch::Tensor> H[2], g[2], c[2];
-  for (int64_t s = 0; s < train.n_p(); s += kRefineChunk) {
-    const auto idx = torch::arange(s, std::min(train.n_p(), s + kRefineChunk), torch::kInt64);
-    const auto chunk = train.select(idx);
-    const int64_t p = chunk.n_p();
-    auto rho = eval_bases(model, chunk.terms);                                  // [p, m, n_c, C]
-    auto R = (rho * chunk.radiance.unsqueeze(2)).permute({0, 2, 1, 3}).reshape({p, -1, m * C});  // masked: 0
-    auto I = chunk.target.reshape({p, 1, m * C});                                // zero where masked
-    // One product gives both splits' H, g and c: rows [R; I] and the same rows on the validation columns only,
-    // against columns [R; I]: [p, 2 (n_c + 1), n_c + 1].
-    auto RI = torch::cat({R, I}, 1).to(torch::kFloat64);                        // [p, n_c + 1, m C]
-    auto prod = torch::bmm(split ? torch::cat({RI, RI * val}, 1) : RI, RI.transpose(1, 2));
-    const int64_t n_c = R.size(1), K = n_c + 1;
-    for (int k = 0; k < (split ? 2 : 1); ++k) {  // k = 0: all columns (the fitting ones once the validation is taken off)
-      auto block = prod.narrow(1, k * K, K);
-      H[k].push_back(block.narrow(1, 0, n_c).narrow(2, 0, n_c));
-      g[k].push_back(block.narrow(1, 0, n_c).select(2, n_c));
-      c[k].push_back(block.select(1, n_c).select(1, n_c));
-    }
-  }
-  auto join = [&](int k) { return NormalEquations{torch::cat(H[k]), torch::cat(g[k]), torch::cat(c[k])}; };
-  auto all = join(0);
-  if (!split) return {{}, {}, all};
-  auto validation = join(1);
-  NormalEquations fit{all.H - validation.H, all.g - validation.g, all.c - validation.c};
+  const auto ne = basis_normal_equations(model, train, validation_columns);
+  const NormalEquations all{ne.all.H, ne.all.g, ne.all.c};
+  if (!validation_columns.defined()) return {{}, {}, all};
+  const NormalEquations validation{ne.validation.H, ne.validation.g, ne.validation.c};
+  const NormalEquations fit{all.H - validation.H, all.g - validation.g, all.c - validation.c};
   return {fit, validation, all};
 }
 
