@@ -2,13 +2,19 @@
 // x86-64 one give the same values and gradients, for every model variant, colour count and dtype.
 #include <gtest/gtest.h>
 
-#include <den/modules/detail/kernel_isa.h>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include <den/modules/kernel_isa.h>
 #include <den/modules/distance_measure_function.h>
 #include <den/modules/layer_cases.h>
 #include <den/modules/reprojection_function.h>
 
 namespace {
-using den::detail::KernelIsa;
+using den::KernelIsa;
 
 /// DM's and RP's outputs and their gradients (dB of DM; dz and dB of RP) for one case, in one clone.
 struct LayerRun {
@@ -16,7 +22,7 @@ struct LayerRun {
 };
 
 LayerRun run_layers(const den::LayerCase& c, torch::ScalarType dtype, KernelIsa isa) {
-  den::detail::set_kernel_isa(isa);
+  den::set_kernel_isa(isa);
   den::Observations o{c.obs.I.to(dtype), c.obs.P.to(dtype), c.obs.L.to(dtype), c.obs.M};
   const auto obs = den::prepare(o, c.brdf, c.name);
   const den::TabulatedSvbrdf model(c.B.to(dtype).clone(), c.f0.to(dtype), c.brdf, c.name);
@@ -32,7 +38,7 @@ LayerRun run_layers(const den::LayerCase& c, torch::ScalarType dtype, KernelIsa 
   (r.rendered * torch::randn(r.rendered.sizes(), gen, torch::dtype(dtype))).sum().backward();
   r.rp_dz = z.grad().clone();
   r.rp_dB = B.grad().clone();
-  den::detail::reset_kernel_isa();
+  den::reset_kernel_isa();
   return r;
 }
 
@@ -46,17 +52,18 @@ void expect_close(const torch::Tensor& a, const torch::Tensor& b, double rtol, c
 }  // namespace
 
 TEST(KernelIsa, TheCpusBestCloneIsChosenAndABaselineRequestIsKept) {
-  den::detail::reset_kernel_isa();
-  EXPECT_EQ(den::detail::kernel_isa(), den::detail::cpu_has_avx2_fma() ? KernelIsa::Avx2Fma : KernelIsa::Baseline);
-  den::detail::set_kernel_isa(KernelIsa::Baseline);
-  EXPECT_EQ(den::detail::kernel_isa(), KernelIsa::Baseline);
-  den::detail::reset_kernel_isa();
-  if (!den::detail::cpu_has_avx2_fma())
-    EXPECT_THROW(den::detail::set_kernel_isa(KernelIsa::Avx2Fma), c10::Error);
+  if (std::getenv("DEN_KERNEL_ISA") != nullptr) GTEST_SKIP() << "DEN_KERNEL_ISA is set: it chooses, not the CPU";
+  den::reset_kernel_isa();
+  EXPECT_EQ(den::kernel_isa(), den::cpu_has_avx2_fma() ? KernelIsa::Avx2Fma : KernelIsa::Baseline);
+  den::set_kernel_isa(KernelIsa::Baseline);
+  EXPECT_EQ(den::kernel_isa(), KernelIsa::Baseline);
+  den::reset_kernel_isa();
+  if (!den::cpu_has_avx2_fma())
+    EXPECT_THROW(den::set_kernel_isa(KernelIsa::Avx2Fma), c10::Error);
 }
 
 TEST(KernelIsa, TheAvx2AndBaselineClonesGiveTheSameLayersAndGradients) {
-  if (!den::detail::cpu_has_avx2_fma()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: only the baseline clone runs";
+  if (!den::cpu_has_avx2_fma()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: only the baseline clone runs";
   den::BrdfOptions variants[4] = {den::BrdfOptions(), den::BrdfOptions().shadowing(false),
                                   den::BrdfOptions().fresnel(false), den::BrdfOptions().colocated(true)};
   const char* names[4] = {"default", "no shadowing", "no Fresnel", "co-located"};
@@ -79,3 +86,34 @@ TEST(KernelIsa, TheAvx2AndBaselineClonesGiveTheSameLayersAndGradients) {
     }
   }
 }
+
+#ifdef DEN_CLI_PATH
+namespace {
+/// `env den-core args` with its exit status and what it printed (stdout and stderr).
+std::pair<int, std::string> run_den(const std::string& env, const std::string& args) {
+  FILE* p = ::popen((env + " " + DEN_CLI_PATH + " " + args + " 2>&1").c_str(), "r");
+  std::string text;
+  char buf[4096];
+  while (p && std::fgets(buf, sizeof buf, p)) text += buf;
+  const int status = p ? ::pclose(p) : -1;
+  return {status, text};
+}
+}  // namespace
+
+TEST(KernelIsa, DenKernelIsaChoosesTheCloneAndMetricsRecordIt) {
+  const auto dir = std::filesystem::temp_directory_path() / "den_kernel_isa_test";
+  std::filesystem::remove_all(dir);
+  const std::string fit = "--threads 2 fit --nc 3 --epochs 2 --seconds 0 --no-progress --out " + dir.string();
+  const auto [status, text] = run_den("DEN_KERNEL_ISA=baseline", fit);
+  ASSERT_EQ(status, 0) << text;
+  std::ifstream in(dir / "metrics.json");
+  ASSERT_TRUE(in) << "no metrics.json in " << dir;
+  const auto metrics = nlohmann::json::parse(in);
+  EXPECT_EQ(metrics.at("kernel_isa"), "baseline");
+  const auto [bad_status, bad_text] = run_den("DEN_KERNEL_ISA=sse9", fit + "2");
+  EXPECT_NE(bad_status, 0);
+  EXPECT_NE(bad_text.find("DEN_KERNEL_ISA is 'sse9'; expected baseline or avx2"), std::string::npos) << bad_text;
+  std::filesystem::remove_all(dir);
+  std::filesystem::remove_all(dir.string() + "2");
+}
+#endif

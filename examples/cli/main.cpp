@@ -1,6 +1,7 @@
 // den: SVBRDF estimation with the Deep Embedding Network. `den --help` lists the subcommands.
 #include "commands.h"
 
+#include <den/modules/kernel_isa.h>
 #include <den/util/allocator.h>
 #include <den/util/blas.h>
 #include <den/util/interrupt.h>
@@ -19,6 +20,7 @@ void apply_threads(const GlobalOptions& global) {
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int n = global.threads > 0 ? global.threads : std::max(1, cores / ranks_here);
   at::set_num_threads(n);
+  (void)den::kernel_isa();  // a bad DEN_KERNEL_ISA is refused before any work (den/modules/kernel_isa.h)
 }
 }  // namespace den::cli
 

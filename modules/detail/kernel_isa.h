@@ -4,6 +4,8 @@
 // end)` marked DEN_ALWAYS_INLINE, so each clone inlines its own copy, basis evaluation included. Debian builds
 // for the baseline, so without this the kernels' loops over bases and colours run four lanes wide at most.
 // Internal to modules/.
+#include <den/modules/kernel_isa.h>
+
 #include <cstdint>
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -18,17 +20,6 @@
 
 namespace den {
 namespace detail {
-
-enum class KernelIsa { Baseline, Avx2Fma };
-
-/// The instruction set the kernels run with: AVX2 + FMA where the CPU has both, else the baseline.
-KernelIsa kernel_isa();
-/// Whether this CPU can run the AVX2 + FMA clone.
-bool cpu_has_avx2_fma();
-/// Make the kernels run with `isa` (tests compare the clones); asking for AVX2 on a CPU without it is refused.
-void set_kernel_isa(KernelIsa isa);
-/// Back to the CPU's best.
-void reset_kernel_isa();
 
 #if DEN_KERNEL_CLONES
 template <typename Body, typename Args>
