@@ -94,8 +94,9 @@ struct HeldOutLights {
   PreparedObservations seen;
   torch::Tensor hidden;
 };
-/// `hidden` drawn as the trainer does (each observation hidden with probability `fraction`); `hidden_rows`, when
-/// given, is the pattern to use instead ([n_p, m] bool: a data-parallel rank's part of the batch's draw).
+/// The hold-out drawn as the trainer draws it: each observation hidden with probability `fraction`.
+/// The second form takes the pattern `hidden` ([n_p, m] bool) as given: a data-parallel rank's part of the
+/// batch's draw.
 HeldOutLights hold_out_lights(const PreparedObservations& batch, double fraction, at::Generator& gen);
 HeldOutLights hold_out_lights(const PreparedObservations& batch, const torch::Tensor& hidden);
 

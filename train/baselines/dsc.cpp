@@ -354,13 +354,18 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
     bool cut_short = false;
     auto members = torch::bincount(labels, {}, n_c);  // each cluster's points over every rank
     comm.sum(members);
-    for (int64_t c = 0; c < n_c; ++c) {
-      // Out of time: the clusters not refitted keep their BRDF (each refit is its own least squares). A refit is
-      // expected to take as long as the same cluster's last one; in the first pass, the refits so far per point
-      // times its points (the first refit of all has no estimate).
+    // The first pass refits the smallest clusters first: the first refit of all, which has no estimate, is then
+    // the cheapest, and the larger ones are estimated from it (each refit is its own least squares, so the order
+    // changes nothing but which clusters a spent budget leaves as they were).
+    const auto order = iterations == 0 ? std::get<1>(torch::sort(members, /*stable=*/true, 0, false))
+                                       : torch::arange(n_c, torch::kInt64);
+    for (int64_t k = 0; k < n_c; ++k) {
+      const int64_t c = order[k].item<int64_t>();
+      // Out of time: the clusters not refitted keep their BRDF. A refit is expected to take as long as the same
+      // cluster's last one; in the first pass, the refits so far per point times its points.
       const double expected = refit_s[c] > 0 ? refit_s[c]
                               : refit_points > 0 ? refit_total_s / refit_points * members[c].item<double>() : 0.0;
-      if ((c > 0 || iterations > 0) && spent(errors_pass_s + expected)) {
+      if ((k > 0 || iterations > 0) && spent(errors_pass_s + expected)) {
         cut_short = true;
         break;
       }
