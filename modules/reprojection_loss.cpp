@@ -6,15 +6,22 @@
 
 namespace den {
 
+namespace {
+/// The fused pass, with the gradients asked for.
+ReprojectionSse sse_pass(const torch::Tensor& z, const torch::Tensor& B, const TabulatedSvbrdf& model,
+                         const PreparedObservations& obs, const torch::Tensor& counted, bool need_z, bool need_B) {
+  model.check_terms(obs.terms, "reprojection loss");
+  check_finite(B, "B");  // a NaN in B* would spread through every rendered pixel and gradient
+  check_finite(z, "z");
+  return reprojection_sse(z, B, model.f0(), obs.terms, model.shadow(), obs.radiance, obs.target, counted, need_z,
+                          need_B);
+}
+}  // namespace
+
 torch::Tensor ReProjectionLossFunction::forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& z,
                                                 const torch::Tensor& B, const TabulatedSvbrdf& model,
                                                 const PreparedObservations& obs, const torch::Tensor& counted) {
-  model.check_terms(obs.terms, "reprojection loss");
-  const auto f0 = model.f0();
-  check_finite(B, "B");
-  check_finite(z, "z");
-  auto r = reprojection_sse(z, B, f0, obs.terms, model.shadow(), obs.radiance, obs.target, counted,
-                            z.requires_grad(), B.requires_grad());
+  auto r = sse_pass(z, B, model, obs, counted, z.requires_grad(), B.requires_grad());
   ctx->saved_data["dz"] = r.dz;
   ctx->saved_data["dB"] = r.dB;
   return r.sse;
@@ -42,7 +49,10 @@ SquaredError reprojection_squared_error(const torch::Tensor& z, const TabulatedS
     counted = scored & obs.mask;
   }
   SquaredError e;
-  e.sse = ReProjectionLossFunction::apply(z, model.basis(), model, obs, counted);
+  // Without grad mode (an evaluation) no gradient is formed, whatever the inputs' requires_grad says.
+  e.sse = torch::GradMode::is_enabled()
+              ? ReProjectionLossFunction::apply(z, model.basis(), model, obs, counted)
+              : sse_pass(z, model.basis().detach(), model, obs, counted, false, false).sse;
   e.n_values = counted.sum().item<int64_t>() * obs.channels();
   return e;
 }

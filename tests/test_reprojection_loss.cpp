@@ -89,6 +89,8 @@ TEST(ReProjectionLoss, OnlyTheGradientsAskedForAreFormed) {
   ASSERT_TRUE(z.grad().defined());
   EXPECT_GT(z.grad().abs().max().item<double>(), 0.0);
   EXPECT_FALSE(model.basis().grad().defined());
-  torch::NoGradGuard no_grad;
-  EXPECT_NEAR(den::reprojection_squared_error(c.z, model, obs).sse.item<double>(), e.sse.item<double>(), 1e-12);
+  torch::NoGradGuard no_grad;  // an evaluation: the same sum, and nothing for autograd
+  const auto evaluated = den::reprojection_squared_error(c.z, model, obs).sse;
+  EXPECT_FALSE(evaluated.requires_grad());
+  EXPECT_NEAR(evaluated.item<double>(), e.sse.item<double>(), 1e-12);
 }
