@@ -70,8 +70,8 @@ struct DmBackwardArgs {
   const scalar_t* rho_obs;    // [n_p, m, C]
   const scalar_t* dm_weight;  // [n_p, m]
   const scalar_t* grad;       // [n_p, n_c]
-  scalar_t* partial;          // [blocks, (n_s + 1) n_c C]
-  int64_t n_p, per_block, B_size;  // B_size: a block's buffer, (n_s + 1) kp
+  scalar_t* partial;          // [blocks, (n_s + 1) kp]
+  int64_t n_p, per_block;
 };
 
 template <typename scalar_t, int64_t kC>
@@ -81,7 +81,7 @@ struct DmBackwardBlocks {
     const int64_t n_c = view.n_c, m = view.m;
     std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
     for (int64_t b = b_begin; b < b_end; ++b) {
-      scalar_t* acc = a.partial + b * a.B_size;
+      scalar_t* acc = a.partial + b * view.table_entries();
       const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
       for (int64_t x = b * a.per_block; x < x_end; ++x) {
         scalar_t wsum = 0;
@@ -137,8 +137,7 @@ torch::Tensor distance_measure_backward(const torch::Tensor& grad_out, const tor
   const int64_t n_p = terms.n_p(), C = B.size(2), n_c = B.size(1);
   check_shape(grad_out, "grad_out", {n_p, n_c}, "[n_p, n_c] like the layer's output");
   const int64_t blocks = detail::reduction_blocks(n_p);
-  const int64_t B_size = B.size(0) * detail::padded_entries(B.size(1) * B.size(2));
-  auto partial = torch::zeros({blocks, B_size}, B.options());
+  auto partial = detail::zero_table_gradient(B, blocks);
   AT_DISPATCH_FLOATING_TYPES(B.scalar_type(), "distance_measure_backward", [&] {
     std::vector<torch::Tensor> keep;
     auto oc = rho_obs.contiguous();
@@ -150,8 +149,7 @@ torch::Tensor distance_measure_backward(const torch::Tensor& grad_out, const tor
                                         gc.data_ptr<scalar_t>(),
                                         partial.data_ptr<scalar_t>(),
                                         n_p,
-                                        (n_p + blocks - 1) / blocks,
-                                        B_size};
+                                        (n_p + blocks - 1) / blocks};
     at::parallel_for(0, blocks, 1, [&](int64_t b_begin, int64_t b_end) {
       detail::run_for_channels<DmBackwardBlocks, scalar_t>(C, args, b_begin, b_end);
     });

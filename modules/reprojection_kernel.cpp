@@ -16,6 +16,10 @@ int64_t reduction_blocks(int64_t n_p) {
   return std::max<int64_t>(1, std::min<int64_t>(64, (n_p + 15) / 16));
 }
 
+torch::Tensor zero_table_gradient(const torch::Tensor& B, int64_t blocks) {
+  return torch::zeros({blocks, B.size(0) * padded_entries(B.size(1) * B.size(2))}, B.options());
+}
+
 torch::Tensor unpad_table_gradient(const torch::Tensor& partial, const torch::Tensor& B) {
   const int64_t K = B.size(1) * B.size(2);
   return partial.sum(0).reshape({B.size(0), padded_entries(K)}).narrow(1, 0, K).reshape(B.sizes());
@@ -78,8 +82,8 @@ struct RpBackwardArgs {
   const scalar_t* radiance;  // [n_p, m, C]
   const scalar_t* grad;      // [n_p, m, C]
   scalar_t* dz;              // [n_p, n_c] or null
-  scalar_t* partial;         // [blocks, (n_s + 1) n_c C] or null
-  int64_t n_p, per_block, B_size;  // B_size: a block's buffer, (n_s + 1) kp
+  scalar_t* partial;         // [blocks, (n_s + 1) kp] or null
+  int64_t n_p, per_block;
 };
 
 template <typename scalar_t, int64_t kC>
@@ -89,7 +93,7 @@ struct RpBackwardBlocks {
     const int64_t n_c = view.n_c, m = view.m;
     std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
     for (int64_t b = b_begin; b < b_end; ++b) {
-      scalar_t* acc = a.partial ? a.partial + b * a.B_size : nullptr;
+      scalar_t* acc = a.partial ? a.partial + b * view.table_entries() : nullptr;
       const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
       for (int64_t x = b * a.per_block; x < x_end; ++x) {
         const scalar_t* zx = a.z + x * n_c;
@@ -147,9 +151,8 @@ std::pair<torch::Tensor, torch::Tensor> reprojection_backward(const torch::Tenso
   if (!need_z && !need_B) return {dz, dB};
   if (need_z) dz = torch::zeros_like(z);
   const int64_t blocks = detail::reduction_blocks(n_p);
-  const int64_t B_size = B.size(0) * detail::padded_entries(B.size(1) * B.size(2));
   torch::Tensor partial;  // [blocks, (n_s + 1) kp]
-  if (need_B) partial = torch::zeros({blocks, B_size}, B.options());
+  if (need_B) partial = detail::zero_table_gradient(B, blocks);
   AT_DISPATCH_FLOATING_TYPES(B.scalar_type(), "reprojection_backward", [&] {
     std::vector<torch::Tensor> keep;
     auto zc = z.contiguous();
@@ -162,8 +165,7 @@ std::pair<torch::Tensor, torch::Tensor> reprojection_backward(const torch::Tenso
                                         need_z ? dz.data_ptr<scalar_t>() : nullptr,
                                         need_B ? partial.data_ptr<scalar_t>() : nullptr,
                                         n_p,
-                                        (n_p + blocks - 1) / blocks,
-                                        B_size};
+                                        (n_p + blocks - 1) / blocks};
     at::parallel_for(0, blocks, 1, [&](int64_t b_begin, int64_t b_end) {
       detail::run_for_channels<RpBackwardBlocks, scalar_t>(C, args, b_begin, b_end);
     });

@@ -22,7 +22,7 @@ struct RpSseArgs {
   double* sse;               // [blocks]
   scalar_t* dz;              // [n_p, n_c] or null
   scalar_t* partial;         // [blocks, (n_s + 1) kp] or null
-  int64_t n_p, per_block, B_size;
+  int64_t n_p, per_block;
 };
 
 template <typename scalar_t, int64_t kC>
@@ -32,7 +32,7 @@ struct RpSseBlocks {
     const int64_t n_c = view.n_c, m = view.m;
     std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
     for (int64_t b = b_begin; b < b_end; ++b) {
-      scalar_t* acc = a.partial ? a.partial + b * a.B_size : nullptr;
+      scalar_t* acc = a.partial ? a.partial + b * view.table_entries() : nullptr;
       double sse = 0;
       const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
       for (int64_t x = b * a.per_block; x < x_end; ++x) {
@@ -85,12 +85,11 @@ ReprojectionSse reprojection_sse(const torch::Tensor& z, const torch::Tensor& B,
   check_same_dtype(radiance, "radiance", B, "B");
   check_same_dtype(target, "target", B, "B");
   const int64_t blocks = detail::reduction_blocks(n_p);
-  const int64_t B_size = B.size(0) * detail::padded_entries(n_c * C);
   ReprojectionSse out;
   auto sse = torch::zeros({blocks}, torch::kFloat64);
   if (need_z) out.dz = torch::zeros_like(z);
   torch::Tensor partial;  // [blocks, (n_s + 1) kp]
-  if (need_B) partial = torch::zeros({blocks, B_size}, B.options());
+  if (need_B) partial = detail::zero_table_gradient(B, blocks);
   AT_DISPATCH_FLOATING_TYPES(B.scalar_type(), "reprojection_sse", [&] {
     std::vector<torch::Tensor> keep;
     auto zc = z.contiguous();
@@ -106,8 +105,7 @@ ReprojectionSse reprojection_sse(const torch::Tensor& z, const torch::Tensor& B,
                                    need_z ? out.dz.data_ptr<scalar_t>() : nullptr,
                                    need_B ? partial.data_ptr<scalar_t>() : nullptr,
                                    n_p,
-                                   (n_p + blocks - 1) / blocks,
-                                   B_size};
+                                   (n_p + blocks - 1) / blocks};
     at::parallel_for(0, blocks, 1, [&](int64_t b_begin, int64_t b_end) {
       detail::run_for_channels<RpSseBlocks, scalar_t>(C, args, b_begin, b_end);
     });

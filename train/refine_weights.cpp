@@ -11,36 +11,30 @@ namespace den {
 namespace {
 constexpr int64_t kRefineChunk = 1024;  // points per chunk of the pass over every point: how often the budget is checked
 
-/// Per point the normal equations of the least squares ||R z - I||^2 over a set of columns (images):
-/// H = R^T R [n_p, n_c, n_c], g = R^T I [n_p, n_c], c = I^T I [n_p].
-struct NormalEquations {
-  torch::Tensor H, g, c;
-  /// ||R z - I||^2 summed over the points, for z [n_p, n_c].
-  double sse(const torch::Tensor& z) const {
-    auto zHz = torch::einsum("pc,pcd,pd->p", {z, H, z});
-    return (zHz - 2 * (g * z).sum(1) + c).sum().item<double>();
-  }
-};
+/// ||R z - I||^2 summed over the points of `ne` (one point per row), for z [n_p, n_c].
+double sse_of(const BasisNormalEquations& ne, const torch::Tensor& z) {
+  auto zHz = torch::einsum("pc,pcd,pd->p", {z, ne.H, z});
+  return (zHz - 2 * (ne.g * z).sum(1) + ne.c).sum().item<double>();
+}
 
 /// The normal equations of the fitting columns, of the validation columns (`validation_columns` [m], 1 where
 /// validating) and of all of them, for every point of `train`; undefined validation_columns: `all` alone.
 struct ColumnSplit {
-  NormalEquations fit, validation, all;
+  BasisNormalEquations fit, validation, all;
 };
 
 ColumnSplit normal_equations(const PreparedObservations& train, const TabulatedSvbrdf& model,
                              const torch::Tensor& validation_columns) {
-  const auto ne = basis_normal_equations(model, train, validation_columns);
-  const NormalEquations all{ne.all.H, ne.all.g, ne.all.c};
-  if (!validation_columns.defined()) return {{}, {}, all};
-  const NormalEquations validation{ne.validation.H, ne.validation.g, ne.validation.c};
-  const NormalEquations fit{all.H - validation.H, all.g - validation.g, all.c - validation.c};
-  return {fit, validation, all};
+  auto ne = basis_normal_equations(model, train, validation_columns);
+  if (!validation_columns.defined()) return {{}, {}, ne.all};
+  const auto& all = ne.all;
+  const auto& val = ne.validation;
+  return {{all.H - val.H, all.g - val.g, all.c - val.c}, val, all};
 }
 
 /// argmin of ||R z - I||^2 + lambda s ||z - z0||^2, s = trace(H) / n_c per point, over the simplex or, with
 /// free_scale, over z >= 0. x0: the active-set solver's warm start.
-torch::Tensor solve_ridge(const NormalEquations& ne, const torch::Tensor& z0, double lambda, bool free_scale,
+torch::Tensor solve_ridge(const BasisNormalEquations& ne, const torch::Tensor& z0, double lambda, bool free_scale,
                           const torch::Tensor& x0) {
   const int64_t n_c = z0.size(1);
   auto s = (lambda * ne.H.diagonal(0, 1, 2).sum(1) / static_cast<double>(n_c)).view({-1, 1});  // [n_p, 1]
@@ -71,8 +65,8 @@ void refine_every_point(const PreparedObservations& train, const TabulatedSvbrdf
     const auto ne = normal_equations(train.select(idx), model, torch::Tensor()).all;
     const auto zc = z0.index_select(0, idx);
     const auto z = solve_ridge(ne, zc, out.ridge, out.free_scale, zc);
-    sse_start += ne.sse(zc);
-    sse += ne.sse(z);
+    sse_start += sse_of(ne, zc);
+    sse += sse_of(ne, z);
     parts.push_back(z);
     slowest = std::max(slowest, since(chunk_start));
   }
@@ -144,14 +138,14 @@ WeightRefinement refine_weights(const PreparedObservations& train, const Tabulat
   const auto sample = normal_equations(stride == 1 ? train : train.select(rows), model, val_cols);
   const auto z_rows = stride == 1 ? z_start : z_start.index_select(0, rows);
   out.validation_points = rows.size(0);
-  out.validation_sse_start = sample.validation.sse(z_rows);
+  out.validation_sse_start = sse_of(sample.validation, z_rows);
   double best = out.validation_sse_start;
   for (const bool free_scale : {false, true}) {
     if (free_scale && !options.free_scale()) break;
     torch::Tensor warm = z_rows;
     for (double lambda : options.ridges()) {  // each solve starts from the previous ridge's weights
       warm = solve_ridge(sample.fit, z_rows, lambda, free_scale, warm);
-      const double sse = sample.validation.sse(warm);
+      const double sse = sse_of(sample.validation, warm);
       (free_scale ? out.validation_sse_free_scale : out.validation_sse).push_back(sse);
       if (sse < best) {  // (strictly: at a tie the simplex, tried first, stays)
         best = sse;
@@ -168,8 +162,8 @@ WeightRefinement refine_weights(const PreparedObservations& train, const Tabulat
   } else if (stride == 1) {  // the chosen ridge from every training image: the sample is every point
     const auto z = solve_ridge(sample.all, z_start, out.ridge, out.free_scale, z_start);
     out.points_refined = n_p;
-    out.train_mse_start = sample.all.sse(z_start) / n_values;
-    out.train_mse = sample.all.sse(z) / n_values;
+    out.train_mse_start = sse_of(sample.all, z_start) / n_values;
+    out.train_mse = sse_of(sample.all, z) / n_values;
     out.z = z.to(z0.scalar_type());
   } else {
     refine_every_point(train, model, z_start, options, start, out);

@@ -40,6 +40,8 @@ struct BasisView {
   int64_t nc3() const { return n_c * C; }
   /// The padded row stride, a multiple of kBasisLanes (written so that the compiler can tell).
   int64_t kp() const { return blocks * kBasisLanes; }
+  /// Entries of one block's table-gradient buffer: (n_s + 1) rows of kp().
+  int64_t table_entries() const { return (n_s + 1) * kp(); }
 
   /// Basis values rho[c * C + col] and the factor w1[c * C + col] that multiplies the interpolated NDF value,
   /// at observation `obs` (= x * m + j), for all kp() entries. Also returns the NDF lookup through k0 and t.
@@ -137,6 +139,9 @@ DEN_ALWAYS_INLINE void rp_observation_gradients(const BasisView<scalar_t>& view,
     scatter_basis_gradient(acc, view, k0, t, e, w1);
   }
 }
+
+/// Zeroed table-gradient buffers of a backward's blocks, [blocks, (n_s + 1) kp], in B's dtype.
+torch::Tensor zero_table_gradient(const torch::Tensor& B, int64_t blocks);
 
 /// The table gradient [blocks, (n_s + 1) kp] of a backward's blocks, summed in block order and unpadded to B's
 /// shape [n_s + 1, n_c, C].
