@@ -1,4 +1,5 @@
 #include <den/data/observations.h>
+#include <den/data/observation_values.h>
 #include <den/data/radiance.h>
 
 #include <den/util/checks.h>
@@ -7,38 +8,27 @@
 
 namespace den {
 
-void validate(const Observations& obs, const std::string& source) {
+namespace {
+/// validate()'s value rules as tensor expressions, run only when the one pass (den/data/observation_values.h)
+/// found a fault: they name it. The layout is already checked.
+void explain_value_faults(const Observations& obs, const std::string& source) {
   const std::string s = source + ": ";
-  TORCH_CHECK(obs.I.defined() && obs.I.dim() == 3 && (obs.I.size(2) == 1 || obs.I.size(2) == 3), s, "I has shape ",
-              shape_string(obs.I), "; expected [n_p, m, C] with C = 1 or 3");
-  const int64_t n_p = obs.I.size(0), m = obs.I.size(1);
   check_finite(obs.I, (s + "I").c_str());
   check_finite(obs.P, (s + "P").c_str());
   check_finite(obs.L, (s + "L").c_str());
-  check_same_dtype(obs.I, (s + "I").c_str(), obs.P, "P");
-  check_same_dtype(obs.I, (s + "I").c_str(), obs.L, "L");
-  TORCH_CHECK(obs.P.dim() == 3 && obs.P.size(0) == n_p && obs.P.size(1) == m &&
-                  (obs.P.size(2) == 4 || obs.P.size(2) == 1),
-              s, "P has shape ", shape_string(obs.P), "; expected [", n_p, ", ", m, ", 4] or [", n_p, ", ", m, ", 1]");
-  TORCH_CHECK(obs.L.dim() <= 3, s, "L has shape ", shape_string(obs.L), "; expected broadcastable to ",
-              shape_string(obs.I));
-  try {
-    (void)obs.L.expand_as(obs.I);
-  } catch (const c10::Error&) {
-    TORCH_CHECK(false, s, "L has shape ", shape_string(obs.L), "; expected broadcastable to ", shape_string(obs.I));
-  }
   TORCH_CHECK((obs.L >= 0).all().item<bool>(), s, "L holds negative irradiance; expected L >= 0");
-  TORCH_CHECK(obs.M.defined() && obs.M.scalar_type() == torch::kBool && obs.M.dim() == 2 && obs.M.size(0) == n_p &&
-                  obs.M.size(1) == m,
-              s, "M has shape ", shape_string(obs.M), " and dtype ",
-              obs.M.defined() ? c10::toString(obs.M.scalar_type()) : "none", "; expected bool [", n_p, ", ", m, "]");
   if (obs.V.defined()) {
     check_finite(obs.V, (s + "V").c_str());
-    check_shape(obs.V, (s + "V").c_str(), {n_p, m}, "[n_p, m]");
-    check_same_dtype(obs.I, (s + "I").c_str(), obs.V, "V");
     TORCH_CHECK(((obs.V >= 0) & (obs.V <= 1)).all().item<bool>(), s, "V holds values outside [0, 1]; expected the ",
                 "light's visibility fraction");
   }
+  TORCH_CHECK(false, s, "the observations hold invalid values");  // (the checks above name each rule the pass has)
+}
+}  // namespace
+
+void validate(const Observations& obs, const std::string& source) {
+  validate_layout(obs, source);
+  if (observation_value_faults(obs).any()) explain_value_faults(obs, source);
 }
 
 int64_t PreparedObservations::n_values() const { return mask.sum().item<int64_t>() * channels(); }
@@ -143,22 +133,20 @@ torch::Tensor radiance(const Observations& obs, bool visibility) {
 }
 
 PreparedObservations prepare(const Observations& obs, const BrdfOptions& options, const std::string& source) {
-  validate(obs, source);
+  validate_layout(obs, source);
+  TORCH_CHECK(obs.P.size(2) == 4 || options.colocated(), source, ": P has shape ", shape_string(obs.P),
+              ": one cosine per observation describes a co-located capture; set BrdfOptions::colocated");
+  // The values and their checks in one pass (den/data/observation_values.h); a fault is named as validate names it.
+  auto v = observation_values(obs, options.colocated());
+  if (v.faults.any()) explain_value_faults(obs, source);
   PreparedObservations p;
-  p.terms = make_observation_terms(obs.P, options);
+  p.terms = make_observation_terms(v.cosines, options);  // (clamping the clamped cosines changes nothing)
   p.mask = obs.M;
-  p.cosines = obs.P.clamp(0.0, 1.0).contiguous();
-  auto Mf = obs.M.to(obs.I.scalar_type()).unsqueeze(-1);
-  auto cos_i = obs.P.select(2, 0).clamp(0.0, 1.0).unsqueeze(-1);
-  auto L = obs.L.expand_as(obs.I);
-  if (obs.V.defined()) L = L * obs.V.unsqueeze(-1);  // a shadowed light is a dimmer light (DESIGN.md 9)
-  p.target = (obs.I * Mf).contiguous();
-  p.radiance = radiance(obs);
-  auto Lcos = L * cos_i;
-  auto dm_valid = obs.M & (cos_i.squeeze(-1) >= kMinDmCosine) & (Lcos > 0).all(-1);
-  p.rho_obs = torch::where(dm_valid.unsqueeze(-1), obs.I / Lcos.clamp_min(1e-30), torch::zeros_like(obs.I))
-                  .contiguous();
-  p.dm_weight = (p.terms.cos_h * dm_valid.to(obs.I.scalar_type())).contiguous();
+  p.cosines = std::move(v.cosines);
+  p.target = std::move(v.target);
+  p.radiance = std::move(v.radiance);
+  p.rho_obs = std::move(v.rho_obs);
+  p.dm_weight = std::move(v.dm_weight);
   return p;
 }
 
