@@ -7,7 +7,11 @@
 #include <den/modules/loss.h>
 #include <den/train/tabulated_fit.h>
 
+#include <ATen/Parallel.h>
+
 #include <algorithm>
+#include <atomic>
+#include <functional>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -16,6 +20,18 @@
 namespace den {
 namespace fs = std::filesystem;
 namespace {
+
+/// Run the file writes `writes` on the intra-op threads, each thread taking the next one left (the first are the
+/// largest), and clear them; the first failure is rethrown once every task has ended (the files written are
+/// whole: each is renamed into place when complete).
+void run_writes(std::vector<std::function<void()>>& writes) {
+  std::atomic<size_t> next{0};
+  const int64_t workers = std::min<int64_t>(at::get_num_threads(), static_cast<int64_t>(writes.size()));
+  at::parallel_for(0, workers, 1, [&](int64_t, int64_t) {
+    for (size_t k = next++; k < writes.size(); k = next++) writes[k]();
+  });
+  writes.clear();
+}
 
 void check_finite_output(const torch::Tensor& t, const std::string& what) {
   TORCH_CHECK(torch::isfinite(t).all().item<bool>(), "refusing to write ", what, ": it holds NaN or Inf");
@@ -82,7 +98,6 @@ std::map<std::string, torch::Tensor> read_state(const fs::path& path) {
 void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c, const CaptureSplit& s,
                   bool all) {
   if (c.height == 0) return;
-  write_weight_map(dir, fit, c);
   // The shown images: the first held-out one, the first and the middle training ones (every image with `all`;
   // the contact sheet and the exposure come from the shown three either way).
   std::vector<int64_t> shown;
@@ -117,6 +132,9 @@ void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c
   const double exposure = display_exposure(shown_photos);
   std::vector<std::vector<torch::Tensor>> sheet;
   nlohmann::json names = nlohmann::json::array();
+  // The files are independent (each written to a temporary and renamed into place): they are encoded and
+  // written on the intra-op threads, a file per task (pot1, 3 views: 0.70 s one after the other).
+  std::vector<std::function<void()>> writes{[&] { write_weight_map(dir, fit, c); }};
   for (int64_t j : pick) {
     const auto cached = shown_views.find(j);
     const Views v = cached != shown_views.end() ? cached->second : views_of(j);
@@ -126,16 +144,19 @@ void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c
         {"_photo", to_display(v.photo, exposure)},
         {"_render", to_display(v.render, exposure)},
         {"_error", to_display(v.error, exposure * kErrorDisplayGain)}};
-    write_exr(stem + "_photo.exr", v.photo, rgb);
-    write_exr(stem + "_render.exr", v.render, rgb);
-    write_exr(stem + "_error.exr", v.error, rgb);
-    for (const auto& [suffix, shown_image] : files) write_png(stem + suffix + ".png", shown_image);
+    writes.emplace_back([=] { write_exr(stem + "_photo.exr", v.photo, rgb); });
+    writes.emplace_back([=] { write_exr(stem + "_render.exr", v.render, rgb); });
+    writes.emplace_back([=] { write_exr(stem + "_error.exr", v.error, rgb); });
+    for (const auto& [suffix, shown_image] : files)
+      writes.emplace_back([=, path = stem + suffix + ".png", image = shown_image] { write_png(path, image); });
     if (cached != shown_views.end()) {
       sheet.push_back({files[0].second, files[1].second, files[2].second});
       names.push_back(base);
     }
+    if (writes.size() >= 24) run_writes(writes);  // (with `all`: a few views' images held at a time)
   }
-  write_png((dir / "contact_sheet.png").string(), contact_sheet(sheet));
+  writes.insert(writes.begin(), [&] { write_png((dir / "contact_sheet.png").string(), contact_sheet(sheet)); });
+  run_writes(writes);
   const nlohmann::json display = {
       {"png", "display-referred: srgb(clamp(exposure * linear, 0, 1)), IEC 61966-2-1; the EXRs are linear"},
       {"exposure", exposure},
