@@ -3,6 +3,8 @@
 #include <den/data/radiance.h>
 #include <den/io/files.h>
 #include <den/brdf/microfacet.h>
+#include <den/modules/basis_normal_equations.h>
+#include <den/modules/reprojection_function.h>
 #include <den/solve/nonnegative_qp.h>
 #include <den/train/baselines/io.h>
 #include <den/train/tabulated_fit.h>
@@ -41,15 +43,12 @@ torch::Tensor lit_rendering(const Capture& c, const CaptureSplit& split, const T
   const auto z0 = torch::full({kLitChunk, n_c}, 1.0 / static_cast<double>(n_c), torch::kFloat64);
   for (int64_t s = 0; s < n_p; s += kLitChunk) {
     const auto idx = torch::arange(s, std::min(n_p, s + kLitChunk), torch::kInt64);
-    const auto chunk = train.select(idx).to(torch::kFloat64);  // as IO solves: in float64
+    auto chunk = train.select(idx).to(torch::kFloat64);  // as IO solves: in float64
     const int64_t p = chunk.n_p();
-    const auto rho = eval_bases(model, chunk.terms);                                           // [p, m, n_c, C]
-    const auto R = rho * chunk.radiance.unsqueeze(2);                                          // zero where masked
-    const auto H = torch::einsum("pmcx,pmdx->pcd", {R, R});
-    const auto g = torch::einsum("pmcx,pmx->pc", {R, chunk.target});
-    const auto z = solve_nonnegative_qp(H, g, NonnegativeQp::Simplex, z0.narrow(0, 0, p)).x;  // [p, n_c]
-    const auto lit = lit_radiance.index_select(0, idx).to(torch::kFloat64).unsqueeze(2);       // [p, m, 1, C]
-    out.narrow(0, s, p).copy_(torch::einsum("pmcx,pc->pmx", {rho * lit, z}));
+    const auto ne = basis_normal_equations(model, chunk).all;  // the layers' kernel: H, g of each point
+    const auto z = solve_nonnegative_qp(ne.H, ne.g, NonnegativeQp::Simplex, z0.narrow(0, 0, p)).x;  // [p, n_c]
+    chunk.radiance = lit_radiance.index_select(0, idx).to(torch::kFloat64);  // (zero where masked, as before)
+    out.narrow(0, s, p).copy_(reprojection(z, model, chunk));  // RP's kernel under the lit radiance
   }
   return out;
 }

@@ -1,6 +1,7 @@
 #include <den/train/baselines/io.h>
 
 #include <den/brdf/microfacet.h>
+#include <den/modules/basis_normal_equations.h>
 #include <den/modules/loss.h>
 #include <den/solve/nonnegative_qp.h>
 #include <den/train/init.h>
@@ -61,14 +62,11 @@ ZStep z_step(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z
       parts.push_back(z_prev.narrow(0, done, pb.prep.n_p() - done));
       return {torch::cat(parts), 0.0, false};
     }
-    auto rho = eval_bases(model, pb.prep.terms.select(idx));                          // [p, m, n_c, C]
-    auto R = rho * pb.prep.radiance.index_select(0, idx).unsqueeze(2);              // zero where masked
-    auto target = pb.prep.target.index_select(0, idx);                               // [p, m, C]
-    auto H = torch::einsum("pmcx,pmdx->pcd", {R, R});
-    auto g = torch::einsum("pmcx,pmx->pc", {R, target});
-    auto z = solve_nonnegative_qp(H, g, NonnegativeQp::Simplex, z_prev.index_select(0, idx)).x;
-    auto zHz = torch::einsum("pc,pcd,pd->p", {z, H, z});
-    sse += (zHz - 2 * (g * z).sum(1)).sum().item<double>() + target.pow(2).sum().item<double>();
+    // H = R R^T, g = R I, c = I.I per point (R the bases' renderings, zero where masked): the layers' kernel
+    const auto ne = basis_normal_equations(model, pb.prep.select(idx)).all;
+    auto z = solve_nonnegative_qp(ne.H, ne.g, NonnegativeQp::Simplex, z_prev.index_select(0, idx)).x;
+    auto zHz = torch::einsum("pc,pcd,pd->p", {z, ne.H, z});
+    sse += (zHz - 2 * (ne.g * z).sum(1) + ne.c).sum().item<double>();
     parts.push_back(z);
   }
   return {parts.empty() ? z_prev : torch::cat(parts), std::max(0.0, pb.comm.sum(sse)) / pb.n_values, true};
