@@ -1,6 +1,7 @@
 #include <den/train/app/metrics.h>
 
 #include <den/modules/loss.h>
+#include <den/train/app/metric_sums.h>
 #include <den/train/app/ground_truth.h>
 #include <den/train/app/material_truth.h>
 #include <den/train/app/truth_render.h>
@@ -11,23 +12,28 @@
 namespace den {
 namespace {
 
-double mse_of(const torch::Tensor& rendered, const PreparedObservations& obs) {
-  return squared_error(rendered, obs).mse().item<double>();
+double mse_of(const MetricSums& s, int64_t channels) {
+  return s.sse / static_cast<double>(std::max<int64_t>(1, s.n_valid * channels));
 }
 
 /// One entry per image of `images` (capture indices, in obs's image order): which images the model fits worst.
-void add_per_image(nlohmann::json& out, const torch::Tensor& rendered, const PreparedObservations& obs,
-                   const std::vector<int64_t>& images, const char* split) {
-  auto [sse_t, n_t] = squared_error_per_image(rendered, obs);
-  auto sse = sse_t.to(torch::kFloat64).contiguous(), n = n_t.to(torch::kFloat64).contiguous();
-  const double* sse_k = sse.data_ptr<double>();  // raw reads: a capture may hold a million images
-  const double* n_k = n.data_ptr<double>();
+void add_per_image(nlohmann::json& out, const MetricSums& s, int64_t channels, const std::vector<int64_t>& images,
+                   const char* split) {
   for (size_t k = 0; k < images.size(); ++k) {
-    const double count = n_k[k], mse = count > 0 ? sse_k[k] / count : 0.0;
+    const double count = static_cast<double>(s.image_valid[k] * channels);
+    const double mse = count > 0 ? s.image_sse[k] / count : 0.0;
     out.push_back({{"image", images[k]}, {"split", split}, {"n_values", static_cast<int64_t>(count)},
                    {"rmse", std::sqrt(mse)},
                    {"psnr_db", count > 0 ? nlohmann::json(psnr_from_mse(mse)) : nlohmann::json()}});
   }
+}
+
+nlohmann::json breakdown_of(const MetricSums& s, int64_t channels) {
+  const double n_valid = static_cast<double>(s.n_valid), n_dark = static_cast<double>(s.n_dark);
+  const double rest_mse = (s.sse - s.dark_sse) / std::max(1.0, (n_valid - n_dark) * static_cast<double>(channels));
+  return {{"shadow_like_fraction", n_dark / std::max(1.0, n_valid)},
+          {"shadow_like_sse_share", s.sse > 0 ? s.dark_sse / s.sse : 0.0},
+          {"psnr_without_shadow_like_db", psnr_from_mse(rest_mse)}};
 }
 
 nlohmann::json ground_truth_metrics(const FittedSvbrdf& fit, const Capture& c) {
@@ -47,30 +53,22 @@ nlohmann::json ground_truth_metrics(const FittedSvbrdf& fit, const Capture& c) {
 }  // namespace
 
 nlohmann::json error_breakdown(const torch::Tensor& rendered, const PreparedObservations& obs) {
-  auto lum_r = rendered.mean(-1), lum_i = obs.target.mean(-1);
-  auto dark = obs.mask & (lum_r > 0.02) & (lum_i < 0.25 * lum_r);
-  const auto all = squared_error(rendered, obs), shadow_like = squared_error(rendered, obs, dark);
-  const double total = all.sse.item<double>(), dark_sse = shadow_like.sse.item<double>();
-  const double n_valid = obs.mask.sum().item<double>(), n_dark = dark.sum().item<double>();
-  const double rest_mse = (total - dark_sse) / std::max(1.0, (n_valid - n_dark) * obs.channels());
-  return {{"shadow_like_fraction", n_dark / std::max(1.0, n_valid)},
-          {"shadow_like_sse_share", total > 0 ? dark_sse / total : 0.0},
-          {"psnr_without_shadow_like_db", psnr_from_mse(rest_mse)}};
+  return breakdown_of(metric_sums(rendered, obs), obs.channels());
 }
 
 nlohmann::json fit_metrics(const FittedSvbrdf& fit, const CaptureSplit& s, const Capture& c) {
-  auto rendered = fit.render(s.prep_train);
-  const double mse = mse_of(rendered, s.prep_train);
-  nlohmann::json j = {{"psnr_db", psnr_from_mse(mse)}, {"rmse", std::sqrt(mse)},
-                      {"error_breakdown", error_breakdown(rendered, s.prep_train)}};
+  const int64_t C = s.prep_train.channels();
+  const auto train = metric_sums(fit.render(s.prep_train), s.prep_train);
+  const double mse = mse_of(train, C);
+  nlohmann::json j = {{"psnr_db", psnr_from_mse(mse)}, {"rmse", std::sqrt(mse)}, {"error_breakdown", breakdown_of(train, C)}};
   nlohmann::json per_image = nlohmann::json::array();
-  add_per_image(per_image, rendered, s.prep_train, s.train, "train");
+  add_per_image(per_image, train, C, s.train, "train");
   j["psnr_test_db"] = nullptr;
   j["rmse_test"] = nullptr;
   if (!s.test.empty()) {
-    auto rendered_test = fit.render(s.prep_test);
-    add_per_image(per_image, rendered_test, s.prep_test, s.test, "test");
-    const double mse_test = mse_of(rendered_test, s.prep_test);
+    const auto test = metric_sums(fit.render(s.prep_test), s.prep_test);
+    add_per_image(per_image, test, C, s.test, "test");
+    const double mse_test = mse_of(test, C);
     j["psnr_test_db"] = psnr_from_mse(mse_test);
     j["rmse_test"] = std::sqrt(mse_test);
   }

@@ -1,0 +1,23 @@
+#pragma once
+// The sums behind den fit's and den eval's metrics (train/app/metrics.h), in one pass over a rendering and its
+// observations: the squared error over every value, per image, and over the shadow-like observations, summed in
+// float64 (as tensor expressions they were eight passes over [n_p, m, C]: pot1's metrics took 0.6 s).
+#include <den/data/observations.h>
+
+#include <vector>
+
+namespace den {
+
+struct MetricSums {
+  double sse = 0;                   ///< sum over every value of (I^ - I)^2 (masked values are 0 in both)
+  int64_t n_valid = 0;              ///< valid observations (M)
+  double dark_sse = 0;              ///< the same sum over the shadow-like observations only
+  int64_t n_dark = 0;               ///< shadow-like observations: valid, mean(I^) > 0.02 and mean(I) < mean(I^) / 4
+  std::vector<double> image_sse;    ///< [m] the sum of each image
+  std::vector<int64_t> image_valid; ///< [m] valid observations of each image
+};
+
+/// `rendered` [n_p, m, C] in obs's dtype (obs.target's shape).
+MetricSums metric_sums(const torch::Tensor& rendered, const PreparedObservations& obs);
+
+}  // namespace den
