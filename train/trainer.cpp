@@ -298,18 +298,20 @@ bool on_plateau(const FitResult& result, const TrainerOptions& options) {
 }
 }  // namespace
 
-namespace {
-/// A multi-view capture sees each point in a fraction of the images: train on each point's valid observations
-/// only when that drops at least a quarter of the columns (the sums, and so the fit, are the same; DiLiGenT's
-/// directional rigs keep their layout). In a data-parallel fit the ranks decide together, on the largest count of
-/// any rank's points.
 PreparedObservations training_layout(const PreparedObservations& data, const Communicator& comm) {
+  // A multi-view capture sees each point in a fraction of the images: train on each point's valid observations
+  // only when that drops at least a quarter of the columns (the sums, and so the fit, are the same; DiLiGenT's
+  // directional rigs keep their layout). In a data-parallel fit the ranks decide together, on the largest count
+  // of any rank's points.
   auto kept = torch::full({1}, data.n_p() > 0 ? data.mask.sum(1).max().item<int64_t>() : 0, torch::kInt64);
   comm.max(kept);
   const int64_t m_kept = kept.item<int64_t>();
-  return 4 * m_kept <= 3 * data.m() ? data.compacted() : data;
+  auto layout = data;
+  layout.cosines = torch::Tensor();  // never read by the steps: not gathered with every batch
+  return 4 * m_kept <= 3 * data.m() ? layout.compacted() : layout;
 }
 
+namespace {
 /// A data-parallel fit: the ranks hold the same data hash and options, and they still hold the same model
 /// (every step is the same on all of them; this checks it, at the cost of one small all-reduce).
 void check_ranks_agree(Den& model, const Communicator& comm, const std::string& what) {

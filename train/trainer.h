@@ -111,6 +111,12 @@ double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_
 double evaluate_mse(Den& model, const ObservationSource& data, int64_t batch_size = 4096,
                     const Communicator& communicator = Communicator());
 
+/// What the training steps read of `data`, as fit() lays it out: each point's valid observations first when that
+/// drops a quarter of the columns or more (PreparedObservations::compacted; the ranks of a data-parallel fit
+/// decide together), and without the cosines (the parametric baselines' input; DEN's layers never read them,
+/// so the batches do not gather them: 16 of 85 bytes per observation).
+PreparedObservations training_layout(const PreparedObservations& data, const Communicator& comm = Communicator());
+
 /// Train `model` on `data` (in a data-parallel fit, this rank's shard: TrainerOptions::parallel); `on_epoch`
 /// (optional) sees each epoch's log as it ends (every rank sees the same logs). A stop request
 /// (den/util/interrupt.h: SIGINT or SIGTERM once den::install_stop_handlers() is called, or den::request_stop())

@@ -40,9 +40,10 @@ using TensorMap = std::function<torch::Tensor(const torch::Tensor&)>;
 /// `per_value` for the [n_p, m, K] ones; the terms as given.
 PreparedObservations map_observations(const PreparedObservations& p, ObservationTerms terms,
                                       const TensorMap& per_point, const TensorMap& per_value) {
+  auto values = [&](const torch::Tensor& t) { return t.defined() ? per_value(t) : t; };  // (cosines may be absent)
   PreparedObservations out;
   out.terms = std::move(terms);
-  out.cosines = per_value(p.cosines);
+  out.cosines = values(p.cosines);
   out.target = per_value(p.target);
   out.radiance = per_value(p.radiance);
   out.rho_obs = per_value(p.rho_obs);
