@@ -52,12 +52,17 @@ ObservationTerms make_observation_terms(const torch::Tensor& P, const BrdfOption
   check_finite(P, "P");
   TORCH_CHECK(P.dim() == 3 && (P.size(2) == 4 || P.size(2) == 1), "P has shape ", shape_string(P),
               "; expected [n_p, m, 4] (i.n, o.n, h.n, i.h) or [n_p, m, 1] (i.n, co-located)");
-  TORCH_CHECK(P.size(2) == 4 || options.colocated(), "P has shape ", shape_string(P),
+  // Cosines of directions in the upper hemisphere: clamp rounding and back-facing values into [0, 1].
+  return make_observation_terms_of_clamped(P.clamp(0.0, 1.0), options);
+}
+
+ObservationTerms make_observation_terms_of_clamped(const torch::Tensor& P01, const BrdfOptions& options) {
+  TORCH_CHECK(P01.dim() == 3 && (P01.size(2) == 4 || P01.size(2) == 1), "P has shape ", shape_string(P01),
+              "; expected [n_p, m, 4] (i.n, o.n, h.n, i.h) or [n_p, m, 1] (i.n, co-located)");
+  TORCH_CHECK(P01.size(2) == 4 || options.colocated(), "P has shape ", shape_string(P01),
               ": one cosine per observation describes a co-located capture; set BrdfOptions::colocated");
   check_table_size(options.n_s(), "n_s");
   check_table_size(options.n_t(), "n_t");
-  // Cosines of directions in the upper hemisphere: clamp rounding and back-facing values into [0, 1].
-  auto P01 = P.clamp(0.0, 1.0);
   auto cos_i = P01.select(2, 0);
   ObservationTerms t;
   t.options = options;

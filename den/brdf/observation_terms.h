@@ -33,6 +33,9 @@ struct ObservationTerms {
 /// Build the terms from P: [n_p, m, 4] cosines (i.n, o.n, h.n, i.h), or [n_p, m, 1] (i.n) for a co-located
 /// capture (options.colocated must then be true). Floating; cosines are clamped to [0, 1].
 ObservationTerms make_observation_terms(const torch::Tensor& P, const BrdfOptions& options);
+/// The same from cosines already clamped to [0, 1] and checked finite (prepare's, den/data/observation_values.h):
+/// no second clamped copy of P.
+ObservationTerms make_observation_terms_of_clamped(const torch::Tensor& P01, const BrdfOptions& options);
 
 /// Whether two option sets build the same terms and tables (n_s, n_t, shadowing, Fresnel, co-located).
 bool same_model_terms(const BrdfOptions& a, const BrdfOptions& b);

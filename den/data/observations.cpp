@@ -141,7 +141,7 @@ PreparedObservations prepare(const Observations& obs, const BrdfOptions& options
   auto v = observation_values(obs, options.colocated());
   if (v.faults.any()) explain_value_faults(obs, source);
   PreparedObservations p;
-  p.terms = make_observation_terms(v.cosines, options);  // (clamping the clamped cosines changes nothing)
+  p.terms = make_observation_terms_of_clamped(v.cosines, options);
   p.mask = obs.M;
   p.cosines = std::move(v.cosines);
   p.target = std::move(v.target);

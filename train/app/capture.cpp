@@ -143,8 +143,14 @@ std::vector<int64_t> other_images(int64_t m, const std::vector<int64_t>& images)
 
 Observations select_images(const Observations& obs, const std::vector<int64_t>& images) {
   auto idx = torch::tensor(images, torch::kInt64);
-  auto L = obs.L.dim() == 3 && obs.L.size(1) == obs.m() ? obs.L.index_select(1, idx) : obs.L;
-  Observations out{obs.I.index_select(1, idx).contiguous(), obs.P.index_select(1, idx).contiguous(), L.contiguous(),
+  auto L = obs.L;
+  if (L.dim() == 3 && L.size(1) == obs.m()) {
+    // One irradiance per image broadcast over the points (DiLiGenT's lights): select from the one row and keep
+    // it broadcast, instead of a [n_p, k, C] copy (prepare reads L through its strides).
+    if (L.size(0) > 1 && L.stride(0) == 0) L = L.narrow(0, 0, 1).index_select(1, idx).expand({L.size(0), -1, -1});
+    else L = L.index_select(1, idx).contiguous();
+  }
+  Observations out{obs.I.index_select(1, idx).contiguous(), obs.P.index_select(1, idx).contiguous(), L,
                    obs.M.index_select(1, idx).contiguous()};
   if (obs.V.defined()) out.V = obs.V.index_select(1, idx).contiguous();
   return out;
