@@ -45,11 +45,14 @@ TEST(MetricSums, MatchTheSquaredErrorPerImageAndShadowLikeSumsAsTensorExpression
       EXPECT_GT(dark.sum().item<int64_t>(), 100);  // the case has shadow-like observations to count
       EXPECT_EQ(s.n_dark, dark.sum().item<int64_t>());
       EXPECT_NEAR(s.dark_sse, dark_sse, 1e-12 * dark_sse);
-      // reproducible to the last bit (the threads' sums merge in the points' order)
-      const auto again = den::metric_sums(rendered, obs);
-      EXPECT_EQ(again.sse, s.sse);
-      EXPECT_EQ(again.dark_sse, s.dark_sse);
-      EXPECT_EQ(again.image_sse, s.image_sse);
+      // the same to the last bit at one thread as at two
+      at::set_num_threads(1);
+      const auto one = den::metric_sums(rendered, obs);
+      at::set_num_threads(2);
+      EXPECT_EQ(one.sse, s.sse);
+      EXPECT_EQ(one.dark_sse, s.dark_sse);
+      EXPECT_EQ(one.image_sse, s.image_sse);
+      EXPECT_EQ(one.n_dark, s.n_dark);
     }
 }
 
