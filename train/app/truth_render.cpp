@@ -1,5 +1,7 @@
 #include <den/train/app/truth_render.h>
 
+#include <den/train/app/metric_sums.h>
+
 #include <den/modules/loss.h>
 #include <den/synth/materials.h>
 
@@ -73,12 +75,14 @@ nlohmann::json ground_truth_render_metrics(const Capture& c, const CaptureSplit&
   const auto materials = capture_materials(c);
   std::vector<std::pair<double, int64_t>> per_image;  // (psnr, capture image)
   auto psnr = [&](const PreparedObservations& obs, const std::vector<int64_t>& images) {
-    auto rendered = render_with(c, materials, obs);
-    auto [sse, n] = squared_error_per_image(rendered, obs);
+    // The sums fit_metrics reads (train/app/metric_sums.h), so the truth's PSNR and a fit's share one formula.
+    const auto sums = metric_sums(render_with(c, materials, obs), obs);
+    const int64_t C = obs.channels();
     for (size_t k = 0; k < images.size(); ++k)
-      if (n[k].item<double>() > 0)
-        per_image.emplace_back(psnr_from_mse(sse[k].item<double>() / n[k].item<double>()), images[k]);
-    return psnr_from_mse(squared_error(rendered, obs).mse().item<double>());
+      if (sums.image_valid[k] > 0)
+        per_image.emplace_back(psnr_from_mse(sums.image_sse[k] / static_cast<double>(sums.image_valid[k] * C)),
+                               images[k]);
+    return psnr_from_mse(sums.sse / static_cast<double>(std::max<int64_t>(1, sums.n_valid * C)));
   };
   nlohmann::json j = {{"psnr_db", psnr(s.prep_train, s.train)}, {"psnr_test_db", nullptr}};
   if (!s.test.empty()) j["psnr_test_db"] = psnr(s.prep_test, s.test);
