@@ -235,6 +235,25 @@ TEST(DiligentErrors, ImageMalformed) {
   expect_load_error(dir, {dir.file("Normal_gt.mat"), "[7, 5, 3]"});
 }
 
+TEST(DiligentErrors, ImageNamesOutsideTheFolderAreRefused) {
+  // The fuzzer's finding: "/work/" in filenames.txt was read as that directory, and the error named neither the
+  // folder nor the list. Each name here would read a file outside the folder.
+  for (const std::string bad : {"/work/", "/etc/passwd", "../img_1.png", "sub/../../img_1.png"}) {
+    SCOPED_TRACE(bad);
+    TempDir dir;
+    write_tiny_folder(dir);
+    write_text(dir.file("filenames.txt"), "img_0.png\nimg_1.png\n" + bad + "\nimg_3.png\n");
+    expect_load_error(dir, {dir.file("filenames.txt"), "line 3", "'" + bad + "'", "relative path"});
+  }
+  // A relative name inside the folder still loads (and a missing one names its path in the folder).
+  TempDir dir;
+  write_tiny_folder(dir);
+  write_text(dir.file("filenames.txt"), "img_0.png\n./img_1.png\nimg_2.png\nimg_3.png\n");
+  EXPECT_EQ(den::load_diligent(dir.path.string()).image_names.at(1), "./img_1.png");
+  write_text(dir.file("filenames.txt"), "img_0.png\nsub/img_1.png\nimg_2.png\nimg_3.png\n");
+  expect_load_error(dir, {dir.file("sub/img_1.png")});
+}
+
 TEST(DiligentErrors, BadOptions) {
   TempDir dir;
   write_tiny_folder(dir);

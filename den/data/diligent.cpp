@@ -39,6 +39,18 @@ std::string folder_name(const std::string& folder) {
   return name;
 }
 
+// An image named in filenames.txt must be a file of the folder: a relative path that does not climb out of it
+// (DiLiGenT lists bare names such as 001.png). An absolute path or a ".." would read a file elsewhere, and its
+// errors would name neither the folder nor the list.
+void check_image_name(const TextLine& line, const std::string& names_path) {
+  const fs::path name(line.text);
+  bool inside = !name.has_root_path() && !name.has_root_name();
+  for (const auto& part : name)
+    if (part == "..") inside = false;
+  TORCH_CHECK(inside, names_path, ": line ", line.number, " names '", line.text,
+              "'; expected an image file of the folder (a relative path without '..', such as 001.png)");
+}
+
 // [rows, 3] table whose row count must match filenames.txt.
 torch::Tensor read_light_table(const std::string& path, int64_t m, const std::string& names_path) {
   auto t = read_numeric_table(path, 3, torch::kFloat64);
@@ -102,6 +114,7 @@ DiligentCapture load_diligent(const std::string& folder, const DiligentOptions& 
   const std::string names_path = file("filenames.txt");
   const auto names = read_text_lines(names_path);
   TORCH_CHECK(!names.empty(), names_path, ": the file is empty; expected one image file name per line");
+  for (const auto& n : names) check_image_name(n, names_path);
   const auto m_all = static_cast<int64_t>(names.size());
   auto dirs = read_light_table(file("light_directions.txt"), m_all, names_path);
   auto ints = read_light_table(file("light_intensities.txt"), m_all, names_path);
