@@ -59,13 +59,9 @@ struct NormalEquationPoints {
         const int64_t obs = x * m + j;
         const scalar_t* r = a.radiance + obs * kC;
         double I[kC];
-        bool lit = false;
-        for (int64_t col = 0; col < kC; ++col) {
-          I[col] = a.target[obs * kC + col];
-          lit |= r[col] != scalar_t(0);
-        }
+        for (int64_t col = 0; col < kC; ++col) I[col] = a.target[obs * kC + col];
         const double* Rj = zero.data();  // unlit or masked: R = 0, the pixel still counts in c
-        if (lit) {
+        if (detail::any_light<kC>(r)) {
           int64_t k0;
           scalar_t t;
           view.eval(obs, rho.data(), w1.data(), k0, t);

@@ -58,9 +58,7 @@ struct RpForwardPoints {
       for (int64_t j = 0; j < m; ++j) {
         const int64_t obs = x * m + j;
         const scalar_t* r = a.radiance + obs * kC;
-        bool lit = false;
-        for (int64_t col = 0; col < kC; ++col) lit |= r[col] != scalar_t(0);
-        if (!lit) continue;  // masked, unlit or back-facing: renders 0 and needs no basis values
+        if (!detail::any_light<kC>(r)) continue;  // masked, unlit or back-facing: renders 0
         int64_t k0;
         scalar_t t;
         view.eval(obs, rho.data(), w1.data(), k0, t);

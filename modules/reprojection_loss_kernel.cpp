@@ -42,9 +42,7 @@ struct RpSseBlocks {
           if (!a.counted[obs]) continue;
           const scalar_t* r = a.radiance + obs * kC;
           const scalar_t* I = a.target + obs * kC;
-          bool lit = false;
-          for (int64_t col = 0; col < kC; ++col) lit |= r[col] != scalar_t(0);
-          if (!lit) {  // RP renders 0 here (shadowed or back-facing): the error is the pixel, with no gradient
+          if (!detail::any_light<kC>(r)) {  // RP renders 0 here (shadowed or back-facing): the error is the pixel, with no gradient
             for (int64_t col = 0; col < kC; ++col) sse += double(I[col]) * double(I[col]);
             continue;
           }

@@ -89,6 +89,15 @@ struct BasisView {
   }
 };
 
+/// True if any channel of an observation's radiance r[kC] is non-zero: a masked, unlit or back-facing
+/// observation (all zero) renders 0 and needs no basis values.
+template <int64_t kC, typename scalar_t>
+DEN_ALWAYS_INLINE bool any_light(const scalar_t* r) {
+  bool lit = false;
+  for (int64_t col = 0; col < kC; ++col) lit |= r[col] != scalar_t(0);
+  return lit;
+}
+
 /// The k loop of scatter_basis_gradient where the two NDF samples are distinct rows (restrict: vectorised).
 template <typename scalar_t>
 DEN_ALWAYS_INLINE void scatter_two_rows(scalar_t* __restrict a0, scalar_t* __restrict a1, scalar_t* __restrict akd,

@@ -36,9 +36,16 @@ torch::Tensor lit_rendering(const Capture& c, const CaptureSplit& split, const T
                             const torch::Tensor& rows) {
   const auto train = split.prep_train.select(rows);
   const int64_t n_p = train.n_p(), m = train.m(), C = train.channels(), n_c = model.n_c();
-  // every light reaching every point: the training images' radiance without V
-  const auto lit_radiance =
-      radiance(c.obs, /*visibility=*/false).index_select(0, rows).index_select(1, torch::tensor(split.train));
+  // every light reaching every point: the training images' radiance without V, formed at `rows` only (radiance
+  // is per observation, so selecting first gives the same values without an [n_p, m, C] pass)
+  const auto images = torch::tensor(split.train);
+  const auto at = [&](const torch::Tensor& t) { return t.index_select(0, rows).index_select(1, images); };
+  Observations lit;
+  lit.I = at(c.obs.I);
+  lit.P = at(c.obs.P);
+  lit.L = at(c.obs.L.expand_as(c.obs.I));
+  lit.M = at(c.obs.M);
+  const auto lit_radiance = radiance(lit, /*visibility=*/false);
   auto out = torch::empty({n_p, m, C}, torch::kFloat64);
   const auto z0 = torch::full({kLitChunk, n_c}, 1.0 / static_cast<double>(n_c), torch::kFloat64);
   for (int64_t s = 0; s < n_p; s += kLitChunk) {

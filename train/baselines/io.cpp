@@ -1,8 +1,8 @@
 #include <den/train/baselines/io.h>
 
-#include <den/brdf/microfacet.h>
 #include <den/modules/basis_normal_equations.h>
-#include <den/modules/loss.h>
+#include <den/modules/reprojection_loss.h>
+#include <den/modules/table_normal_equations.h>
 #include <den/solve/nonnegative_qp.h>
 #include <den/train/init.h>
 #include <den/train/tabulated_fit.h>
@@ -11,7 +11,7 @@
 
 namespace den {
 namespace {
-constexpr int64_t kChunk = 1024;  // points per chunk: bounds the [p, m, n_c, C, 3] rows of the table step
+constexpr int64_t kChunk = 1024;  // points per chunk: where the budget can end a z step or a table step's sums
 
 struct IoProblem {
   PreparedObservations prep;  // float64
@@ -32,15 +32,10 @@ std::vector<torch::Tensor> chunks(int64_t n_p) {
 
 
 
-/// Training MSE of (B, z), over every rank's points.
+/// Training MSE of (B, z), over every rank's points: RP fused with the squared error (one evaluation of the
+/// bases per observation, no rendering formed).
 double loss_of(const IoProblem& pb, const torch::Tensor& B, const torch::Tensor& z) {
-  const auto model = pb.model(B);
-  double sse = 0;
-  for (const auto& idx : chunks(pb.prep.n_p())) {
-    auto chunk = pb.prep.select(idx);
-    auto rendered = render(z.index_select(0, idx), eval_bases(model, chunk.terms), chunk.radiance);
-    sse += squared_error(rendered, chunk).sse.item<double>();
-  }
+  const double sse = reprojection_squared_error(z, pb.model(B), pb.prep).sse.item<double>();
   return pb.comm.sum(sse) / pb.n_values;
 }
 
@@ -83,42 +78,16 @@ torch::Tensor table_solution(const IoProblem& pb, const torch::Tensor& B, const 
                              double* solve_s) {
   const int64_t n_s = pb.n_s, n_c = pb.n_c, C = pb.C, K3 = 3 * n_c, K = (n_s + 1) * n_c;
   const auto model = pb.model(B);  // S and F held at B's
-  // The rendering per unit NDF value: S, F and the cosines of each observation, with D = 1 and k_d = 0.
-  auto B_unit = torch::zeros_like(B);
-  B_unit.narrow(0, 0, n_s).fill_(1.0);
-  // Normal equations grouped by NDF bin: the observations of bin b read the same 3 n_c entries.
+  // Normal equations grouped by NDF bin: the observations of bin b read the same 3 n_c entries (the layers'
+  // kernel, modules/table_normal_equations.h).
   auto Hb = torch::zeros({n_s, C, K3, K3}, torch::kFloat64);
   auto gb = torch::zeros({n_s, C, K3}, torch::kFloat64);
-  const auto all = chunks(pb.prep.n_p());
-  const auto order = torch::randperm(static_cast<int64_t>(all.size()), gen, torch::kInt64);
-  for (int64_t k = 0; k < order.size(0); ++k) {
+  const int64_t n_p = pb.prep.n_p(), n_chunks = (n_p + kChunk - 1) / kChunk;
+  const auto order = torch::randperm(n_chunks, gen, torch::kInt64);
+  for (int64_t k = 0; k < n_chunks; ++k) {
     if (k > 0 && !pb.comm.distributed() && budget.spent(reserve)) break;  // the ranks sum all their chunks
-    const auto& idx = all[order[k].item<int64_t>()];
-    auto terms = pb.prep.terms.select(idx);
-    auto G = eval_bases(B_unit, model, terms, ShadowMode::Held);                     // [p, m, n_c, C]
-    auto base = z.index_select(0, idx).unsqueeze(1).unsqueeze(-1) *
-                pb.prep.radiance.index_select(0, idx).unsqueeze(2);                   // [p, m, n_c, C]
-    auto w = terms.h.weight.unsqueeze(-1).unsqueeze(-1);
-    auto a = torch::stack({base * G * (1 - w), base * G * w, base / M_PI}, -1);      // [p, m, n_c, C, 3]
-    const int64_t n_obs = a.size(0) * a.size(1);
-    a = a.permute({0, 1, 3, 2, 4}).reshape({n_obs, C, K3});                         // entries ordered (c, t)
-    auto valid = pb.prep.mask.index_select(0, idx).reshape({n_obs}).nonzero().squeeze(1);
-    auto bins = terms.h.index.reshape({n_obs}).index_select(0, valid);
-    a = a.index_select(0, valid);
-    auto target = pb.prep.target.index_select(0, idx).reshape({n_obs, C}).index_select(0, valid);
-    auto order = bins.argsort();
-    a = a.index_select(0, order);
-    target = target.index_select(0, order);
-    auto counts = torch::bincount(bins, {}, n_s);
-    auto cnt = counts.accessor<int64_t, 1>();
-    int64_t start = 0;
-    for (int64_t b = 0; b < n_s; ++b) {
-      if (cnt[b] == 0) continue;
-      auto A = a.narrow(0, start, cnt[b]);
-      Hb[b] += torch::einsum("nci,ncj->cij", {A, A});
-      gb[b] += torch::einsum("nci,nc->ci", {A, target.narrow(0, start, cnt[b])});
-      start += cnt[b];
-    }
+    const int64_t first = order[k].item<int64_t>() * kChunk;
+    add_table_normal_equations(model, pb.prep, z, first, std::min(n_p, first + kChunk), Hb, gb);
   }
   pb.comm.sum(Hb);  // every rank's observations
   pb.comm.sum(gb);
