@@ -93,10 +93,9 @@ void add_table_normal_equations(const TabulatedSvbrdf& model, const PreparedObse
                                 const torch::Tensor& z_in, int64_t begin, int64_t end, torch::Tensor& Hb,
                                 torch::Tensor& gb) {
   model.check_terms(obs_in.terms, "add_table_normal_equations");
-  const auto obs = obs_in.dtype() == model.dtype() ? obs_in : obs_in.to(model.dtype());
-  const int64_t n_p = obs.n_p(), n_c = model.n_c(), C = model.channels(), n_s = model.basis().size(0) - 1;
+  const int64_t n_p = obs_in.n_p(), n_c = model.n_c(), C = model.channels(), n_s = model.basis().size(0) - 1;
   const int64_t K3 = 3 * n_c;
-  TORCH_CHECK(obs.channels() == C, "add_table_normal_equations: the observations have ", obs.channels(),
+  TORCH_CHECK(obs_in.channels() == C, "add_table_normal_equations: the observations have ", obs_in.channels(),
               " channels, the model ", C);
   check_shape(z_in, "z", {n_p, n_c}, "[n_p, n_c], one row per point");
   TORCH_CHECK(0 <= begin && begin <= end && end <= n_p, "add_table_normal_equations: points [", begin, ", ", end,
@@ -111,13 +110,25 @@ void add_table_normal_equations(const TabulatedSvbrdf& model, const PreparedObse
               "add_table_normal_equations: gb must be contiguous float64 [n_s, C, 3 n_c] = [", n_s, ", ", C, ", ",
               K3, "], got ", shape_string(gb));
   if (begin == end) return;
+  // In another dtype only the range is converted (a caller summing chunk by chunk converts each chunk once); the
+  // blocks depend on the range's length only, so the sums are the same either way.
+  PreparedObservations obs = obs_in;
+  torch::Tensor z = z_in;
+  int64_t first = begin, last = end;
+  if (obs_in.dtype() != model.dtype()) {
+    const auto rows = torch::arange(begin, end, torch::kInt64);
+    obs = obs_in.select(rows).to(model.dtype());
+    z = z_in.index_select(0, rows);
+    first = 0;
+    last = end - begin;
+  }
   const int64_t blocks = table_blocks(end - begin);
   auto H = torch::zeros({blocks, n_s, C, K3, K3}, f64);
   auto g = torch::zeros({blocks, n_s, C, K3}, f64);
   const auto B = model.basis().detach();
   AT_DISPATCH_FLOATING_TYPES(B.scalar_type(), "add_table_normal_equations", [&] {
     std::vector<torch::Tensor> keep;
-    auto zc = z_in.to(B.scalar_type()).contiguous();
+    auto zc = z.to(B.scalar_type()).contiguous();
     auto rc = obs.radiance.contiguous();
     auto ic = obs.target.contiguous();
     auto mc = obs.mask.contiguous();
@@ -128,8 +139,8 @@ void add_table_normal_equations(const TabulatedSvbrdf& model, const PreparedObse
                                    mc.data_ptr<bool>(),
                                    H.data_ptr<double>(),
                                    g.data_ptr<double>(),
-                                   begin,
-                                   end,
+                                   first,
+                                   last,
                                    (end - begin + blocks - 1) / blocks};
     at::parallel_for(0, blocks, 1, [&](int64_t b_begin, int64_t b_end) {
       detail::run_for_channels<TableBlocks, scalar_t>(C, args, b_begin, b_end);

@@ -2,16 +2,13 @@
 // basis's rendering formed from the reference basis evaluation (eval_bases), for every model variant.
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <den/brdf/microfacet.h>
 #include <den/modules/basis_normal_equations.h>
 #include <den/modules/layer_cases.h>
 
-namespace {
-double relative_gap(const torch::Tensor& a, const torch::Tensor& b) {
-  const double scale = std::max(1e-300, b.abs().max().item<double>());
-  return (a - b).abs().max().item<double>() / scale;
-}
-}  // namespace
+using den::test::relative_gap;
 
 TEST(BasisNormalEquations, MatchTheProductsOfEachBasissRenderingOverAllAndValidationImages) {
   const den::BrdfOptions variants[4] = {den::BrdfOptions().n_s(16).n_t(8), den::BrdfOptions().n_s(16).shadowing(false),

@@ -2,9 +2,13 @@
 // squared_error: the same sum, count and gradients, for every layer case and model variant (float64).
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <den/modules/layer_cases.h>
 #include <den/modules/reprojection_function.h>
 #include <den/modules/reprojection_loss.h>
+
+using den::test::relative_gap;
 
 namespace {
 struct ErrorAndGrads {
@@ -24,10 +28,6 @@ ErrorAndGrads error_and_grads(const den::LayerCase& c, const den::PreparedObserv
   return {e.sse.item<double>(), e.n_values, z.grad(), B.grad()};
 }
 
-double relative_gap(const torch::Tensor& a, const torch::Tensor& b) {
-  const double scale = std::max(1e-300, b.abs().max().item<double>());
-  return (a - b).abs().max().item<double>() / scale;
-}
 
 std::vector<den::LayerCase> loss_cases() {
   std::vector<den::LayerCase> cases;

@@ -4,6 +4,7 @@
 
 #include <den/data/observations.h>
 
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +15,12 @@
 #include <unistd.h>
 
 namespace den::test {
+
+/// max |a - b| relative to max |b| (b's scale floored at 1e-300): how far a tensor is from its reference.
+inline double relative_gap(const torch::Tensor& a, const torch::Tensor& b) {
+  const double scale = std::max(1e-300, b.abs().max().item<double>());
+  return (a - b).abs().max().item<double>() / scale;
+}
 
 /// A fresh directory under the system temp dir, named after the running test, removed with everything in it
 /// at scope exit.

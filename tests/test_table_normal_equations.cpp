@@ -3,6 +3,8 @@
 // against the rendering they describe: x^T H x - 2 g^T x + I.I must be RP's squared error at B*'s own entries.
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <den/brdf/microfacet.h>
 #include <den/modules/layer_cases.h>
 #include <den/modules/reprojection_loss.h>
@@ -12,12 +14,10 @@
 
 #include <cmath>
 
+using den::test::relative_gap;
+
 namespace {
 
-double relative_gap(const torch::Tensor& a, const torch::Tensor& b) {
-  const double scale = std::max(1e-300, b.abs().max().item<double>());
-  return (a - b).abs().max().item<double>() / scale;
-}
 
 struct BinSums {
   torch::Tensor H, g;  // [n_s, C, 3 n_c, 3 n_c], [n_s, C, 3 n_c]
@@ -147,4 +147,18 @@ TEST(TableNormalEquations, RefuseSumsOfAnotherShapeAndPointsOutOfRange) {
   expect_refused(H, g, c.z, 4, 11, "points [4, 11)");
   den::add_table_normal_equations(model, obs, c.z, 3, 3, H, g);  // an empty range adds nothing
   EXPECT_EQ(H.abs().sum().item<double>(), 0.0);
+}
+
+TEST(TableNormalEquations, ObservationsOfAnotherDtypeGiveTheSumsOfTheirConversion) {
+  // float32 observations under a float64 model: only the range is converted, with the same sums as converting
+  // all of them first.
+  const auto c = den::random_layer_case(300, 6, 3, 3, den::BrdfOptions().n_s(16).n_t(8), torch::kFloat64, 13);
+  const auto obs32 = den::prepare(c.obs, c.brdf, c.name).to(torch::kFloat32);
+  const den::TabulatedSvbrdf model(c.B, c.f0, c.brdf, c.name);
+  auto ranged = table_sums(model, obs32, c.z, 100, 250);
+  const auto rows = torch::arange(100, 250, torch::kInt64);
+  const auto converted = table_sums(model, obs32.to(torch::kFloat64).select(rows), c.z.index_select(0, rows), 0, 150);
+  ASSERT_GT(converted.H.abs().sum().item<double>(), 0);
+  EXPECT_TRUE(torch::equal(ranged.H, converted.H));
+  EXPECT_TRUE(torch::equal(ranged.g, converted.g));
 }

@@ -4,6 +4,8 @@
 
 #include <ATen/Parallel.h>
 
+#include <algorithm>
+
 namespace den {
 namespace {
 
@@ -34,6 +36,15 @@ void add_images(const scalar_t* r, const scalar_t* t, const bool* M, int64_t n_p
 }
 
 }  // namespace
+
+double MetricSums::mse(int64_t channels) const {
+  return sse / static_cast<double>(std::max<int64_t>(1, n_valid * channels));
+}
+
+double MetricSums::image_mse(size_t k, int64_t channels) const {
+  const double count = static_cast<double>(image_valid[k] * channels);
+  return count > 0 ? image_sse[k] / count : 0.0;
+}
 
 MetricSums metric_sums(const torch::Tensor& rendered, const PreparedObservations& obs) {
   check_shape(rendered, "rendered", {obs.n_p(), obs.m(), obs.channels()}, "[n_p, m, C] like the observations");

@@ -16,6 +16,11 @@ struct MetricSums {
   int64_t n_dark = 0;               ///< shadow-like observations: valid, mean(I^) > 0.02 and mean(I) < mean(I^) / 4
   std::vector<double> image_sse;    ///< [m] the sum of each image
   std::vector<int64_t> image_valid; ///< [m] valid observations of each image
+
+  /// Eq. 10's MSE over every valid value (C `channels` per observation; 0 valid counts as 1).
+  double mse(int64_t channels) const;
+  /// The MSE of image k (0 if it has no valid observation).
+  double image_mse(size_t k, int64_t channels) const;
 };
 
 /// `rendered` [n_p, m, C] in obs's dtype (obs.target's shape).

@@ -12,16 +12,12 @@
 namespace den {
 namespace {
 
-double mse_of(const MetricSums& s, int64_t channels) {
-  return s.sse / static_cast<double>(std::max<int64_t>(1, s.n_valid * channels));
-}
-
 /// One entry per image of `images` (capture indices, in obs's image order): which images the model fits worst.
 void add_per_image(nlohmann::json& out, const MetricSums& s, int64_t channels, const std::vector<int64_t>& images,
                    const char* split) {
   for (size_t k = 0; k < images.size(); ++k) {
     const double count = static_cast<double>(s.image_valid[k] * channels);
-    const double mse = count > 0 ? s.image_sse[k] / count : 0.0;
+    const double mse = s.image_mse(k, channels);
     out.push_back({{"image", images[k]}, {"split", split}, {"n_values", static_cast<int64_t>(count)},
                    {"rmse", std::sqrt(mse)},
                    {"psnr_db", count > 0 ? nlohmann::json(psnr_from_mse(mse)) : nlohmann::json()}});
@@ -59,7 +55,7 @@ nlohmann::json error_breakdown(const torch::Tensor& rendered, const PreparedObse
 nlohmann::json fit_metrics(const FittedSvbrdf& fit, const CaptureSplit& s, const Capture& c) {
   const int64_t C = s.prep_train.channels();
   const auto train = metric_sums(fit.render(s.prep_train), s.prep_train);
-  const double mse = mse_of(train, C);
+  const double mse = train.mse(C);
   nlohmann::json j = {{"psnr_db", psnr_from_mse(mse)}, {"rmse", std::sqrt(mse)}, {"error_breakdown", breakdown_of(train, C)}};
   nlohmann::json per_image = nlohmann::json::array();
   add_per_image(per_image, train, C, s.train, "train");
@@ -68,7 +64,7 @@ nlohmann::json fit_metrics(const FittedSvbrdf& fit, const CaptureSplit& s, const
   if (!s.test.empty()) {
     const auto test = metric_sums(fit.render(s.prep_test), s.prep_test);
     add_per_image(per_image, test, C, s.test, "test");
-    const double mse_test = mse_of(test, C);
+    const double mse_test = test.mse(C);
     j["psnr_test_db"] = psnr_from_mse(mse_test);
     j["rmse_test"] = std::sqrt(mse_test);
   }

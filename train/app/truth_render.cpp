@@ -79,10 +79,8 @@ nlohmann::json ground_truth_render_metrics(const Capture& c, const CaptureSplit&
     const auto sums = metric_sums(render_with(c, materials, obs), obs);
     const int64_t C = obs.channels();
     for (size_t k = 0; k < images.size(); ++k)
-      if (sums.image_valid[k] > 0)
-        per_image.emplace_back(psnr_from_mse(sums.image_sse[k] / static_cast<double>(sums.image_valid[k] * C)),
-                               images[k]);
-    return psnr_from_mse(sums.sse / static_cast<double>(std::max<int64_t>(1, sums.n_valid * C)));
+      if (sums.image_valid[k] > 0) per_image.emplace_back(psnr_from_mse(sums.image_mse(k, C)), images[k]);
+    return psnr_from_mse(sums.mse(C));
   };
   nlohmann::json j = {{"psnr_db", psnr(s.prep_train, s.train)}, {"psnr_test_db", nullptr}};
   if (!s.test.empty()) j["psnr_test_db"] = psnr(s.prep_test, s.test);
