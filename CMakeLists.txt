@@ -86,6 +86,10 @@ if(DEN_BUILD_CLI)
   set_target_properties(den_cli PROPERTIES OUTPUT_NAME den-core RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}
                                            INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
   target_link_libraries(den_cli PRIVATE den CLI11::CLI11 nlohmann_json::nlohmann_json)
+  # ATen's at::parallel_for is inline: compiled without OpenMP it runs serially (the bench's machine figures).
+  if(OpenMP_CXX_FOUND)
+    target_link_libraries(den_cli PRIVATE OpenMP::OpenMP_CXX)
+  endif()
   # Own header precompiled: an executable is built -fPIE, the shared library -fPIC, so one PCH cannot serve both.
   target_precompile_headers(den_cli PRIVATE <torch/torch.h> <CLI/CLI.hpp> <nlohmann/json.hpp>)
   set_target_properties(den_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
@@ -104,6 +108,9 @@ if(DEN_BUILD_TESTS)
   file(GLOB DEN_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*.cpp)
   add_executable(den_tests ${DEN_TEST_SOURCES})
   target_link_libraries(den_tests PRIVATE den GTest::gtest GTest::gtest_main)
+  if(OpenMP_CXX_FOUND)
+    target_link_libraries(den_tests PRIVATE OpenMP::OpenMP_CXX)  # at::parallel_for in a test runs in parallel
+  endif()
   target_precompile_headers(den_tests PRIVATE <torch/torch.h> <gtest/gtest.h> <vector> <string>)
   # Unity build as the library's: the tests' helpers, in anonymous namespaces, need names unique across tests/.
   # GCC flags each TEST_F whose fixture sits in an anonymous namespace of an included (not the main) file.

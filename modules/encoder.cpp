@@ -1,5 +1,7 @@
 #include <den/modules/encoder.h>
 
+#include <den/modules/encoder_function.h>
+
 #include <den/util/checks.h>
 
 namespace den {
@@ -32,12 +34,14 @@ torch::Tensor EncoderImpl::forward(const torch::Tensor& d) {
   } else {
     x = d * options.input_scale();
   }
-  const auto n = layers->size();
-  for (size_t k = 0; k < n; ++k) {
-    x = layers[k]->as<torch::nn::Linear>()->forward(x);
-    // In place: Linear's backward needs its input and weight, not its output, so no copy is kept of it.
-    if (k + 1 < n) x = x.tanh_();
+  // The layers as one Function, their rows in blocks on the intra-op threads (modules/encoder_function.h).
+  std::vector<torch::Tensor> params;
+  for (const auto& layer : *layers) {
+    const auto* fc = layer->as<torch::nn::Linear>();
+    params.push_back(fc->weight);
+    params.push_back(fc->bias);
   }
+  x = encoder_layers(x, params);
   return torch::softmax(x, 1);
 }
 

@@ -6,7 +6,10 @@
 // AVX2 FMAs, or SSE2 multiply-adds where AVX2 is missing), and the GEMM rate at the encoder's own shapes. The
 // bound of an epoch is the largest of: the training observations' bytes read once at that bandwidth; the
 // layers' multiply-adds (the kernels' inner loops, counted per valid observation, basis and channel) at the peak
-// FMA rate; and the encoder's GEMMs at the measured GEMM rate. The epoch is reported as a multiple of it.
+// FMA rate; and the encoder's GEMMs at the measured GEMM rate (the better of one call and of two side by side on
+// two threads). The epoch is reported as a multiple of it. This file is compiled with OpenMP: ATen's
+// at::parallel_for is inline, and without OpenMP its loops (the triad, the FMA chains, the GEMM halves) run on
+// one thread.
 #include "commands.h"
 
 #include <den/modules/den.h>
@@ -28,6 +31,11 @@
 namespace den::cli {
 namespace {
 using Clock = std::chrono::steady_clock;
+#if defined(_OPENMP)
+constexpr bool kOpenMp = true;   // the machine's loops below run on every intra-op thread
+#else
+constexpr bool kOpenMp = false;  // (built without OpenMP: they run on one, and the figures are one core's)
+#endif
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 /// Best of 5 triads a = b + s c over float arrays of 64 M entries each: bytes moved (3 arrays) per second.
@@ -207,13 +215,16 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
   double per_point = 0;
   for (size_t k = 0; k + 1 < std::size(kWidths); ++k) per_point += static_cast<double>(kWidths[k] * kWidths[k + 1]);
   const double encoder_macs = 3.0 * per_point * static_cast<double>(n_c * n_c * n_p);
-  const double t_bytes = bytes / bandwidth, t_fma = avx2 ? kernel_macs / fma : 0.0, t_gemm = encoder_macs / gemm;
+  // The GEMMs at the better of one call and two side by side (the encoder runs its rows in blocks on the intra-op
+  // threads: modules/encoder_function.h).
+  const double t_bytes = bytes / bandwidth, t_fma = avx2 ? kernel_macs / fma : 0.0,
+               t_gemm = encoder_macs / std::max(gemm, gemm_halves);
   const double bound = std::max({t_bytes, t_fma, t_gemm});
   nlohmann::json parts;
   double parts_sum = 0;
   for (const auto& [k, v] : part) parts[k + "_s"] = v, parts_sum += v;
   nlohmann::json out = {
-      {"data", pc.capture.name}, {"threads", at::get_num_threads()}, {"n_points", n_p}, {"n_images", train.m()},
+      {"data", pc.capture.name}, {"threads", at::get_num_threads()}, {"machine_loops_parallel", kOpenMp}, {"n_points", n_p}, {"n_images", train.m()},
       {"n_c", n_c}, {"batch_size", bs}, {"epoch_s", epoch}, {"epochs_s", epoch_seconds}, {"parts", parts},
       {"parts_sum_s", parts_sum},
       {"machine", {{"memory_bandwidth_gb_s", bandwidth / 1e9}, {"fma_gmacs", fma / 1e9}, {"fma_avx2", avx2},
