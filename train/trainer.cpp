@@ -1,5 +1,7 @@
 #include <den/train/trainer.h>
 
+#include <den/util/random_mask.h>
+
 #include <den/util/checks.h>
 #include <den/util/interrupt.h>
 
@@ -171,7 +173,7 @@ HeldOutLights hold_out_lights(const PreparedObservations& batch, const torch::Te
 }
 
 HeldOutLights hold_out_lights(const PreparedObservations& batch, double fraction, at::Generator& gen) {
-  return hold_out_lights(batch, torch::rand({batch.n_p(), batch.m()}, gen, batch.target.options()) < fraction);
+  return hold_out_lights(batch, random_mask(batch.n_p(), batch.m(), fraction, gen));
 }
 
 namespace {
@@ -212,7 +214,7 @@ SquaredError train_batch_parallel(StepContext& c, const ObservationSource& data,
   auto batch = data.rows(rows.index_select(0, inside) - shard.begin);
   torch::Tensor hidden;
   if (c.options.light_holdout() > 0)
-    hidden = (torch::rand({rows.numel(), c.m_all}, c.gen, torch::dtype(data.dtype())) < c.options.light_holdout())
+    hidden = random_mask(rows.numel(), c.m_all, c.options.light_holdout(), c.gen)
                  .index_select(0, inside)
                  .narrow(1, 0, batch.m());
   c.optimiser.zero_grad();

@@ -94,7 +94,8 @@ struct HeldOutLights {
   PreparedObservations seen;
   torch::Tensor hidden;
 };
-/// The hold-out drawn as the trainer draws it: each observation hidden with probability `fraction`.
+/// The hold-out drawn as the trainer draws it: each observation hidden with probability `fraction`
+/// (den/util/random_mask.h: one draw of `gen` per batch).
 /// The second form takes the pattern `hidden` ([n_p, m] bool) as given: a data-parallel rank's part of the
 /// batch's draw.
 HeldOutLights hold_out_lights(const PreparedObservations& batch, double fraction, at::Generator& gen);
