@@ -35,14 +35,18 @@ torch::Tensor EncoderImpl::forward(const torch::Tensor& d) {
     x = d * options.input_scale();
   }
   // The layers as one Function, their rows in blocks on the intra-op threads (modules/encoder_function.h).
+  x = encoder_layers(x, layer_params());
+  return torch::softmax(x, 1);
+}
+
+std::vector<torch::Tensor> EncoderImpl::layer_params() const {
   std::vector<torch::Tensor> params;
   for (const auto& layer : *layers) {
     const auto* fc = layer->as<torch::nn::Linear>();
     params.push_back(fc->weight);
     params.push_back(fc->bias);
   }
-  x = encoder_layers(x, params);
-  return torch::softmax(x, 1);
+  return params;
 }
 
 }  // namespace den

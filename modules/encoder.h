@@ -3,6 +3,8 @@
 // tanh after each but the last, softmax at the end so that z >= 0 and sums to 1. Glorot-uniform weights.
 #include <torch/torch.h>
 
+#include <vector>
+
 namespace den {
 
 /// How the DM distances d are scaled before the first layer (the paper does not say; DESIGN.md 4 reports that
@@ -26,6 +28,8 @@ class EncoderImpl : public torch::nn::Cloneable<EncoderImpl> {
   void reset() override;
   /// z [n_p, n_c] from d [n_p, n_c].
   torch::Tensor forward(const torch::Tensor& d);
+  /// The layers' parameters as encoder_layers takes them: {W_0, b_0, W_1, b_1, ...} (modules/encoder_function.h).
+  std::vector<torch::Tensor> layer_params() const;
 
   EncoderOptions options;
   torch::nn::ModuleList layers;

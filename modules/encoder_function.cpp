@@ -38,10 +38,16 @@ void forward_block(const torch::Tensor& x, const std::vector<torch::Tensor>& par
   }
 }
 
-/// Runs f(begin, rows) for every block of an n-row input, the blocks side by side on the intra-op threads.
+/// The number of blocks of an n-row input (encoder_block_rows long, the last one shorter).
+int64_t block_count(int64_t n) {
+  const int64_t block = encoder_block_rows(n);
+  return n == 0 ? 0 : (n + block - 1) / block;
+}
+
+/// Runs f(block, begin, rows) for every block of an n-row input, the blocks side by side on the intra-op threads.
 template <typename F>
 void for_each_block(int64_t n, const F& f) {
-  const int64_t block = encoder_block_rows(n), blocks = n == 0 ? 0 : (n + block - 1) / block;
+  const int64_t block = encoder_block_rows(n), blocks = block_count(n);
   at::parallel_for(0, blocks, 1, [&](int64_t b0, int64_t b1) {
     torch::NoGradGuard no_grad;  // (grad mode is the thread's own: a worker's is on, whatever the caller's)
     for (int64_t b = b0; b < b1; ++b) f(b, b * block, std::min(block, n - b * block));
@@ -97,7 +103,7 @@ torch::autograd::variable_list EncoderLayersFunction::backward(torch::autograd::
   }
   while (last_needed < L && !need_W[last_needed] && !need_b[last_needed]) ++last_needed;
   const size_t stop = need_x ? 0 : last_needed;  // g need not be carried below layer `stop`
-  const int64_t block = encoder_block_rows(n), blocks = n == 0 ? 0 : (n + block - 1) / block;
+  const int64_t blocks = block_count(n);
   // Per block, per layer: that block's share of dW_k and db_k.
   std::vector<std::vector<torch::Tensor>> dW(blocks, std::vector<torch::Tensor>(L)), db = dW;
   torch::Tensor dx = need_x ? torch::empty_like(saved[0]) : torch::Tensor();
@@ -131,10 +137,10 @@ torch::autograd::variable_list EncoderLayersFunction::backward(torch::autograd::
 }
 
 torch::Tensor encoder_layers(const torch::Tensor& x, const std::vector<torch::Tensor>& params) {
-  bool wants_grad = torch::GradMode::is_enabled() && x.requires_grad();
-  for (const auto& p : params) wants_grad = wants_grad || (torch::GradMode::is_enabled() && p.requires_grad());
+  bool wants_grad = x.requires_grad();
+  for (const auto& p : params) wants_grad = wants_grad || p.requires_grad();
   // (a TensorList, not a vector: apply takes each of its tensors for an input that gradients flow to)
-  if (wants_grad) return EncoderLayersFunction::apply(x, torch::TensorList(params));
+  if (torch::GradMode::is_enabled() && wants_grad) return EncoderLayersFunction::apply(x, torch::TensorList(params));
   check_layers(x, params);
   std::vector<torch::Tensor> acts;
   return run_forward(x, params, acts);

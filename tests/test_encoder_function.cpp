@@ -9,16 +9,6 @@
 
 namespace {
 
-/// The encoder's parameters as encoder_layers takes them: W_0, b_0, W_1, b_1, ...
-std::vector<torch::Tensor> layer_params(den::Encoder& e) {
-  std::vector<torch::Tensor> p;
-  for (const auto& layer : *e->layers) {
-    p.push_back(layer->as<torch::nn::Linear>()->weight);
-    p.push_back(layer->as<torch::nn::Linear>()->bias);
-  }
-  return p;
-}
-
 /// The layers by hand, through autograd: linear, tanh, ..., linear.
 torch::Tensor reference_layers(const torch::Tensor& x, const std::vector<torch::Tensor>& p) {
   auto a = x;
@@ -55,7 +45,7 @@ TEST(EncoderLayers, ForwardAndGradientsMatchAutogradThroughLinearAndTanh) {
   // Row counts of one block, of two, of three and of one row; n_c of the default and of a small model.
   for (const int64_t n_c : {3, 9}) {
     auto e = encoder(n_c, torch::kFloat64);
-    const auto p = layer_params(e);
+    const auto p = e->layer_params();
     for (const int64_t n : {1, 100, 128, 1025}) {
       SCOPED_TRACE("n_c " + std::to_string(n_c) + ", " + std::to_string(n) + " rows");
       const auto x = torch::randn({n, n_c}, torch::kFloat64).requires_grad_(true);
@@ -84,7 +74,7 @@ TEST(EncoderLayers, GradientsMatchCentralDifferences) {
   const int64_t n_c = 2, n = 130;  // two blocks of 65 rows
   ASSERT_EQ(den::encoder_block_rows(n), 65);
   auto e = encoder(n_c, torch::kFloat64);
-  auto p = layer_params(e);
+  auto p = e->layer_params();
   auto x = torch::randn({n, n_c}, torch::kFloat64).requires_grad_(true);
   const auto r = torch::randn({n, n_c}, torch::kFloat64);
   const auto g = gradients(den::encoder_layers(x, p), r, x, p);
@@ -104,7 +94,7 @@ TEST(EncoderLayers, GradientsMatchCentralDifferences) {
 
 TEST(EncoderLayers, OneThreadAndTwoGiveTheSameBits) {
   auto e = encoder(9, torch::kFloat32);
-  const auto p = layer_params(e);
+  const auto p = e->layer_params();
   const auto x = torch::randn({1024, 9}).requires_grad_(true);
   const auto r = torch::randn({1024, 9});
   auto run = [&](int threads) {
@@ -123,7 +113,7 @@ TEST(EncoderLayers, OneThreadAndTwoGiveTheSameBits) {
 TEST(EncoderLayers, FrozenInputsGetNoGradientAndTheOthersAutogradsOnes) {
   at::set_num_threads(2);
   auto e = encoder(3, torch::kFloat64);
-  auto p = layer_params(e);
+  auto p = e->layer_params();
   // x constant and the first layer frozen: the others' gradients as autograd's, none for the frozen ones or x.
   std::vector<torch::Tensor> q = p;
   q[0] = p[0].detach();
@@ -158,7 +148,7 @@ TEST(EncoderLayers, RowBlocksFollowTheRowCountAlone) {
   EXPECT_EQ(den::encoder_block_rows(57721), 511);  // 113 blocks
   // An empty batch: an empty output and zero gradients.
   auto e = encoder(3, torch::kFloat64);
-  const auto p = layer_params(e);
+  const auto p = e->layer_params();
   const auto x = torch::zeros({0, 3}, torch::kFloat64).requires_grad_(true);
   const auto y = den::encoder_layers(x, p);
   EXPECT_EQ(y.size(0), 0);
@@ -168,7 +158,7 @@ TEST(EncoderLayers, RowBlocksFollowTheRowCountAlone) {
 
 TEST(EncoderLayers, BadShapesAreRefusedByName) {
   auto e = encoder(3, torch::kFloat64);
-  auto p = layer_params(e);
+  auto p = e->layer_params();
   const auto x = torch::randn({10, 3}, torch::kFloat64);
   den::test::expect_error_with([&] { den::encoder_layers(torch::randn({10, 4}, torch::kFloat64), p); },
                                {"W_0", "[6, 3]"});
