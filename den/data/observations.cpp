@@ -3,6 +3,7 @@
 #include <den/data/radiance.h>
 
 #include <den/util/checks.h>
+#include <den/util/gather_rows.h>
 
 #include <functional>
 
@@ -95,8 +96,15 @@ bool known_observation_field(const std::string& name) {
 bool is_lookup_index(const std::string& name) { return name.size() > 6 && name.compare(name.size() - 6, 6, ".index") == 0; }
 
 PreparedObservations PreparedObservations::select(const torch::Tensor& points) const {
-  auto pick = [&](const torch::Tensor& t) { return t.index_select(0, points); };
-  return map_observations(*this, terms.select(points), pick, pick);
+  // Every field's rows in one pass (a training batch's gather): the same values as index_select on each.
+  const auto fields = observation_fields(*this);
+  std::vector<torch::Tensor> sources;
+  for (const auto& f : fields) sources.push_back(f.second);
+  const auto rows = gather_rows(sources, points);
+  PreparedObservations out;
+  out.terms.options = terms.options;
+  for (size_t f = 0; f < fields.size(); ++f) set_observation_field(out, fields[f].first, rows[f]);
+  return out;
 }
 
 PreparedObservations PreparedObservations::select_images(const std::vector<int64_t>& images) const {

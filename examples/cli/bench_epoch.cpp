@@ -175,8 +175,9 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
         t = Clock::now();
       };
       auto batch = train.select(order.narrow(0, s, std::min(bs, n_p - s)));
-      const auto h = hold_out_lights(batch, to.light_holdout(), gen);
       lap("gather");
+      const auto h = hold_out_lights(batch, to.light_holdout(), gen);
+      lap("hold_out");
       auto d = model->dm->forward(h.seen);
       lap("dm_forward");
       auto z = model->encoder->forward(d);
