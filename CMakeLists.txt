@@ -139,6 +139,11 @@ if(DEN_BUILD_TESTS)
   if(DEN_BUILD_CLI)
     add_test(NAME CliGradcheckJson COMMAND den_cli gradcheck --json)
     set_tests_properties(CliGradcheckJson PROPERTIES PASS_REGULAR_EXPRESSION "\"passed\":true")
+    # bench epoch on the built-in capture: its loops ran on every thread (OpenMP) and the bound counts the
+    # kernels' divisions (a measured division rate, not zero).
+    add_test(NAME CliBenchEpochCountsTheDivisions COMMAND den_cli --threads 2 bench epoch --epochs 2)
+    set_tests_properties(CliBenchEpochCountsTheDivisions PROPERTIES PASS_REGULAR_EXPRESSION
+                         "\"kernel_division_s\":[1-9][^,]*,.*\"machine_loops_parallel\":true")
     # The den command sets OpenMP's wait policy for den-core (examples/launcher), which metrics.json records.
     add_test(NAME CliLauncherSetsTheWaitPolicy COMMAND den_launcher fit --epochs 1 --seconds 0 --no-progress)
     set_tests_properties(CliLauncherSetsTheWaitPolicy PROPERTIES PASS_REGULAR_EXPRESSION

@@ -3,11 +3,12 @@
 // One epoch of den fit's training (same batches, light hold-out and optimiser) is run step by step with a clock
 // around each part: the batch gather, DM, the encoder, RP, the loss, the backward pass, Adam and the projection.
 // The machine is measured beside it: memory bandwidth (a triad over 3 x 256 MB), the peak FMA rate (independent
-// AVX2 FMAs, or SSE2 multiply-adds where AVX2 is missing), and the GEMM rate at the encoder's own shapes. The
-// bound of an epoch is the largest of: the training observations' bytes read once at that bandwidth; the
-// layers' multiply-adds (the kernels' inner loops, counted per valid observation, basis and channel) at the peak
-// FMA rate; and the encoder's GEMMs at the measured GEMM rate (the better of one call and of two side by side on
-// two threads). The epoch is reported as a multiple of it. This file is compiled with OpenMP: ATen's
+// AVX2 FMAs), the division rate (independent AVX2 divisions), and the GEMM rate at the encoder's own shapes. The
+// bound of an epoch is the larger of: the training observations' bytes read once at that bandwidth; and the
+// arithmetic on the cores' vector units, which the kernels and the encoder share one after the other: the
+// kernels' multiplies and FMAs (counted per valid observation, basis and channel) at the peak FMA rate and their
+// divisions at the measured division rate, plus the encoder's GEMMs at the measured GEMM rate (the better of one
+// call and of two side by side on two threads). The epoch is reported as a multiple of it. This file is compiled with OpenMP: ATen's
 // at::parallel_for is inline, and without OpenMP its loops (the triad, the FMA chains, the GEMM halves) run on
 // one thread.
 #include "commands.h"
@@ -90,6 +91,43 @@ double fma_rate(bool* avx2) {
   }
   if (sink == 1234.5) std::cerr << "";  // keep the loop
   return 80.0 * static_cast<double>(iterations) * threads / best;
+}
+
+#if defined(__x86_64__)
+__attribute__((target("avx2,fma"))) double div_loop_avx2(int64_t iterations) {
+  __m256 acc[10];
+  for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(1.0f + 0.01f * static_cast<float>(k));
+  const __m256 x = _mm256_set1_ps(1.0000001f);
+  for (int64_t i = 0; i < iterations; ++i)  // acc <- x / acc: stays near 1, 10 independent chains
+    for (int k = 0; k < 10; ++k) acc[k] = _mm256_div_ps(x, acc[k]);
+  float out[8];
+  __m256 s = acc[0];
+  for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
+  _mm256_storeu_ps(out, s);
+  return out[0];
+}
+#endif
+
+/// Float divisions per second over the intra-op threads (10 independent 8-wide division chains each), or 0
+/// without AVX2. The kernels divide once per observation, basis and colour (the shadowing ratio).
+double division_rate() {
+#if defined(__x86_64__)
+  if (!__builtin_cpu_supports("avx2")) return 0.0;
+  const int threads = at::get_num_threads();
+  const int64_t iterations = 2'000'000;
+  double best = 1e30, sink = 0;
+  for (int r = 0; r < 3; ++r) {
+    const auto t = Clock::now();
+    at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
+      for (int64_t k = b; k < e; ++k) sink += div_loop_avx2(iterations + k);  // (distinct calls: none merged)
+    });
+    best = std::min(best, since(t));
+  }
+  if (sink == 1234.5) std::cerr << "";  // keep the loop
+  return 80.0 * static_cast<double>(iterations) * threads / best;
+#else
+  return 0.0;
+#endif
 }
 
 /// Float multiply-adds per second of the encoder's GEMMs at `rows` x its widths (forward shapes). `halves`:
@@ -203,14 +241,25 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
 
   bool avx2 = false;
   const double bandwidth = memory_bandwidth(), fma = fma_rate(&avx2), gemm = gemm_rate(bs, n_c, false);
-  const double gemm_halves = gemm_rate(bs, n_c, true);
+  const double gemm_halves = gemm_rate(bs, n_c, true), divisions_per_s = avx2 ? division_rate() : 0.0;
   const double bytes = static_cast<double>(observation_bytes(train));
   const double valid = train.mask.sum().item<double>();
-  // Inner-loop multiply-adds per valid observation, basis and channel. Each is evaluated once: by DM if seen (3:
-  // interpolate, S F, the squared difference), or, if hidden, by RP fused with the loss (7: interpolate, S F, the
-  // z-weighted sum, z's gradient, the two interpolation weights of the NDF and k_d).
+  const double entries = valid * static_cast<double>(n_c * C);  // (observation, basis, colour) triples
+  // The kernels' arithmetic per valid observation, basis and colour, as the stable form of DESIGN.md 3 needs it
+  // (modules/detail/basis_kernel.h), counting multiplies and FMAs only: additions and subtractions can issue
+  // beside them (two FADD pipes on this Zen core), and what is constant over a batch (k_s^2 / 4, 1 - F0,
+  // k_d / pi) is left out. Each observation is evaluated once: by DM if seen, or by RP fused with the loss if
+  // hidden.
+  //   basis value: Lambda(i) and Lambda(o) interpolated (2 FMAs), their product (1), the Schlick factor (1 FMA)
+  //   and its product (1), the NDF interpolated and scaled onto k_d / pi (2 FMAs): 7, and one division (the
+  //   shadowing ratio k_s^2 / (4 Lambda(i) Lambda(o)));
+  //   DM, seen: + the squared difference (1 FMA): 8;
+  //   RP + loss, hidden: + the z-weighted sum, z's gradient, e = g z, e W1 (4), the two NDF samples' and k_d's
+  //   gradients (3 FMAs): 14.
+  // The bench before 2026-12-18's evening counted 3 and 7 multiply-adds and no division (kernel_macs_v1).
   const double p_hidden = to.light_holdout();
-  const double kernel_macs = ((1.0 - p_hidden) * 3.0 + p_hidden * 7.0) * valid * static_cast<double>(n_c * C);
+  const double kernel_macs_v1 = ((1.0 - p_hidden) * 3.0 + p_hidden * 7.0) * entries;
+  const double kernel_ops = ((1.0 - p_hidden) * 8.0 + p_hidden * 14.0) * entries, kernel_divisions = entries;
   // The encoder: forward, and backward twice its cost (the gradients of the inputs and of the weights).
   static constexpr int64_t kWidths[] = {1, 2, 4, 8, 16, 8, 4, 2, 1};
   double per_point = 0;
@@ -218,9 +267,15 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
   const double encoder_macs = 3.0 * per_point * static_cast<double>(n_c * n_c * n_p);
   // The GEMMs at the better of one call and two side by side (the encoder runs its rows in blocks on the intra-op
   // threads: modules/encoder_function.h).
-  const double t_bytes = bytes / bandwidth, t_fma = avx2 ? kernel_macs / fma : 0.0,
-               t_gemm = encoder_macs / std::max(gemm, gemm_halves);
-  const double bound = std::max({t_bytes, t_fma, t_gemm});
+  const double t_bytes = bytes / bandwidth, t_gemm = encoder_macs / std::max(gemm, gemm_halves);
+  const double t_fma = avx2 ? kernel_ops / fma : 0.0, t_div = divisions_per_s > 0 ? kernel_divisions / divisions_per_s : 0.0;
+  const double t_kernels = t_fma + t_div;
+  // The bound: the kernels and the GEMMs both run on the two cores' vector units, one after the other within a
+  // batch (DM, the encoder, RP, the encoder's backward), so their times add; the observations' bytes can stream
+  // while they compute, so they bound apart. (Before: the largest of the three, bound_parts_max_s, with the
+  // kernels at kernel_macs_v1.)
+  const double bound = std::max(t_bytes, t_kernels + t_gemm);
+  const double bound_v1 = std::max({t_bytes, avx2 ? kernel_macs_v1 / fma : 0.0, t_gemm});
   nlohmann::json parts;
   double parts_sum = 0;
   for (const auto& [k, v] : part) parts[k + "_s"] = v, parts_sum += v;
@@ -229,12 +284,14 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
       {"n_c", n_c}, {"batch_size", bs}, {"epoch_s", epoch}, {"epochs_s", epoch_seconds}, {"parts", parts},
       {"parts_sum_s", parts_sum},
       {"machine", {{"memory_bandwidth_gb_s", bandwidth / 1e9}, {"fma_gmacs", fma / 1e9}, {"fma_avx2", avx2},
-                   {"encoder_gemm_gmacs", gemm / 1e9},
+                   {"division_g_s", divisions_per_s / 1e9}, {"encoder_gemm_gmacs", gemm / 1e9},
                    {"encoder_gemm_two_halves_gmacs", gemm_halves / 1e9}}},
-      {"bound", {{"observation_bytes", bytes}, {"bytes_s", t_bytes}, {"kernel_macs", kernel_macs},
-                 {"kernel_fma_s", t_fma}, {"encoder_macs", encoder_macs}, {"encoder_gemm_s", t_gemm},
-                 {"bound_s", bound}}},
-      {"epoch_over_bound", epoch / bound}};
+      {"bound", {{"observation_bytes", bytes}, {"bytes_s", t_bytes}, {"kernel_entries", entries},
+                 {"kernel_fma_ops", kernel_ops}, {"kernel_fma_s", t_fma}, {"kernel_divisions", kernel_divisions},
+                 {"kernel_division_s", t_div}, {"kernel_s", t_kernels}, {"encoder_macs", encoder_macs},
+                 {"encoder_gemm_s", t_gemm}, {"bound_s", bound}, {"kernel_macs_v1", kernel_macs_v1},
+                 {"bound_parts_max_s", bound_v1}}},
+      {"epoch_over_bound", epoch / bound}, {"epoch_over_bound_parts_max", epoch / bound_v1}};
   std::cout << out.dump() << std::endl;
 }
 }  // namespace

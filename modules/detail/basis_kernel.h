@@ -54,7 +54,11 @@ struct BasisView {
     // weight 0 at the last sample: index k0 + 1 is never needed there, so read k0 again (stays in bounds).
     const scalar_t* D1 = B + (t > scalar_t(0) ? k0 + 1 : k0) * Kp;
     const scalar_t* kd = B + n_s * Kp;
-    // Geometry factor per (c, col): k_s^2 / (4 Lambda(i) Lambda(o)), or 1 / (4 (i.n)(o.n)) without shadowing.
+    // Geometry factor per (c, col): k_s^2 / (4 Lambda(i) Lambda(o)), or 1 / (4 (i.n)(o.n)) without shadowing;
+    // then times the Fresnel factor, and the basis value from it. One loop over the entries per case (each
+    // entry's operations in the same order as three loops would do them: the same values), so that W1 is
+    // stored once and not read back.
+    const Rows r{blocks, D0, D1, kd, t, rho, w1};
     if (lambda != nullptr) {
       const int64_t ii = i_index[obs];
       const scalar_t iw = i_weight[obs];
@@ -65,28 +69,62 @@ struct BasisView {
         const scalar_t ow = o_weight[obs];
         const scalar_t* Lo0 = lambda + oi * Kp;
         const scalar_t* Lo1 = lambda + (ow > scalar_t(0) ? oi + 1 : oi) * Kp;
-        for (int64_t k = 0; k < Kp; ++k) {
+        return fresnel_rows(r, obs, [=](int64_t k) DEN_ALWAYS_INLINE_LAMBDA {
           const scalar_t lam_i = Li0[k] + iw * (Li1[k] - Li0[k]);
           const scalar_t lam_o = Lo0[k] + ow * (Lo1[k] - Lo0[k]);
-          w1[k] = scalar_t(0.25) * ks[k] * ks[k] / (lam_i * lam_o);
-        }
-      } else {
-        for (int64_t k = 0; k < Kp; ++k) {
-          const scalar_t r = ks[k] / (Li0[k] + iw * (Li1[k] - Li0[k]));
-          w1[k] = scalar_t(0.25) * r * r;
-        }
+          return scalar_t(0.25) * ks[k] * ks[k] / (lam_i * lam_o);
+        });
       }
-    } else {
-      const scalar_t g = inv_cos[obs];
-      for (int64_t k = 0; k < Kp; ++k) w1[k] = g;
+      return fresnel_rows(r, obs, [=](int64_t k) DEN_ALWAYS_INLINE_LAMBDA {
+        const scalar_t q = ks[k] / (Li0[k] + iw * (Li1[k] - Li0[k]));
+        return scalar_t(0.25) * q * q;
+      });
     }
+    const scalar_t g = inv_cos[obs];
+    fresnel_rows(r, obs, [=](int64_t) DEN_ALWAYS_INLINE_LAMBDA { return g; });
+  }
+
+ private:
+  /// What the entry loop writes and the NDF rows it reads.
+  struct Rows {
+    int64_t blocks;  // the entries are blocks * kBasisLanes (a multiple the compiler can see)
+    const scalar_t* D0;
+    const scalar_t* D1;
+    const scalar_t* kd;
+    scalar_t t;
+    scalar_t* rho;
+    scalar_t* w1;
+  };
+  /// The entry loop: w1 = geometry(k), times the Schlick factor where Fresnel is on, and rho from it.
+  template <typename Geometry>
+  DEN_ALWAYS_INLINE void fresnel_rows(const Rows& r, int64_t obs, const Geometry& geometry) const {
     if (schlick != nullptr) {
       const scalar_t s = schlick[obs];
-      for (int64_t k = 0; k < Kp; ++k) w1[k] *= f0[k] + (scalar_t(1) - f0[k]) * s;
+      return entry_loop(r, [&](int64_t k) DEN_ALWAYS_INLINE_LAMBDA {
+        scalar_t w = geometry(k);
+        w *= f0[k] + (scalar_t(1) - f0[k]) * s;
+        return w;
+      });
     }
-    constexpr scalar_t kInvPi = scalar_t(M_1_PI);
-    for (int64_t k = 0; k < Kp; ++k) rho[k] = kd[k] * kInvPi + (D0[k] + t * (D1[k] - D0[k])) * w1[k];
+    entry_loop(r, geometry);
   }
+  template <typename Factor>
+  static DEN_ALWAYS_INLINE void entry_loop(const Rows& r, const Factor& factor) {
+    constexpr scalar_t kInvPi = scalar_t(M_1_PI);
+    const scalar_t* __restrict D0 = r.D0;
+    const scalar_t* __restrict D1 = r.D1;
+    const scalar_t* __restrict kd = r.kd;
+    scalar_t* __restrict rho = r.rho;
+    scalar_t* __restrict w1 = r.w1;
+    const scalar_t t = r.t;
+    for (int64_t k = 0; k < r.blocks * kBasisLanes; ++k) {
+      const scalar_t w = factor(k);
+      w1[k] = w;
+      rho[k] = kd[k] * kInvPi + (D0[k] + t * (D1[k] - D0[k])) * w;
+    }
+  }
+
+ public:
 };
 
 /// True if any channel of an observation's radiance r[kC] is non-zero: a masked, unlit or back-facing

@@ -10,10 +10,12 @@
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define DEN_ALWAYS_INLINE inline __attribute__((always_inline))
+#define DEN_ALWAYS_INLINE_LAMBDA __attribute__((always_inline))
 #define DEN_TARGET_AVX2 __attribute__((target("avx2,fma")))
 #define DEN_KERNEL_CLONES 1
 #else
 #define DEN_ALWAYS_INLINE inline
+#define DEN_ALWAYS_INLINE_LAMBDA
 #define DEN_TARGET_AVX2
 #define DEN_KERNEL_CLONES 0
 #endif
