@@ -58,34 +58,46 @@ double memory_bandwidth() {
 }
 
 #if defined(__x86_64__)
+/// Lane 0 of the sum of 10 chains' accumulators: what keeps a chain loop from being optimised away.
+__attribute__((target("avx2,fma"))) float sum_of_chains(const __m256* acc) {
+  float out[8];
+  __m256 s = acc[0];
+  for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
+  _mm256_storeu_ps(out, s);
+  return out[0];
+}
+
+/// 10 independent 8-wide chains acc <- acc x + y, `iterations` steps each.
 __attribute__((target("avx2,fma"))) double fma_loop_avx2(int64_t iterations) {
   __m256 acc[10];
   for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(static_cast<float>(k));
   const __m256 x = _mm256_set1_ps(0.999999f), y = _mm256_set1_ps(1e-7f);
   for (int64_t i = 0; i < iterations; ++i)
     for (int k = 0; k < 10; ++k) acc[k] = _mm256_fmadd_ps(acc[k], x, y);
-  float out[8];
-  __m256 s = acc[0];
-  for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
-  _mm256_storeu_ps(out, s);
-  return out[0];
+  return sum_of_chains(acc);
+}
+
+/// 10 independent 8-wide chains acc <- x / acc (they stay near 1), `iterations` steps each.
+__attribute__((target("avx2,fma"))) double div_loop_avx2(int64_t iterations) {
+  __m256 acc[10];
+  for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(1.0f + 0.01f * static_cast<float>(k));
+  const __m256 x = _mm256_set1_ps(1.0000001f);
+  for (int64_t i = 0; i < iterations; ++i)
+    for (int k = 0; k < 10; ++k) acc[k] = _mm256_div_ps(x, acc[k]);
+  return sum_of_chains(acc);
 }
 #endif
 
-/// Peak float multiply-adds per second over the intra-op threads (10 independent 8-wide FMA chains each).
-double fma_rate(bool* avx2) {
-  *avx2 = false;
-#if defined(__x86_64__)
-  *avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-#endif
-  if (!*avx2) return 0.0;
+/// Operations per second of loop(iterations) (10 chains of 8 lanes) over the intra-op threads, one call per
+/// thread, the best of 3.
+template <typename Loop>
+double chain_rate(const Loop& loop, int64_t iterations) {
   const int threads = at::get_num_threads();
-  const int64_t iterations = 20'000'000;
   double best = 1e30, sink = 0;
   for (int r = 0; r < 3; ++r) {
     const auto t = Clock::now();
     at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
-      for (int64_t k = b; k < e; ++k) sink += fma_loop_avx2(iterations);
+      for (int64_t k = b; k < e; ++k) sink += loop(iterations);
     });
     best = std::min(best, since(t));
   }
@@ -93,41 +105,31 @@ double fma_rate(bool* avx2) {
   return 80.0 * static_cast<double>(iterations) * threads / best;
 }
 
+/// Whether this CPU runs the AVX2 + FMA loops above.
+bool has_avx2_fma() {
 #if defined(__x86_64__)
-__attribute__((target("avx2,fma"))) double div_loop_avx2(int64_t iterations) {
-  __m256 acc[10];
-  for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(1.0f + 0.01f * static_cast<float>(k));
-  const __m256 x = _mm256_set1_ps(1.0000001f);
-  for (int64_t i = 0; i < iterations; ++i)  // acc <- x / acc: stays near 1, 10 independent chains
-    for (int k = 0; k < 10; ++k) acc[k] = _mm256_div_ps(x, acc[k]);
-  float out[8];
-  __m256 s = acc[0];
-  for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
-  _mm256_storeu_ps(out, s);
-  return out[0];
-}
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#else
+  return false;
 #endif
+}
+
+/// Peak float multiply-adds per second over the intra-op threads (10 independent 8-wide FMA chains each), or 0
+/// without AVX2 and FMA.
+double fma_rate() {
+#if defined(__x86_64__)
+  if (has_avx2_fma()) return chain_rate(fma_loop_avx2, 20'000'000);
+#endif
+  return 0.0;
+}
 
 /// Float divisions per second over the intra-op threads (10 independent 8-wide division chains each), or 0
 /// without AVX2. The kernels divide once per observation, basis and colour (the shadowing ratio).
 double division_rate() {
 #if defined(__x86_64__)
-  if (!__builtin_cpu_supports("avx2")) return 0.0;
-  const int threads = at::get_num_threads();
-  const int64_t iterations = 2'000'000;
-  double best = 1e30, sink = 0;
-  for (int r = 0; r < 3; ++r) {
-    const auto t = Clock::now();
-    at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
-      for (int64_t k = b; k < e; ++k) sink += div_loop_avx2(iterations + k);  // (distinct calls: none merged)
-    });
-    best = std::min(best, since(t));
-  }
-  if (sink == 1234.5) std::cerr << "";  // keep the loop
-  return 80.0 * static_cast<double>(iterations) * threads / best;
-#else
-  return 0.0;
+  if (has_avx2_fma()) return chain_rate(div_loop_avx2, 2'000'000);
 #endif
+  return 0.0;
 }
 
 /// Float multiply-adds per second of the encoder's GEMMs at `rows` x its widths (forward shapes). `halves`:
@@ -239,9 +241,9 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
   std::sort(later.begin(), later.end());
   const double epoch = later[later.size() / 2];
 
-  bool avx2 = false;
-  const double bandwidth = memory_bandwidth(), fma = fma_rate(&avx2), gemm = gemm_rate(bs, n_c, false);
-  const double gemm_halves = gemm_rate(bs, n_c, true), divisions_per_s = avx2 ? division_rate() : 0.0;
+  const bool avx2 = has_avx2_fma();
+  const double bandwidth = memory_bandwidth(), fma = fma_rate(), gemm = gemm_rate(bs, n_c, false);
+  const double gemm_halves = gemm_rate(bs, n_c, true), divisions_per_s = division_rate();
   const double bytes = static_cast<double>(observation_bytes(train));
   const double valid = train.mask.sum().item<double>();
   const double entries = valid * static_cast<double>(n_c * C);  // (observation, basis, colour) triples
