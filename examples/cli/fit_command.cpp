@@ -29,6 +29,7 @@ struct FitArgs {
   int64_t checkpoint_epochs = kTrain.checkpoint_epochs(), texture_size = kRun.texture_size();
   bool no_visibility = !kRun.visibility(), all_images = kRun.all_images();
   bool no_shadow_horizons = !kRun.shadow_horizons(), no_refine_weights = !kRun.refine_weights();
+  int64_t io_start = kRun.io_start();
   bool keep_faulty = kRun.keep_faulty_images(), half_observations = kTrain.half_observations();
   std::string model = kRun.auto_terms() ? "auto" : "given", test_split = kRun.test_split();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
@@ -93,6 +94,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .visibility(!a->no_visibility)
                      .shadow_horizons(!a->no_shadow_horizons)
                      .refine_weights(!a->no_refine_weights)
+                     .io_start(a->io_start)
                      .all_images(a->all_images)
                      .trainer(trainer)
                      .resume(a->resume)
@@ -182,6 +184,10 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_flag("--no-shadow-horizons", a->no_shadow_horizons,
                 "normal maps: the height field's shadows only, without the horizon maps fitted to the training "
                 "photographs' shadows (adopted by default where a validation split shows they predict shadows)");
+  cmd->add_option("--io-start", a->io_start,
+                  "DEN: start from the tables of this many of IO's alternations from the k-means start (0: the "
+                  "k-means tables); within half the budget")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-refine-weights", a->no_refine_weights,
                 "den, rden: keep the encoder's blend weights, without the closing exact solve of each point's "
                 "weights under the learnt bases (adopted by default where a validation split of the training "

@@ -9,6 +9,7 @@
 #include <den/train/app/metrics.h>
 #include <den/train/app/outputs.h>
 #include <den/train/app/faulty_images.h>
+#include <den/train/app/io_start.h>
 #include <den/train/app/progress.h>
 #include <den/train/app/shadow_refine.h>
 #include <den/train/app/term_select.h>
@@ -152,6 +153,23 @@ void refine_den_fit(const RunOptions& o, const CaptureSplit& split, Fitted& f, s
   if (weights.train_mse >= 0) trace.push_back({clock.total(), weights.train_mse});  // (unmeasured when partial)
 }
 
+/// RunOptions::io_start: DEN's tables from IO's alternations (train/app/io_start.h), within half of what the
+/// k-means start left of the budget; metrics.json "io_start" says what IO did.
+void start_from_io(const RunOptions& o, const PreparedCapture& pc, const PreparedObservations& train,
+                   const InitResult& init, Den& model, Fitted& f, PhaseClock& clock) {
+  const double budget = o.trainer().seconds();
+  const auto s = io_start(train, init,
+                          IoStartOptions(o.io_start())
+                              .seconds(budget > 0 ? std::max(1e-3, 0.5 * (budget - clock.total())) : 0.0)
+                              .f0(pc.capture.f0)
+                              .seed(o.trainer().seed()));
+  model->set_basis(s.B);
+  f.run["io_start"] = {{"alternations", s.alternations}, {"asked", o.io_start()}, {"stop_reason", s.stop_reason},
+                       {"seconds", s.seconds}, {"psnr_before_db", psnr_from_mse(s.mse_start)},
+                       {"psnr_after_db", psnr_from_mse(s.mse_end)}};
+  clock.mark("io_start");
+}
+
 Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& out) {
   const auto& split = pc.split;
   const auto& comm = o.communicator();
@@ -163,6 +181,10 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   auto init = initialise_basis(train, o.n_c(), pc.capture.f0,
                                InitOptions().method(o.init()).seed(o.trainer().seed()).parallel(shard.parallel));
   model->set_basis(init.B);
+  // (A resumed run takes its tables from the checkpoint: IO would be time spent for nothing.)
+  const bool resuming = o.resume() && !out.empty() && fs::exists(out / "checkpoint.pt");
+  if (o.io_start() > 0 && !resuming) start_from_io(o, pc, train, init, model, f, clock);
+  if (o.io_start() > 0 && resuming) f.run["io_start"] = {{"asked", o.io_start()}, {"skipped", "resumed"}};
   const double eval_start = clock.total();
   f.run["psnr_init_db"] = psnr_from_mse(evaluate_mse(model, train, 4096, comm));
   // The ranks' budgets agree: each takes the slowest rank's start and pass.
@@ -192,6 +214,7 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
     fp["excluded_images"] = excluded_images(o, pc).dump();
     fp["shadow_horizons"] = std::to_string(pc.shadow_horizons.points_changed());
     fp["drop_first"] = std::to_string(o.drop_first());
+    if (o.io_start() > 0) fp["io_start"] = std::to_string(o.io_start());  // (absent: older checkpoints resume)
     trainer.fingerprint(fp);
   }
   Progress progress(trainer.epochs(), o.progress() ? -1 : 0);
@@ -422,11 +445,23 @@ namespace {
 FolderLock claim_output(const RunOptions& o) {
   return o.out().empty() || !o.communicator().is_root() ? FolderLock() : FolderLock::acquire(o.out(), "den fit");
 }
+
+/// RunOptions::io_start's conditions, before anything loads.
+void check_io_start(const RunOptions& o) {
+  TORCH_CHECK(o.io_start() >= 0, "den fit: --io-start must be >= 0 (IO's alternations before DEN; 0: none), got ",
+              o.io_start());
+  if (o.io_start() == 0) return;
+  TORCH_CHECK(o.method() == "den" && o.init() == InitMethod::KMeans, "den fit: --io-start starts DEN from IO's ",
+              "tables after a k-means start; it does not apply to --method ", o.method(),
+              o.init() == InitMethod::Random ? " with --init random" : "");
+  TORCH_CHECK(!o.communicator().distributed(), "den fit: --io-start runs in one process (not under torchrun)");
+}
 }  // namespace
 
 nlohmann::json run_fit(const RunOptions& options) {
   TORCH_CHECK(std::find(fit_methods().begin(), fit_methods().end(), options.method()) != fit_methods().end(),
               "den fit: unknown method '", options.method(), "'; expected den, rden, io, dsc or acls");
+  check_io_start(options);
   const auto lock = claim_output(options);  // before the capture loads: a second run refuses at once
   return run_fit(options, load_prepared_capture(options));
 }
@@ -436,6 +471,7 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
   if (options.auto_terms())  // the terms select_terms chose for this capture
     chosen.n_c(options.n_c() > 0 ? options.n_c() : pc.options.n_c()).brdf(pc.capture.brdf).visibility(pc.options.visibility());
   const auto o = resolved(chosen, pc.capture);
+  check_io_start(o);
   const fs::path out = o.out();
   const auto lock = claim_output(o);
   auto f = is_den(o.method()) ? fit_den(o, pc, out) : fit_baseline(o, pc);

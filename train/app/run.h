@@ -63,6 +63,10 @@ struct RunOptions {
   /// the encoder's weights whose strength a validation split of the training images chooses; adopted only where
   /// it lowers that split's error (train/refine_weights.h; metrics.json "refine_weights").
   TORCH_ARG(bool, refine_weights) = true;
+  /// DEN: start from the tables of this many of IO's alternations from the same k-means start (0: the k-means
+  /// tables), within half of what the start leaves of the budget; opt-in (train/app/io_start.h; metrics.json
+  /// "io_start"). One process, the k-means start, and den only.
+  TORCH_ARG(int64_t, io_start) = 0;
   /// images/ holds every image's photo, rendering and error map (default: three, see write_images).
   TORCH_ARG(bool, all_images) = false;
   TORCH_ARG(bool, resume) = false;
