@@ -2,6 +2,7 @@
 
 #include <ATen/Parallel.h>
 
+#include <algorithm>
 #include <cstring>
 
 namespace den {
@@ -27,9 +28,11 @@ torch::Tensor checked_rows(const torch::Tensor& rows, int64_t n) {
   TORCH_CHECK(rows.scalar_type() == torch::kInt64 || rows.scalar_type() == torch::kInt32,
               "gather_rows: rows must be int64 or int32, got ", rows.scalar_type());
   auto r = rows.to(torch::kInt64).contiguous();
-  if (r.numel() > 0 && n >= 0) {
-    const int64_t lo = r.min().item<int64_t>(), hi = r.max().item<int64_t>();
-    TORCH_CHECK(lo >= 0 && hi < n, "gather_rows: rows holds indices in [", lo, ", ", hi, "]; expected [0, ", n, ")");
+  if (r.numel() > 0 && n >= 0) {  // one pass over the indices (a batch's 1024), not two reductions
+    const int64_t* p = r.data_ptr<int64_t>();
+    const auto [lo, hi] = std::minmax_element(p, p + r.numel());
+    TORCH_CHECK(*lo >= 0 && *hi < n, "gather_rows: rows holds indices in [", *lo, ", ", *hi, "]; expected [0, ", n,
+                ")");
   }
   return r;
 }

@@ -8,9 +8,9 @@
 // arithmetic on the cores' vector units, which the kernels and the encoder share one after the other: the
 // kernels' multiplies and FMAs (counted per valid observation, basis and channel) at the peak FMA rate and their
 // divisions at the measured division rate, plus the encoder's GEMMs at the measured GEMM rate (the better of one
-// call and of two side by side on two threads). The epoch is reported as a multiple of it. This file is compiled with OpenMP: ATen's
-// at::parallel_for is inline, and without OpenMP its loops (the triad, the FMA chains, the GEMM halves) run on
-// one thread.
+// call and of two side by side on two threads). The epoch is reported as a multiple of it. This file is compiled
+// with OpenMP: ATen's at::parallel_for is inline, and without OpenMP its loops (the triad, the FMA and division
+// chains, the GEMM halves) run on one thread.
 #include "commands.h"
 
 #include <den/modules/den.h>

@@ -123,8 +123,6 @@ struct BasisView {
       rho[k] = kd[k] * kInvPi + (D0[k] + t * (D1[k] - D0[k])) * w;
     }
   }
-
- public:
 };
 
 /// True if any channel of an observation's radiance r[kC] is non-zero: a masked, unlit or back-facing

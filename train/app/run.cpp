@@ -182,7 +182,8 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
                                InitOptions().method(o.init()).seed(o.trainer().seed()).parallel(shard.parallel));
   model->set_basis(init.B);
   // (A resumed run takes its tables from the checkpoint: IO would be time spent for nothing.)
-  const bool resuming = o.resume() && !out.empty() && fs::exists(out / "checkpoint.pt");
+  const fs::path checkpoint = out.empty() ? fs::path() : out / "checkpoint.pt";
+  const bool resuming = o.resume() && !checkpoint.empty() && fs::exists(checkpoint);
   if (o.io_start() > 0 && !resuming) start_from_io(o, pc, train, init, model, f, clock);
   if (o.io_start() > 0 && resuming) f.run["io_start"] = {{"asked", o.io_start()}, {"skipped", "resumed"}};
   const double eval_start = clock.total();
@@ -206,7 +207,7 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   if (trainer.seconds() > 0) trainer.seconds(std::max(1e-3, left - (refine ? refine_reserve : 0.0)));
   trainer.parallel(shard.parallel);
   if (!out.empty()) {
-    trainer.checkpoint((out / "checkpoint.pt").string()).resume(o.resume());
+    trainer.checkpoint(checkpoint.string()).resume(o.resume());
     auto fp = trainer.fingerprint();
     fp["init"] = o.init() == InitMethod::KMeans ? "kmeans" : "random";
     fp["test_stride"] = std::to_string(o.test_stride());
