@@ -144,6 +144,12 @@ if(DEN_BUILD_TESTS)
     add_test(NAME CliBenchEpochCountsTheDivisions COMMAND den_cli --threads 2 bench epoch --epochs 2)
     set_tests_properties(CliBenchEpochCountsTheDivisions PROPERTIES PASS_REGULAR_EXPRESSION
                          "\"kernel_division_s\":[1-9][^,]*,.*\"machine_loops_parallel\":true")
+    # den fit's default starts DEN from IO's validated tables where it has a budget; --io-start takes a count or auto.
+    add_test(NAME CliFitValidatesTheIoStartByDefault COMMAND den_cli fit --epochs 2 --seconds 20 --no-progress)
+    set_tests_properties(CliFitValidatesTheIoStartByDefault PROPERTIES PASS_REGULAR_EXPRESSION
+                         "\"io_start\": \\{[^}]*\"asked\": \"auto\"[^}]*\"validated\": true")
+    add_test(NAME CliFitRefusesABadIoStart COMMAND den_cli fit --io-start often --epochs 1)
+    set_tests_properties(CliFitRefusesABadIoStart PROPERTIES PASS_REGULAR_EXPRESSION "--io-start: a count >= 0 or auto")
     # The den command sets OpenMP's wait policy for den-core (examples/launcher), which metrics.json records.
     add_test(NAME CliLauncherSetsTheWaitPolicy COMMAND den_launcher fit --epochs 1 --seconds 0 --no-progress)
     set_tests_properties(CliLauncherSetsTheWaitPolicy PROPERTIES PASS_REGULAR_EXPRESSION

@@ -47,6 +47,7 @@ void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
                          .method(method)
                          .n_c(a.n_c)
                          .refine_weights(false)  // the curve is DEN's training; den_refined adds the closing step
+                         .io_start(0)            // DEN's own optimisation from the k-means start (the paper's Fig. 4)
                          .trainer(TrainerOptions().epochs(1000000).seconds(a.seconds).seed(a.seed).light_holdout(0))  // the paper's loss
                          .progress(false));
     runs[method] = j;
@@ -100,6 +101,7 @@ void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
     auto j = run_fit(RunOptions()
                          .data(a.data)
                          .n_c(a.n_c)
+                         .io_start(0)  // DEN's optimisation and the closing step, without IO's tables
                          .trainer(TrainerOptions().epochs(1000000).seconds(budget).seed(a.seed).light_holdout(0))
                          .progress(false),
                      pc);

@@ -37,12 +37,14 @@ void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
   for (const double budget : budgets_up_to(a.seconds)) {
     for (const auto& method : a.methods) {
       std::cerr << "frontier: " << method << " for " << budget << " s ...\n";
-      // "den-unrefined": den's default without the closing refinement of the weights, to measure it.
-      const bool unrefined = method == "den-unrefined";
+      // "den-unrefined": den's default without the closing refinement of the weights; "den-kmeans": without
+      // the IO start (DEN from its k-means tables): to measure each.
+      const bool unrefined = method == "den-unrefined", kmeans = method == "den-kmeans";
       auto j = run_fit(RunOptions()
                            .data(a.data)
-                           .method(unrefined ? "den" : method)
+                           .method(unrefined || kmeans ? "den" : method)
                            .refine_weights(!unrefined)
+                           .io_start(kmeans ? 0 : RunOptions().io_start())
                            .trainer(TrainerOptions().epochs(1000000).seconds(budget).seed(a.seed))
                            .progress(false),
                        pc);
@@ -54,6 +56,7 @@ void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
                             {"iterations", j.at("epochs")}, {"stop_reason", j.at("stop_reason")},
                             {"timings", j.at("timings")}};
       if (j.contains("refine_weights")) row["refine_weights"] = j["refine_weights"];
+      if (j.contains("io_start")) row["io_start"] = j["io_start"];
       std::cerr << "  " << method << ": " << j.at("psnr_db").get<double>() << " / "
                 << j.value("psnr_test_db", nlohmann::json()).dump() << " dB in " << j.at("seconds").get<double>()
                 << " s (" << 100 * over << " % over the budget; " << j.at("stop_reason").get<std::string>() << ")\n";
@@ -112,8 +115,9 @@ void add_frontier_bench(CLI::App& bench, const GlobalOptions& global) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_option("--out", a->out, "folder for frontier.csv, frontier.json and frontier.png")->capture_default_str();
-  cmd->add_option("--methods", a->methods, "methods to run (den fit's, and den-unrefined: den without the "
-                  "closing refinement of the weights)")->capture_default_str();
+  cmd->add_option("--methods", a->methods, "methods to run (den fit's, den-unrefined: den without the "
+                  "closing refinement of the weights, and den-kmeans: den without the IO start)")
+      ->capture_default_str();
   cmd->add_option("--seed", a->seed, "seed");
   cmd->callback([a, &global] { run_frontier(*a, global); });
 }

@@ -5,7 +5,9 @@
 #include <den/train/app/run.h>
 #include <den/util/interrupt.h>
 
+#include <algorithm>
 #include <iostream>
+#include <string>
 
 namespace den::cli {
 namespace {
@@ -29,12 +31,16 @@ struct FitArgs {
   int64_t checkpoint_epochs = kTrain.checkpoint_epochs(), texture_size = kRun.texture_size();
   bool no_visibility = !kRun.visibility(), all_images = kRun.all_images();
   bool no_shadow_horizons = !kRun.shadow_horizons(), no_refine_weights = !kRun.refine_weights();
-  int64_t io_start = kRun.io_start();
+  std::string io_start = kRun.io_start() == kIoStartAuto ? "auto" : std::to_string(kRun.io_start());
   bool keep_faulty = kRun.keep_faulty_images(), half_observations = kTrain.half_observations();
   std::string model = kRun.auto_terms() ? "auto" : "given", test_split = kRun.test_split();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
   double dist_timeout = CommunicatorOptions().timeout_seconds();
 };
+bool is_count(const std::string& v) {
+  return !v.empty() && v.size() < 10 && std::all_of(v.begin(), v.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+int64_t parse_io_start(const std::string& v) { return v == "auto" ? kIoStartAuto : std::stoll(v); }
 int64_t parse_nc(const std::string& text) {
   if (text == "default" || text == "auto") return 0;
   int64_t n_c = 0;
@@ -94,7 +100,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .visibility(!a->no_visibility)
                      .shadow_horizons(!a->no_shadow_horizons)
                      .refine_weights(!a->no_refine_weights)
-                     .io_start(a->io_start)
+                     .io_start(parse_io_start(a->io_start))
                      .all_images(a->all_images)
                      .trainer(trainer)
                      .resume(a->resume)
@@ -185,9 +191,12 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
                 "normal maps: the height field's shadows only, without the horizon maps fitted to the training "
                 "photographs' shadows (adopted by default where a validation split shows they predict shadows)");
   cmd->add_option("--io-start", a->io_start,
-                  "DEN: start from the tables of this many of IO's alternations from the k-means start (0: the "
-                  "k-means tables); within half the budget")
-      ->check(CLI::NonNegativeNumber);
+                  "DEN: start from IO's tables after the k-means start, IO within half the budget. auto: IO "
+                  "validated by every 4th training image, its best-scoring tables kept only if they score better "
+                  "than the k-means tables (den with a budget, one process; up to " +
+                      std::to_string(kIoStartAutoAlternations) +
+                      " alternations); N: N alternations, unvalidated; 0: the k-means tables")
+      ->check([](const std::string& v) { return v == "auto" || is_count(v) ? "" : "a count >= 0 or auto"; });
   cmd->add_flag("--no-refine-weights", a->no_refine_weights,
                 "den, rden: keep the encoder's blend weights, without the closing exact solve of each point's "
                 "weights under the learnt bases (adopted by default where a validation split of the training "

@@ -153,20 +153,39 @@ void refine_den_fit(const RunOptions& o, const CaptureSplit& split, Fitted& f, s
   if (weights.train_mse >= 0) trace.push_back({clock.total(), weights.train_mse});  // (unmeasured when partial)
 }
 
+/// RunOptions::io_start auto's split: every 4th training image validates, as the weights' refinement's does.
+constexpr int64_t kIoValidationEvery = 4;
+
+/// metrics.json's "asked": "auto" or the count.
+nlohmann::json io_start_asked(const RunOptions& o) {
+  return o.io_start() == kIoStartAuto ? nlohmann::json("auto") : nlohmann::json(o.io_start());
+}
+
+/// Whether RunOptions::io_start runs IO before DEN: a count always (check_io_start refused it where it does not
+/// apply), auto where it applies (den from the k-means start, one process, a budget to size IO, and at least
+/// two validating images' worth of training images).
+bool runs_io_start(const RunOptions& o, const PreparedObservations& train) {
+  if (o.io_start() != kIoStartAuto) return o.io_start() > 0;
+  return o.method() == "den" && o.init() == InitMethod::KMeans && !o.communicator().distributed() &&
+         o.trainer().seconds() > 0 && train.m() >= 2 * kIoValidationEvery;
+}
+
 /// RunOptions::io_start: DEN's tables from IO's alternations (train/app/io_start.h), within half of what the
 /// k-means start left of the budget; metrics.json "io_start" says what IO did.
 void start_from_io(const RunOptions& o, const PreparedCapture& pc, const PreparedObservations& train,
                    const InitResult& init, Den& model, Fitted& f, PhaseClock& clock) {
   const double budget = o.trainer().seconds();
+  const bool validated = o.io_start() == kIoStartAuto;
   const auto s = io_start(train, init,
-                          IoStartOptions(o.io_start())
+                          IoStartOptions(validated ? kIoStartAutoAlternations : o.io_start())
                               .seconds(budget > 0 ? std::max(1e-3, 0.5 * (budget - clock.total())) : 0.0)
                               .f0(pc.capture.f0)
-                              .seed(o.trainer().seed()));
+                              .seed(o.trainer().seed())
+                              .validation_every(validated ? kIoValidationEvery : 0));
   model->set_basis(s.B);
-  f.run["io_start"] = {{"alternations", s.alternations}, {"asked", o.io_start()}, {"stop_reason", s.stop_reason},
-                       {"seconds", s.seconds}, {"psnr_before_db", psnr_from_mse(s.mse_start)},
-                       {"psnr_after_db", psnr_from_mse(s.mse_end)}};
+  f.run["io_start"] = s.report();
+  f.run["io_start"]["asked"] = io_start_asked(o);
+  f.run["io_start"]["validated"] = validated;
   clock.mark("io_start");
 }
 
@@ -184,8 +203,9 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   // (A resumed run takes its tables from the checkpoint: IO would be time spent for nothing.)
   const fs::path checkpoint = out.empty() ? fs::path() : out / "checkpoint.pt";
   const bool resuming = o.resume() && !checkpoint.empty() && fs::exists(checkpoint);
-  if (o.io_start() > 0 && !resuming) start_from_io(o, pc, train, init, model, f, clock);
-  if (o.io_start() > 0 && resuming) f.run["io_start"] = {{"asked", o.io_start()}, {"skipped", "resumed"}};
+  const bool io = runs_io_start(o, train);
+  if (io && !resuming) start_from_io(o, pc, train, init, model, f, clock);
+  if (io && resuming) f.run["io_start"] = {{"asked", io_start_asked(o)}, {"skipped", "resumed"}};
   const double eval_start = clock.total();
   f.run["psnr_init_db"] = psnr_from_mse(evaluate_mse(model, train, 4096, comm));
   // The ranks' budgets agree: each takes the slowest rank's start and pass.
@@ -215,7 +235,9 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
     fp["excluded_images"] = excluded_images(o, pc).dump();
     fp["shadow_horizons"] = std::to_string(pc.shadow_horizons.points_changed());
     fp["drop_first"] = std::to_string(o.drop_first());
-    if (o.io_start() > 0) fp["io_start"] = std::to_string(o.io_start());  // (absent: older checkpoints resume)
+    // (absent without a counted IO start, auto included: older checkpoints resume, and a resumed run never
+    // runs IO, its tables being the checkpoint's)
+    if (o.io_start() > 0) fp["io_start"] = std::to_string(o.io_start());
     trainer.fingerprint(fp);
   }
   Progress progress(trainer.epochs(), o.progress() ? -1 : 0);
@@ -449,9 +471,9 @@ FolderLock claim_output(const RunOptions& o) {
 
 /// RunOptions::io_start's conditions, before anything loads.
 void check_io_start(const RunOptions& o) {
-  TORCH_CHECK(o.io_start() >= 0, "den fit: --io-start must be >= 0 (IO's alternations before DEN; 0: none), got ",
-              o.io_start());
-  if (o.io_start() == 0) return;
+  TORCH_CHECK(o.io_start() >= 0 || o.io_start() == kIoStartAuto, "den fit: --io-start must be auto or >= 0 (IO's ",
+              "alternations before DEN; 0: none), got ", o.io_start());
+  if (o.io_start() <= 0) return;  // (none, or auto: it applies where it can)
   TORCH_CHECK(o.method() == "den" && o.init() == InitMethod::KMeans, "den fit: --io-start starts DEN from IO's ",
               "tables after a k-means start; it does not apply to --method ", o.method(),
               o.init() == InitMethod::Random ? " with --init random" : "");

@@ -15,6 +15,10 @@
 
 namespace den {
 
+/// RunOptions::io_start: the validated start (`den fit --io-start auto`), and its cap on IO's alternations.
+constexpr int64_t kIoStartAuto = -1;
+constexpr int64_t kIoStartAutoAlternations = 100;
+
 struct RunOptions {
   RunOptions() = default;
   /// DiLiGenT folder, a scene.json of a mesh capture, or "" = built-in synthetic capture.
@@ -63,10 +67,15 @@ struct RunOptions {
   /// the encoder's weights whose strength a validation split of the training images chooses; adopted only where
   /// it lowers that split's error (train/refine_weights.h; metrics.json "refine_weights").
   TORCH_ARG(bool, refine_weights) = true;
-  /// DEN: start from the tables of this many of IO's alternations from the same k-means start (0: the k-means
-  /// tables), within half of what the start leaves of the budget; opt-in (train/app/io_start.h; metrics.json
-  /// "io_start"). One process, the k-means start, and den only.
-  TORCH_ARG(int64_t, io_start) = 0;
+  /// DEN: start from IO's tables (train/app/io_start.h; metrics.json "io_start"), IO within half of what the
+  /// k-means start leaves of the budget. kIoStartAuto: validated, IO fitting all but every 4th training image,
+  /// which score the tables after each alternation; the best-scoring start DEN, only if they score better than
+  /// the k-means tables (IO stops after two alternations without a better score, or at kIoStartAutoAlternations).
+  /// It applies to den from the k-means start in one process with a budget (trainer().seconds() > 0, which sizes
+  /// IO); elsewhere DEN keeps its own start. N > 0: N alternations on every training image, unvalidated
+  /// (refused where it does not apply). 0: none. auto is the default (measured on DiLiGenT: README, "The IO
+  /// start, validated").
+  TORCH_ARG(int64_t, io_start) = kIoStartAuto;
   /// images/ holds every image's photo, rendering and error map (default: three, see write_images).
   TORCH_ARG(bool, all_images) = false;
   TORCH_ARG(bool, resume) = false;

@@ -231,6 +231,10 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
       }
       loss = zs.mse;
       record(loss);
+      if (io.after_z_step() && !io.after_z_step()(B, z)) {
+        stop = "caller";
+        break;
+      }
     }
     if (!io.update_tables()) break;  // (stop stays "iterations": the one z step asked for is done)
     // The table step's sums leave time for its solve (the last one's time with a margin of a fifth; before the

@@ -24,6 +24,11 @@ struct IoOptions {
   /// Take table steps (true), or stop after the first z step with the tables as given (false: each point's
   /// exact z under another fit's tables, e.g. a subsample's: train/app/shadow_refine.h).
   TORCH_ARG(bool, update_tables) = true;
+  /// Called after each complete z step with the tables it solved under and the weights it found ([n_s + 1, n_c,
+  /// C] and [n_p, n_c], float64; this rank's points in a data-parallel fit), before the table step; returning
+  /// false ends the fit there, with these tables and weights and the stop reason "caller". Optional: e.g. a
+  /// validation split scoring each alternation's tables (train/app/io_start.h).
+  TORCH_ARG(std::function<bool(const torch::Tensor& B, const torch::Tensor& z)>, after_z_step) = nullptr;
 };
 
 /// Fit IO to the prepared training observations (float32 or float64; solved in float64) under the options they
