@@ -184,11 +184,14 @@ TEST(IoStart, DenFitRecordsTheValidatedStartsScoresWhereItApplies) {
   } else {
     EXPECT_EQ(s["table_steps"].get<int64_t>(), 0);
   }
-  // Where it does not apply, auto leaves DEN's start alone: no budget to size IO, a random start, another
-  // method; none of them is refused.
+  // Where it does not apply, auto leaves DEN's start alone: no budget to size IO or one under
+  // kIoStartAutoMinSeconds, a random start, another method; none of them is refused.
   const auto auto_start = den::RunOptions().io_start(den::kIoStartAuto).progress(false);
   const auto no_budget = den::run_fit(den::RunOptions(auto_start).trainer(den::TrainerOptions().epochs(1).seconds(0)));
   EXPECT_FALSE(no_budget.contains("io_start"));
+  const auto short_budget = den::run_fit(den::RunOptions(auto_start).trainer(
+      den::TrainerOptions().epochs(1).seconds(0.99 * den::kIoStartAutoMinSeconds)));
+  EXPECT_FALSE(short_budget.contains("io_start"));
   const auto one_epoch = den::TrainerOptions().epochs(1).seconds(30);
   EXPECT_FALSE(den::run_fit(den::RunOptions(auto_start).init(den::InitMethod::Random).trainer(one_epoch))
                    .contains("io_start"));

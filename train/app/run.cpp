@@ -162,12 +162,12 @@ nlohmann::json io_start_asked(const RunOptions& o) {
 }
 
 /// Whether RunOptions::io_start runs IO before DEN: a count always (check_io_start refused it where it does not
-/// apply), auto where it applies (den from the k-means start, one process, a budget to size IO, and at least
-/// two validating images' worth of training images).
+/// apply), auto where it applies (den from the k-means start, one process, a budget of at least
+/// kIoStartAutoMinSeconds to size IO, and at least two validating images' worth of training images).
 bool runs_io_start(const RunOptions& o, const PreparedObservations& train) {
   if (o.io_start() != kIoStartAuto) return o.io_start() > 0;
   return o.method() == "den" && o.init() == InitMethod::KMeans && !o.communicator().distributed() &&
-         o.trainer().seconds() > 0 && train.m() >= 2 * kIoValidationEvery;
+         o.trainer().seconds() >= kIoStartAutoMinSeconds && train.m() >= 2 * kIoValidationEvery;
 }
 
 /// RunOptions::io_start: DEN's tables from IO's alternations (train/app/io_start.h), within half of what the

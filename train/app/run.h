@@ -18,6 +18,10 @@ namespace den {
 /// RunOptions::io_start: the validated start (`den fit --io-start auto`), and its cap on IO's alternations.
 constexpr int64_t kIoStartAuto = -1;
 constexpr int64_t kIoStartAutoAlternations = 100;
+/// auto runs IO only with a budget of at least this many seconds. Measured (README, "The IO start, validated"):
+/// with 5 s, IO's half left DEN too little for the weights' refinement (held out -1.37 dB on pot1, -0.25 on
+/// cat); with 10 s it gained (+0.27, +0.16).
+constexpr double kIoStartAutoMinSeconds = 10.0;
 
 struct RunOptions {
   RunOptions() = default;
@@ -71,8 +75,8 @@ struct RunOptions {
   /// k-means start leaves of the budget. kIoStartAuto: validated, IO fitting all but every 4th training image,
   /// which score the tables after each alternation; the best-scoring start DEN, only if they score better than
   /// the k-means tables (IO stops after two alternations without a better score, or at kIoStartAutoAlternations).
-  /// It applies to den from the k-means start in one process with a budget (trainer().seconds() > 0, which sizes
-  /// IO); elsewhere DEN keeps its own start. N > 0: N alternations on every training image, unvalidated
+  /// It applies to den from the k-means start in one process with a budget of at least kIoStartAutoMinSeconds
+  /// (trainer().seconds(), which sizes IO); elsewhere DEN keeps its own start. N > 0: N alternations on every training image, unvalidated
   /// (refused where it does not apply). 0: none. auto is the default (measured on DiLiGenT: README, "The IO
   /// start, validated").
   TORCH_ARG(int64_t, io_start) = kIoStartAuto;
