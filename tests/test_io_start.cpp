@@ -58,7 +58,7 @@ std::pair<std::vector<int64_t>, std::vector<int64_t>> fit_and_validation_images(
   return {fit, validate};
 }
 
-TEST(IoStart, ValidatedScoresTablesOnTheImagesIoDoesNotFitAndKeepsTheBest) {
+TEST(IoStart, ValidatedScoresTablesOnTheImagesIoDoesNotFitAndKeepsIosOwn) {
   const auto s = kmeans_start_of_the_builtin_capture();
   const auto started = den::io_start(s.train, s.init, den::IoStartOptions(4).validation_every(4).f0(0.04));
   const auto [fit_images, validation_images] = fit_and_validation_images(s.train.m());
@@ -87,6 +87,32 @@ TEST(IoStart, ValidatedScoresTablesOnTheImagesIoDoesNotFitAndKeepsTheBest) {
   // At most 4 alternations' tables scored (5 z steps), the last without a table step after it.
   EXPECT_LE(started.validation_mse.size(), 5u);
   EXPECT_LE(started.alternations, 5);
+}
+
+TEST(IoStart, ValidatedStopsWhenTheScoreStopsRisingAndKeepsTheBestTablesNotTheLast) {
+  // Few noisy lights: IO's tables soon fit the noise, and the score of the held-back images turns down.
+  auto capture = den::make_synthetic_capture(den::SyntheticOptions().n_c(3).noise_sigma(0.05).m(16).n_points(300));
+  const auto train = den::prepare(capture.obs, capture.brdf);
+  const auto init = den::initialise_basis(train, 3, 0.04, den::InitOptions().seed(0));
+  const auto started = den::io_start(train, init, den::IoStartOptions(30).validation_every(4).patience(2).f0(0.04));
+  EXPECT_EQ(started.stop_reason, "validation");
+  ASSERT_TRUE(started.adopted);
+  // Two scores after the best, neither below it, then the stop.
+  const auto& v = started.validation_mse;
+  ASSERT_EQ(static_cast<int64_t>(v.size()), started.table_steps + 1 + 2);
+  EXPECT_GE(v[started.table_steps + 1], v[started.table_steps]);
+  EXPECT_GE(v[started.table_steps + 2], v[started.table_steps]);
+  // The tables kept are IO's after the best count of table steps on the fitted images, not the last ones.
+  const auto fit_on = train.select_images(fit_and_validation_images(train.m()).first);
+  const auto z0 = torch::one_hot(init.labels, 3).to(torch::kFloat64);
+  auto io_after = [&](int64_t steps) {
+    return den::fit_io_from(fit_on, init.B, z0, den::BaselineOptions().n_c(3).max_iterations(steps).f0(0.04))
+        ->state()
+        .at("B")
+        .to(init.B.scalar_type());
+  };
+  EXPECT_TRUE(torch::equal(started.B, io_after(started.table_steps)));
+  EXPECT_FALSE(torch::allclose(started.B, io_after(started.table_steps + 2)));
 }
 
 TEST(IoStart, ValidatedKeepsTheKmeansTablesWhereIosScoreNoBetter) {
@@ -177,13 +203,12 @@ TEST(IoStart, DenFitRecordsTheValidatedStartsScoresWhereItApplies) {
   EXPECT_LE(static_cast<int64_t>(scores.size()), s["alternations"].get<int64_t>());
   // The built-in capture's 35 training images: 8 validate.
   EXPECT_EQ(s["validation_images"].get<int64_t>(), j["n_train_images"].get<int64_t>() / 4);
-  if (s["adopted"].get<bool>()) {
-    const auto steps = s["table_steps"].get<int64_t>();
-    ASSERT_LT(steps, static_cast<int64_t>(scores.size()));
-    EXPECT_EQ(*std::max_element(scores.begin(), scores.end()), scores[steps]);
-  } else {
-    EXPECT_EQ(s["table_steps"].get<int64_t>(), 0);
-  }
+  // On this noise-free capture IO's scores rise (29.6 -> 66.6 dB measured): adopted, at the best-scoring step.
+  ASSERT_TRUE(s["adopted"].get<bool>());
+  const auto steps = s["table_steps"].get<int64_t>();
+  EXPECT_GE(steps, 1);
+  ASSERT_LT(steps, static_cast<int64_t>(scores.size()));
+  EXPECT_EQ(*std::max_element(scores.begin(), scores.end()), scores[steps]);
   // Where it does not apply, auto leaves DEN's start alone: no budget to size IO or one under
   // kIoStartAutoMinSeconds, a random start, another method; none of them is refused.
   const auto auto_start = den::RunOptions().io_start(den::kIoStartAuto).progress(false);
