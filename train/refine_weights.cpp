@@ -1,5 +1,7 @@
 #include <den/train/refine_weights.h>
 
+#include <den/train/validation_split.h>
+
 #include <den/brdf/microfacet.h>
 #include <den/modules/basis_normal_equations.h>
 #include <den/solve/nonnegative_qp.h>
@@ -125,7 +127,7 @@ WeightRefinement refine_weights(const PreparedObservations& train, const Tabulat
   if (train.n_p() == 0 || m < 2 * every || options.ridges().empty()) return out;
 
   auto val_cols = torch::zeros({m}, torch::kFloat64);
-  for (int64_t k = every - 1; k < m; k += every) val_cols[k] = 1.0;
+  for (int64_t k : validation_split(m, every).validate) val_cols[k] = 1.0;
   out.validation_images = val_cols.sum().item<int64_t>();
   const auto z_start = z0.to(torch::kFloat64);
   const double n_values = std::max<int64_t>(1, train.n_values());

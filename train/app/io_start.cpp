@@ -1,25 +1,13 @@
 #include <den/train/app/io_start.h>
 
+#include <den/modules/loss.h>
 #include <den/modules/reprojection_loss.h>
 #include <den/train/baselines/io.h>
-#include <den/modules/loss.h>
+#include <den/train/validation_split.h>
 
 #include <chrono>
 
 namespace den {
-namespace {
-
-/// The training images split for validation: every `every`-th (from the every-th on) validates, the others fit.
-struct ImageSplit {
-  std::vector<int64_t> fit, validate;
-};
-ImageSplit split_images(int64_t m, int64_t every) {
-  ImageSplit s;
-  for (int64_t j = 0; j < m; ++j) ((j + 1) % every == 0 ? s.validate : s.fit).push_back(j);
-  return s;
-}
-
-}  // namespace
 
 BestScore::BestScore(int64_t patience) : patience_(patience) {
   TORCH_CHECK(patience >= 1, "io_start: patience must be >= 1, got ", patience);
@@ -68,7 +56,7 @@ IoStart io_start(const PreparedObservations& train, const InitResult& init, cons
   IoStart out;
   PreparedObservations fit_on = train, validate;
   if (every > 0) {
-    const auto split = split_images(train.m(), every);
+    const auto split = validation_split(train.m(), every);
     fit_on = train.select_images(split.fit);
     validate = train.select_images(split.validate).to(torch::kFloat64);
     out.validation_images = static_cast<int64_t>(split.validate.size());

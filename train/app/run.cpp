@@ -17,6 +17,7 @@
 #include <den/train/baselines/dsc.h>
 #include <den/train/baselines/io.h>
 #include <den/train/checkpoint.h>
+#include <den/train/refine_weights.h>
 #include <den/train/tabulated_fit.h>
 
 #include <algorithm>
@@ -153,8 +154,8 @@ void refine_den_fit(const RunOptions& o, const CaptureSplit& split, Fitted& f, s
   if (weights.train_mse >= 0) trace.push_back({clock.total(), weights.train_mse});  // (unmeasured when partial)
 }
 
-/// RunOptions::io_start auto's split: every 4th training image validates, as the weights' refinement's does.
-constexpr int64_t kIoValidationEvery = 4;
+/// RunOptions::io_start auto's split: the weights' refinement's (every 4th training image validates).
+const int64_t kIoValidationEvery = RefineWeightsOptions().validation_every();
 
 /// metrics.json's "asked": "auto" or the count.
 nlohmann::json io_start_asked(const RunOptions& o) {

@@ -2,6 +2,7 @@
 
 #include <den/data/radiance.h>
 #include <den/io/files.h>
+#include <den/train/validation_split.h>
 #include <den/brdf/microfacet.h>
 #include <den/modules/basis_normal_equations.h>
 #include <den/modules/reprojection_function.h>
@@ -94,15 +95,13 @@ ShadowRefinement refine_shadows(const Capture& c, const CaptureSplit& split, con
   {
     const auto R = lit_rendering(c, split, model, sample);
     const auto [I, M, Vg] = photos(sample);
-    std::vector<int64_t> fit_cols, val_cols;
-    for (int64_t k = 0; k < n_train; ++k)
-      (k % o.validation_every() == o.validation_every() - 1 ? val_cols : fit_cols).push_back(k);
-    const auto f = torch::tensor(fit_cols), v = torch::tensor(val_cols);
+    const auto split = validation_split(n_train, o.validation_every());
+    const auto f = torch::tensor(split.fit), v = torch::tensor(split.validate);
     auto cols = [](const torch::Tensor& t, const torch::Tensor& idx) { return t.index_select(1, idx); };
     const auto trial = fit_shadow_horizons(cols(I, f), cols(R, f), cols(M, f), cols(Vg, f), L.index_select(0, f),
                                            o.horizons());
     const auto V_val = trial.visibility(L.index_select(0, v), cols(Vg, v));
-    r.validation_images = static_cast<int64_t>(val_cols.size());
+    r.validation_images = static_cast<int64_t>(split.validate.size());
     r.validation_sse_geometric = masked_sse(cols(I, v), cols(R, v), cols(Vg, v), cols(M, v));
     r.validation_sse_horizons = masked_sse(cols(I, v), cols(R, v), V_val, cols(M, v));
   }
