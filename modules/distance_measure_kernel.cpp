@@ -36,13 +36,15 @@ struct DmForwardPoints {
     const auto& view = a.view;
     const int64_t n_c = view.n_c, m = view.m;
     std::vector<scalar_t> rho(view.kp()), w1(view.kp());
+    std::vector<int32_t> kept(m);
     for (int64_t x = begin; x < end; ++x) {
       scalar_t wsum = 0;
       scalar_t* dx = a.d + x * n_c;
-      for (int64_t j = 0; j < m; ++j) {
-        const int64_t obs = x * m + j;
-        const scalar_t w = a.dm_weight[obs];
-        if (w == scalar_t(0)) continue;
+      const scalar_t* wx = a.dm_weight + x * m;
+      const int64_t n = detail::kept_observations(m, kept.data(), [&](int64_t j) { return wx[j] != scalar_t(0); });
+      for (int64_t i = 0; i < n; ++i) {
+        const int64_t obs = x * m + kept[i];
+        const scalar_t w = wx[kept[i]];
         wsum += w;
         int64_t k0;
         scalar_t t;
@@ -80,19 +82,21 @@ struct DmBackwardBlocks {
     const auto& view = a.view;
     const int64_t n_c = view.n_c, m = view.m;
     std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
+    std::vector<int32_t> kept(m);
     for (int64_t b = b_begin; b < b_end; ++b) {
       scalar_t* acc = a.partial + b * view.table_entries();
       const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
       for (int64_t x = b * a.per_block; x < x_end; ++x) {
+        const scalar_t* wx = a.dm_weight + x * m;
         scalar_t wsum = 0;
-        for (int64_t j = 0; j < m; ++j) wsum += a.dm_weight[x * m + j];
+        for (int64_t j = 0; j < m; ++j) wsum += wx[j];
         if (wsum == scalar_t(0)) continue;
         const scalar_t inv = scalar_t(1) / std::max<scalar_t>(wsum, scalar_t(kMinWeightSum));
         const scalar_t* gx = a.grad + x * n_c;
-        for (int64_t j = 0; j < m; ++j) {
-          const int64_t obs = x * m + j;
-          const scalar_t w = a.dm_weight[obs];
-          if (w == scalar_t(0)) continue;
+        const int64_t n = detail::kept_observations(m, kept.data(), [&](int64_t j) { return wx[j] != scalar_t(0); });
+        for (int64_t i = 0; i < n; ++i) {
+          const int64_t obs = x * m + kept[i];
+          const scalar_t w = wx[kept[i]];
           int64_t k0;
           scalar_t t;
           view.eval(obs, rho.data(), w1.data(), k0, t);

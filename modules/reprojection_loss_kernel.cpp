@@ -31,15 +31,17 @@ struct RpSseBlocks {
     const auto& view = a.view;
     const int64_t n_c = view.n_c, m = view.m;
     std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
+    std::vector<int32_t> kept(m);
     for (int64_t b = b_begin; b < b_end; ++b) {
       scalar_t* acc = a.partial ? a.partial + b * view.table_entries() : nullptr;
       double sse = 0;
       const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
       for (int64_t x = b * a.per_block; x < x_end; ++x) {
         const scalar_t* zx = a.z + x * n_c;
-        for (int64_t j = 0; j < m; ++j) {
-          const int64_t obs = x * m + j;
-          if (!a.counted[obs]) continue;
+        const bool* cx = a.counted + x * m;
+        const int64_t n = detail::kept_observations(m, kept.data(), [&](int64_t j) { return cx[j]; });
+        for (int64_t i = 0; i < n; ++i) {
+          const int64_t obs = x * m + kept[i];
           const scalar_t* r = a.radiance + obs * kC;
           const scalar_t* I = a.target + obs * kC;
           if (!detail::any_light<kC>(r)) {  // RP renders 0 here (shadowed or back-facing): the error is the pixel, with no gradient

@@ -125,6 +125,19 @@ struct BasisView {
   }
 };
 
+/// The indices j < m of a point's observations that `keep(j)` is true for, in order, into `out` (m entries);
+/// returns how many. Branch-free: the light hold-out keeps a random half of a point's observations, and a
+/// branch on each costs a misprediction for every other observation.
+template <typename Keep>
+DEN_ALWAYS_INLINE int64_t kept_observations(int64_t m, int32_t* __restrict out, const Keep& keep) {
+  int64_t n = 0;
+  for (int64_t j = 0; j < m; ++j) {
+    out[n] = static_cast<int32_t>(j);
+    n += keep(j) ? 1 : 0;
+  }
+  return n;
+}
+
 /// True if any channel of an observation's radiance r[kC] is non-zero: a masked, unlit or back-facing
 /// observation (all zero) renders 0 and needs no basis values.
 template <int64_t kC, typename scalar_t>
