@@ -78,6 +78,10 @@ target_precompile_headers(den PRIVATE <torch/torch.h> <vector> <string> <cmath>)
 set_target_properties(den PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
 set_source_files_properties(${PROJECT_SOURCE_DIR}/train/distributed/communicator.cpp PROPERTIES
                             SKIP_UNITY_BUILD_INCLUSION ON)
+# The fused Adam step's square roots vectorise only without errno (their argument is never negative, so no
+# value changes); the flag stays in that translation unit.
+set_source_files_properties(${PROJECT_SOURCE_DIR}/train/adam_step.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON
+                            COMPILE_OPTIONS -fno-math-errno)
 
 if(DEN_BUILD_CLI)
   find_package(CLI11 REQUIRED)

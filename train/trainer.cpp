@@ -1,5 +1,6 @@
 #include <den/train/trainer.h>
 
+#include <den/train/adam_step.h>
 #include <den/util/random_mask.h>
 
 #include <den/util/checks.h>
@@ -195,7 +196,7 @@ SquaredError train_batch(StepContext& c, const PreparedObservations& batch) {
   auto objective = options.smoothness() > 0 ? loss + smoothness_prior(c.model, options.smoothness()) : loss;
   c.optimiser.zero_grad();
   objective.backward();
-  c.optimiser.step();
+  adam_step(c.optimiser);
   ++c.steps;
   c.model->project();  // D >= 0, k_d >= 0, and DM's copy of B* refreshed
   error.sse = loss.detach();  // from here on: the batch's MSE, as logged
@@ -243,7 +244,7 @@ SquaredError train_batch_parallel(StepContext& c, const ObservationSource& data,
   if (error.n_values == 0) return error;
   for (auto& p : params) p.mutable_grad().div_(sums[1]);  // d(sse / n) over all ranks' points
   add_prior(c);
-  c.optimiser.step();
+  adam_step(c.optimiser);
   ++c.steps;
   c.model->project();
   error.sse = torch::tensor(sums[0] / sums[1], torch::kFloat64);

@@ -14,6 +14,7 @@
 #include "commands.h"
 
 #include <den/modules/den.h>
+#include <den/train/adam_step.h>
 #include <den/train/app/run.h>
 #include <den/train/init.h>
 
@@ -228,7 +229,7 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
       adam.zero_grad();
       loss.backward();
       lap("backward");
-      adam.step();
+      den::adam_step(adam);  // the trainer's step (train/adam_step.h)
       lap("adam");
       model->project();
       lap("project");

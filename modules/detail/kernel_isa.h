@@ -3,7 +3,7 @@
 // FMA, chosen once per process from the CPU (`cpuid`). A kernel body is a struct with a static `run(args, begin,
 // end)` marked DEN_ALWAYS_INLINE, so each clone inlines its own copy, basis evaluation included. Debian builds
 // for the baseline, so without this the kernels' loops over bases and colours run four lanes wide at most.
-// Internal to modules/.
+// Internal to den (modules/ and the optimiser step in train/).
 #include <den/modules/kernel_isa.h>
 
 #include <cstdint>
