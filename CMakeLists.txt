@@ -154,6 +154,11 @@ if(DEN_BUILD_TESTS)
                          "\"io_start\": \\{[^}]*\"asked\": \"auto\"[^}]*\"validated\": true")
     add_test(NAME CliFitRefusesABadIoStart COMMAND den_cli fit --io-start often --epochs 1)
     set_tests_properties(CliFitRefusesABadIoStart PROPERTIES PASS_REGULAR_EXPRESSION "--io-start: a count >= 0 or auto")
+    # metrics.json records the kernels OpenBLAS runs (asked for here through OPENBLAS_CORETYPE, which OpenBLAS
+    # reads as it loads: a name that is not this CPU's own choice shows that the record is OpenBLAS's answer).
+    add_test(NAME CliFitRecordsTheBlasCore COMMAND den_cli fit --epochs 1 --seconds 0 --no-progress)
+    set_tests_properties(CliFitRecordsTheBlasCore PROPERTIES PASS_REGULAR_EXPRESSION "\"blas_core\": \"Sandybridge\""
+                         ENVIRONMENT "OPENBLAS_CORETYPE=Sandybridge")
     # The den command sets OpenMP's wait policy for den-core (examples/launcher), which metrics.json records.
     add_test(NAME CliLauncherSetsTheWaitPolicy COMMAND den_launcher fit --epochs 1 --seconds 0 --no-progress)
     set_tests_properties(CliLauncherSetsTheWaitPolicy PROPERTIES PASS_REGULAR_EXPRESSION

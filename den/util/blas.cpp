@@ -13,4 +13,11 @@ bool limit_blas_threads(int threads) {
   return true;
 }
 
+const char* blas_core() {
+  using CoreName = char* (*)();
+  auto name = reinterpret_cast<CoreName>(dlsym(RTLD_DEFAULT, "openblas_get_corename"));
+  const char* core = name ? name() : nullptr;
+  return core && *core ? core : "none";
+}
+
 }  // namespace den

@@ -13,4 +13,10 @@ namespace den {
 /// does not link OpenBLAS itself). Returns false when the process has no OpenBLAS (another BLAS: nothing done).
 bool limit_blas_threads(int threads = 1);
 
+/// The kernels OpenBLAS runs in this process (openblas_get_corename: "Haswell", "SkylakeX", "Cooperlake", ...),
+/// or "none" when the process has no OpenBLAS. OpenBLAS chooses them for the CPU as it loads, unless
+/// OPENBLAS_CORETYPE names a core; metrics.json and `den bench epoch` record it (`blas_core`), since the
+/// encoder's GEMMs run at the rate of those kernels.
+const char* blas_core();
+
 }  // namespace den

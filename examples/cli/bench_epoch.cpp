@@ -15,6 +15,7 @@
 
 #include <den/modules/den.h>
 #include <den/train/adam_step.h>
+#include <den/util/blas.h>
 #include <den/train/app/run.h>
 #include <den/train/init.h>
 
@@ -87,12 +88,35 @@ __attribute__((target("avx2,fma"))) double div_loop_avx2(int64_t iterations) {
     for (int k = 0; k < 10; ++k) acc[k] = _mm256_div_ps(x, acc[k]);
   return sum_of_chains(acc);
 }
+
+/// The same chains 16 lanes wide (AVX-512 F): the machine's widest vectors where it has them.
+__attribute__((target("avx512f"))) double fma_loop_avx512(int64_t iterations) {
+  __m512 acc[10];
+  for (int k = 0; k < 10; ++k) acc[k] = _mm512_set1_ps(static_cast<float>(k));
+  const __m512 x = _mm512_set1_ps(0.999999f), y = _mm512_set1_ps(1e-7f);
+  for (int64_t i = 0; i < iterations; ++i)
+    for (int k = 0; k < 10; ++k) acc[k] = _mm512_fmadd_ps(acc[k], x, y);
+  __m512 s = acc[0];
+  for (int k = 1; k < 10; ++k) s = _mm512_add_ps(s, acc[k]);
+  return _mm512_reduce_add_ps(s);
+}
+
+__attribute__((target("avx512f"))) double div_loop_avx512(int64_t iterations) {
+  __m512 acc[10];
+  for (int k = 0; k < 10; ++k) acc[k] = _mm512_set1_ps(1.0f + 0.01f * static_cast<float>(k));
+  const __m512 x = _mm512_set1_ps(1.0000001f);
+  for (int64_t i = 0; i < iterations; ++i)
+    for (int k = 0; k < 10; ++k) acc[k] = _mm512_div_ps(x, acc[k]);
+  __m512 s = acc[0];
+  for (int k = 1; k < 10; ++k) s = _mm512_add_ps(s, acc[k]);
+  return _mm512_reduce_add_ps(s);
+}
 #endif
 
-/// Operations per second of loop(iterations) (10 chains of 8 lanes) over the intra-op threads, one call per
-/// thread, the best of 3.
+/// Operations per second of loop(iterations) (10 chains of `lanes` lanes) over the intra-op threads, one call
+/// per thread, the best of 3.
 template <typename Loop>
-double chain_rate(const Loop& loop, int64_t iterations) {
+double chain_rate(const Loop& loop, int64_t iterations, int lanes = 8) {
   const int threads = at::get_num_threads();
   double best = 1e30, sink = 0;
   for (int r = 0; r < 3; ++r) {
@@ -103,7 +127,7 @@ double chain_rate(const Loop& loop, int64_t iterations) {
     best = std::min(best, since(t));
   }
   if (sink == 1234.5) std::cerr << "";  // keep the loop
-  return 80.0 * static_cast<double>(iterations) * threads / best;
+  return 10.0 * lanes * static_cast<double>(iterations) * threads / best;
 }
 
 /// Whether this CPU runs the AVX2 + FMA loops above.
@@ -115,22 +139,36 @@ bool has_avx2_fma() {
 #endif
 }
 
-/// Peak float multiply-adds per second over the intra-op threads (10 independent 8-wide FMA chains each), or 0
-/// without AVX2 and FMA.
-double fma_rate() {
+/// Whether this CPU runs the AVX-512 F loops above.
+bool has_avx512() {
 #if defined(__x86_64__)
-  if (has_avx2_fma()) return chain_rate(fma_loop_avx2, 20'000'000);
+  return __builtin_cpu_supports("avx512f");
+#else
+  return false;
 #endif
-  return 0.0;
 }
 
-/// Float divisions per second over the intra-op threads (10 independent 8-wide division chains each), or 0
-/// without AVX2. The kernels divide once per observation, basis and colour (the shadowing ratio).
-double division_rate() {
+/// Peak float multiply-adds per second over the intra-op threads (10 independent FMA chains each, 8 lanes wide
+/// and, where the CPU has AVX-512, 16: the better of the two), or 0 without AVX2 and FMA.
+double fma_rate() {
+  double best = 0.0;
 #if defined(__x86_64__)
-  if (has_avx2_fma()) return chain_rate(div_loop_avx2, 2'000'000);
+  if (has_avx2_fma()) best = chain_rate(fma_loop_avx2, 20'000'000);
+  if (has_avx512()) best = std::max(best, chain_rate(fma_loop_avx512, 20'000'000, 16));
 #endif
-  return 0.0;
+  return best;
+}
+
+/// Float divisions per second over the intra-op threads (10 independent division chains each, 8 and, with
+/// AVX-512, 16 lanes wide: the better), or 0 without AVX2. The kernels divide once per observation, basis and
+/// colour (the shadowing ratio).
+double division_rate() {
+  double best = 0.0;
+#if defined(__x86_64__)
+  if (has_avx2_fma()) best = chain_rate(div_loop_avx2, 2'000'000);
+  if (has_avx512()) best = std::max(best, chain_rate(div_loop_avx512, 2'000'000, 16));
+#endif
+  return best;
 }
 
 /// Float multiply-adds per second of the encoder's GEMMs at `rows` x its widths (forward shapes). `halves`:
@@ -283,10 +321,10 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
   double parts_sum = 0;
   for (const auto& [k, v] : part) parts[k + "_s"] = v, parts_sum += v;
   nlohmann::json out = {
-      {"data", pc.capture.name}, {"threads", at::get_num_threads()}, {"machine_loops_parallel", kOpenMp}, {"n_points", n_p}, {"n_images", train.m()},
+      {"data", pc.capture.name}, {"threads", at::get_num_threads()}, {"machine_loops_parallel", kOpenMp}, {"blas_core", blas_core()}, {"n_points", n_p}, {"n_images", train.m()},
       {"n_c", n_c}, {"batch_size", bs}, {"epoch_s", epoch}, {"epochs_s", epoch_seconds}, {"parts", parts},
       {"parts_sum_s", parts_sum},
-      {"machine", {{"memory_bandwidth_gb_s", bandwidth / 1e9}, {"fma_gmacs", fma / 1e9}, {"fma_avx2", avx2},
+      {"machine", {{"memory_bandwidth_gb_s", bandwidth / 1e9}, {"fma_gmacs", fma / 1e9}, {"fma_avx2", avx2}, {"fma_avx512", has_avx512()},
                    {"division_g_s", divisions_per_s / 1e9}, {"encoder_gemm_gmacs", gemm / 1e9},
                    {"encoder_gemm_two_halves_gmacs", gemm_halves / 1e9}}},
       {"bound", {{"observation_bytes", bytes}, {"bytes_s", t_bytes}, {"kernel_entries", entries},

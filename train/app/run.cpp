@@ -2,6 +2,7 @@
 
 #include <den/io/folder_lock.h>
 #include <den/modules/kernel_isa.h>
+#include <den/util/blas.h>
 #include <den/util/interrupt.h>
 
 #include <den/export/gltf_writer.h>
@@ -514,6 +515,7 @@ nlohmann::json run_fit(const RunOptions& options, const PreparedCapture& pc) {
   j["threads"] = at::get_num_threads();
   j["world_size"] = o.communicator().world_size();
   j["openmp_wait"] = openmp_wait();
+  j["blas_core"] = blas_core();
   j["kernel_isa"] = kernel_isa_name(kernel_isa());
   j["seed"] = o.trainer().seed();
   j["dtype"] = dtype_name(o.dtype());
