@@ -82,6 +82,9 @@ set_source_files_properties(${PROJECT_SOURCE_DIR}/train/distributed/communicator
 # value changes); the flag stays in that translation unit.
 set_source_files_properties(${PROJECT_SOURCE_DIR}/train/adam_step.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON
                             COMPILE_OPTIONS -fno-math-errno)
+# The encoder's tanh loop vectorises only when FP traps are assumed off (no value changes: modules/tanh_kernel.cpp).
+set_source_files_properties(${PROJECT_SOURCE_DIR}/modules/tanh_kernel.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON
+                            COMPILE_OPTIONS -fno-trapping-math)
 
 if(DEN_BUILD_CLI)
   find_package(CLI11 REQUIRED)

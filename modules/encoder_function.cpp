@@ -1,5 +1,6 @@
 #include <den/modules/encoder_function.h>
 
+#include <den/modules/detail/tanh_kernel.h>
 #include <den/util/checks.h>
 
 #include <string>
@@ -25,6 +26,13 @@ void check_layers(const torch::Tensor& x, const std::vector<torch::Tensor>& para
   }
 }
 
+/// tanh in place: den's float32 kernel (modules/detail/tanh_kernel.h), ATen's for other dtypes.
+void tanh_layer(torch::Tensor& out) {
+  if (out.scalar_type() == torch::kFloat32 && out.is_contiguous())
+    return detail::tanh_in_place(out.data_ptr<float>(), out.numel());
+  out.tanh_();
+}
+
 /// Rows [begin, begin + rows) of every layer: acts[k] (k >= 1) receive the tanh outputs a_k, y the last layer's.
 void forward_block(const torch::Tensor& x, const std::vector<torch::Tensor>& params, std::vector<torch::Tensor>& acts,
                    const torch::Tensor& y, int64_t begin, int64_t rows) {
@@ -33,7 +41,7 @@ void forward_block(const torch::Tensor& x, const std::vector<torch::Tensor>& par
   for (size_t k = 0; k < L; ++k) {
     auto out = (k + 1 < L ? acts[k + 1] : y).narrow(0, begin, rows);
     torch::addmm_out(out, params[2 * k + 1], in, params[2 * k].t());
-    if (k + 1 < L) out.tanh_();
+    if (k + 1 < L) tanh_layer(out);
     in = out;
   }
 }

@@ -1,0 +1,25 @@
+#pragma once
+// tanh over float32 in place: the encoder's activations (modules/encoder_function.cpp). Internal to modules/.
+//
+// ATen's tanh_ (Sleef's 1-ulp tanhf, through a TensorIterator per call) took 0.038 s of an epoch's 0.28 s on pot1
+// (22.9 M activations; as much as the encoder's GEMMs at their bound). This one is the classic split of Cephes's
+// tanhf, in one loop the compiler vectorises, in the kernels' clones (modules/detail/kernel_isa.h):
+//   |x| < 0.625:  x + x^3 P(x^2), P of degree 4 (Cephes's minimax coefficients);
+//   |x| >= 0.625: 1 - 2 / (e^{2|x|} + 1), e^{2|x|} = 2^k 2^f with k = round(2|x| log2 e), |f| <= 1/2 and 2^f by
+//                 its Taylor series of degree 7 (truncation 5e-9 relative); |x| is clamped at 10, where tanh is
+//                 already 1 in float32 (from 9.01 on 1 - tanh x is below half an ulp under 1), so 2^k stays a
+//                 normal float;
+//   the sign of x is copied onto the result (tanh is odd; -0 stays -0).
+// Within 1 ulp of the correctly rounded tanh over every float32 tested in the AVX2 + FMA clone, and 2 in the
+// baseline one, whose polynomials round at every step (TanhKernel tests: a sweep of [-12, 12]); ATen's Sleef tanhf
+// is within 1. tanh(+-inf) = +-1, NaN stays NaN.
+#include <cstdint>
+
+namespace den {
+namespace detail {
+
+/// x[i] <- tanh(x[i]) for i < n.
+void tanh_in_place(float* x, int64_t n);
+
+}  // namespace detail
+}  // namespace den
