@@ -85,6 +85,9 @@ set_source_files_properties(${PROJECT_SOURCE_DIR}/train/adam_step.cpp PROPERTIES
 # The encoder's tanh loop vectorises only when FP traps are assumed off (no value changes: modules/tanh_kernel.cpp).
 set_source_files_properties(${PROJECT_SOURCE_DIR}/modules/tanh_kernel.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON
                             COMPILE_OPTIONS -fno-trapping-math)
+# Its backward rounds each product as ATen does (modules/tanh_backward_kernel.cpp).
+set_source_files_properties(${PROJECT_SOURCE_DIR}/modules/tanh_backward_kernel.cpp PROPERTIES
+                            SKIP_UNITY_BUILD_INCLUSION ON COMPILE_OPTIONS -ffp-contract=off)
 
 if(DEN_BUILD_CLI)
   find_package(CLI11 REQUIRED)

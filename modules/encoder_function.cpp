@@ -33,6 +33,14 @@ void tanh_layer(torch::Tensor& out) {
   out.tanh_();
 }
 
+/// g <- g (1 - a^2): den's float32 kernel, the same values as ATen's `g.mul_(1 - a * a)`, which other dtypes
+/// take. g is the block's own gradient (a fresh GEMM output); a may be a block of rows of a_k.
+void tanh_backward_layer(torch::Tensor& g, const torch::Tensor& a) {
+  if (g.scalar_type() == torch::kFloat32 && g.is_contiguous() && a.is_contiguous() && a.sizes() == g.sizes())
+    return detail::tanh_backward_in_place(g.data_ptr<float>(), a.data_ptr<float>(), g.numel());
+  g.mul_(1 - a * a);
+}
+
 /// Rows [begin, begin + rows) of every layer: acts[k] (k >= 1) receive the tanh outputs a_k, y the last layer's.
 void forward_block(const torch::Tensor& x, const std::vector<torch::Tensor>& params, std::vector<torch::Tensor>& acts,
                    const torch::Tensor& y, int64_t begin, int64_t rows) {
@@ -124,7 +132,7 @@ torch::autograd::variable_list EncoderLayersFunction::backward(torch::autograd::
       if (need_b[k]) db[b][k] = g.sum(0);
       if (k == stop && !(k == 0 && need_x)) break;
       g = g.mm(W);
-      if (k > 0) g.mul_(1 - a * a);  // tanh' at the previous layer's output
+      if (k > 0) tanh_backward_layer(g, a);  // tanh' at the previous layer's output
     }
     if (need_x) dx.narrow(0, begin, rows).copy_(g);
   });

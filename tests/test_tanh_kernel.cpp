@@ -85,3 +85,20 @@ TEST(TanhKernel, TheEncoderInFloat32MatchesItsFloat64Forward) {
   const auto y32 = den::encoder_layers(x.to(torch::kFloat32), p32);
   EXPECT_LT(den::test::relative_gap(y32.to(torch::kFloat64), y64), 1e-5);
 }
+
+TEST(TanhKernel, TheBackwardGivesAtensProductsToTheBit) {
+  std::vector<den::KernelIsa> clones{den::KernelIsa::Baseline};
+  if (den::cpu_has_avx2_fma()) clones.push_back(den::KernelIsa::Avx2Fma);
+  auto gen = at::detail::createCPUGenerator(4);
+  const auto a = torch::tanh(torch::randn({1001}, gen) * 2.0);  // 1001: the vector loops' tails too
+  const auto g = torch::randn({1001}, gen);
+  const auto expected = g * (1 - a * a);
+  for (auto isa : clones) {
+    den::set_kernel_isa(isa);
+    auto ours = g.clone();
+    den::detail::tanh_backward_in_place(ours.data_ptr<float>(), a.data_ptr<float>(), ours.numel());
+    EXPECT_TRUE(torch::equal(ours, expected)) << den::kernel_isa_name(isa) << " clone: largest gap "
+                                               << (ours - expected).abs().max().item<double>();
+  }
+  den::reset_kernel_isa();
+}

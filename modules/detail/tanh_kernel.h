@@ -21,5 +21,11 @@ namespace detail {
 /// x[i] <- tanh(x[i]) for i < n.
 void tanh_in_place(float* x, int64_t n);
 
+/// The backward through tanh, in place: g[i] <- g[i] (1 - a[i] a[i]) for i < n, where a = tanh(x) is the
+/// forward's output. Each product and difference is rounded as ATen's `g.mul_(1 - a * a)` rounds it (its own
+/// translation unit, compiled without contracting them into FMAs), so the values are those to the bit, from one
+/// pass instead of three and no temporaries.
+void tanh_backward_in_place(float* g, const float* a, int64_t n);
+
 }  // namespace detail
 }  // namespace den
