@@ -3,6 +3,8 @@
 #include <den/train/adam_step.h>
 #include <den/util/random_mask.h>
 
+#include <ATen/Parallel.h>
+
 #include <den/util/checks.h>
 #include <den/util/interrupt.h>
 
@@ -164,12 +166,32 @@ void add_prior(StepContext& c) {
 
 }  // namespace
 
+namespace {
+/// weight where `hidden` is false, 0 where it is true: weight.masked_fill(hidden, 0) to the bit, in one parallel
+/// loop (ATen's masked_fill took 0.155 ms per [1024, 84] batch on pot1, 0.009 s of an epoch's 0.23 s).
+torch::Tensor zero_where_hidden(const torch::Tensor& weight, const torch::Tensor& hidden) {
+  if (!weight.is_contiguous() || !hidden.is_contiguous() || hidden.scalar_type() != torch::kBool ||
+      !weight.is_floating_point())
+    return weight.masked_fill(hidden, 0.0);
+  auto out = torch::empty_like(weight);
+  AT_DISPATCH_FLOATING_TYPES(weight.scalar_type(), "zero_where_hidden", [&] {
+    const scalar_t* w = weight.data_ptr<scalar_t>();
+    const bool* h = hidden.data_ptr<bool>();
+    scalar_t* o = out.data_ptr<scalar_t>();
+    at::parallel_for(0, weight.numel(), 1 << 14, [&](int64_t begin, int64_t end) {
+      for (int64_t i = begin; i < end; ++i) o[i] = h[i] ? scalar_t(0) : w[i];
+    });
+  });
+  return out;
+}
+}  // namespace
+
 HeldOutLights hold_out_lights(const PreparedObservations& batch, const torch::Tensor& hidden) {
   check_shape(hidden, "hidden", {batch.n_p(), batch.m()}, "bool [n_p, m] like the batch");
   HeldOutLights h;
   h.hidden = hidden;
   h.seen = batch;
-  h.seen.dm_weight = batch.dm_weight.masked_fill(hidden, 0.0);
+  h.seen.dm_weight = zero_where_hidden(batch.dm_weight, hidden);
   return h;
 }
 
