@@ -78,16 +78,17 @@ target_precompile_headers(den PRIVATE <torch/torch.h> <vector> <string> <cmath>)
 set_target_properties(den PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
 set_source_files_properties(${PROJECT_SOURCE_DIR}/train/distributed/communicator.cpp PROPERTIES
                             SKIP_UNITY_BUILD_INCLUSION ON)
-# The fused Adam step's square roots vectorise only without errno (their argument is never negative, so no
-# value changes); the flag stays in that translation unit.
-set_source_files_properties(${PROJECT_SOURCE_DIR}/train/adam_step.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON
-                            COMPILE_OPTIONS -fno-math-errno)
-# The encoder's tanh loop vectorises only when FP traps are assumed off (no value changes: modules/tanh_kernel.cpp).
+# Three plain kernels take a floating-point flag of their own, so each is its own translation unit, without the
+# precompiled header (clang refuses a PCH built with other FP flags; they include no LibTorch header). None of the
+# flags changes a value: the Adam update's square roots vectorise only without errno (their argument is never
+# negative); the encoder's tanh loop only with FP traps assumed off (den enables none); and tanh's backward rounds
+# each product as ATen does only without FMA contraction.
+set_source_files_properties(${PROJECT_SOURCE_DIR}/train/adam_kernel.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON
+                            SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS -fno-math-errno)
 set_source_files_properties(${PROJECT_SOURCE_DIR}/modules/tanh_kernel.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON
-                            COMPILE_OPTIONS -fno-trapping-math)
-# Its backward rounds each product as ATen does (modules/tanh_backward_kernel.cpp).
+                            SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS -fno-trapping-math)
 set_source_files_properties(${PROJECT_SOURCE_DIR}/modules/tanh_backward_kernel.cpp PROPERTIES
-                            SKIP_UNITY_BUILD_INCLUSION ON COMPILE_OPTIONS -ffp-contract=off)
+                            SKIP_UNITY_BUILD_INCLUSION ON SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS -ffp-contract=off)
 
 if(DEN_BUILD_CLI)
   find_package(CLI11 REQUIRED)

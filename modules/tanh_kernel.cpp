@@ -5,8 +5,6 @@
 
 #include <den/modules/detail/kernel_isa.h>
 
-#include <ATen/Parallel.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>

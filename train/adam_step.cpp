@@ -1,6 +1,6 @@
 #include <den/train/adam_step.h>
 
-#include <den/modules/detail/kernel_isa.h>
+#include <den/train/adam_kernel.h>
 
 #include <c10/util/string_utils.h>
 
@@ -10,46 +10,6 @@
 
 namespace den {
 namespace {
-/// One tensor's update: its pointers, size and the step's constants, each rounded to scalar_t as ATen rounds a
-/// Scalar argument.
-template <typename scalar_t>
-struct AdamJob {
-  scalar_t* p;
-  const scalar_t* g;
-  scalar_t* m;
-  scalar_t* v;
-  int64_t n;
-  scalar_t beta1, one_minus_beta1, beta2, one_minus_beta2, sqrt_bc2, eps, neg_step_size;
-};
-
-/// The update of LibTorch 1.13's Adam::step, per element, in the order of its operations:
-///   exp_avg.mul_(beta1).add_(grad, 1 - beta1)           m = fma(1 - b1, g, m * b1)
-///   exp_avg_sq.mul_(beta2).addcmul_(grad, grad, 1 - b2)  v = fma((1 - b2) * g, g, v * b2)
-///   denom = (exp_avg_sq.sqrt() / sqrt(bc2)).add_(eps)    d = sqrt(v) / sqrt(bc2) + eps
-///   p.addcdiv_(exp_avg, denom, -step_size)               p = p + (-step_size * m) / d
-/// (ATen's vectorised add with alpha and addcmul fuse their multiply-add; addcdiv does not.) No product here is
-/// left for the compiler to contract: each fused one is written as std::fma, the others end in a division.
-template <typename scalar_t>
-struct AdamBody {
-  static DEN_ALWAYS_INLINE void run(const std::vector<AdamJob<scalar_t>>& jobs, int64_t begin, int64_t end) {
-    for (int64_t k = begin; k < end; ++k) {
-      const AdamJob<scalar_t>& j = jobs[k];
-      scalar_t* __restrict p = j.p;
-      const scalar_t* __restrict g = j.g;
-      scalar_t* __restrict m = j.m;
-      scalar_t* __restrict v = j.v;
-      for (int64_t i = 0; i < j.n; ++i) {
-        const scalar_t mi = std::fma(j.one_minus_beta1, g[i], m[i] * j.beta1);
-        const scalar_t vi = std::fma(j.one_minus_beta2 * g[i], g[i], v[i] * j.beta2);
-        const scalar_t d = std::sqrt(vi) / j.sqrt_bc2 + j.eps;
-        p[i] = p[i] + (j.neg_step_size * mi) / d;
-        m[i] = mi;
-        v[i] = vi;
-      }
-    }
-  }
-};
-
 std::string state_key(const torch::Tensor& p) { return c10::guts::to_string(p.unsafeGetTensorImpl()); }
 
 bool fusable_tensor(const torch::Tensor& t, const torch::Tensor& p) {
@@ -60,7 +20,7 @@ bool fusable_tensor(const torch::Tensor& t, const torch::Tensor& p) {
 /// Appends p's job (creating its state as Adam::step does on its first step) and advances its step count.
 template <typename scalar_t>
 void add_job(torch::optim::Adam& adam, const torch::optim::AdamOptions& o, const torch::Tensor& p,
-             std::vector<AdamJob<scalar_t>>& jobs) {
+             std::vector<detail::AdamJob<scalar_t>>& jobs) {
   auto& states = adam.state();
   const std::string key = state_key(p);
   auto it = states.find(key);
@@ -84,13 +44,13 @@ void add_job(torch::optim::Adam& adam, const torch::optim::AdamOptions& o, const
 
 template <typename scalar_t>
 void fused_step(torch::optim::Adam& adam) {
-  std::vector<AdamJob<scalar_t>> jobs;
+  std::vector<detail::AdamJob<scalar_t>> jobs;
   for (auto& group : adam.param_groups()) {
     const auto& o = static_cast<const torch::optim::AdamOptions&>(group.options());
     for (auto& p : group.params())
       if (p.grad().defined()) add_job(adam, o, p, jobs);
   }
-  detail::run_kernel<AdamBody<scalar_t>>(jobs, 0, static_cast<int64_t>(jobs.size()));
+  detail::adam_update(jobs.data(), static_cast<int64_t>(jobs.size()));
 }
 }  // namespace
 
