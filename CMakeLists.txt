@@ -166,6 +166,12 @@ if(DEN_BUILD_TESTS)
     add_test(NAME CliFitRecordsTheBlasCore COMMAND den_cli fit --epochs 1 --seconds 0 --no-progress)
     set_tests_properties(CliFitRecordsTheBlasCore PROPERTIES PASS_REGULAR_EXPRESSION "\"blas_core\": \"Sandybridge\""
                          ENVIRONMENT "OPENBLAS_CORETYPE=Sandybridge")
+    # A core OpenBLAS does not know leaves it to choose for the CPU: the record is then that choice, never the
+    # variable's value (and never "none": den's BLAS is OpenBLAS).
+    add_test(NAME CliFitRecordsOpenblasOwnChoice COMMAND den_cli fit --epochs 1 --seconds 0 --no-progress)
+    set_tests_properties(CliFitRecordsOpenblasOwnChoice PROPERTIES PASS_REGULAR_EXPRESSION "\"blas_core\": \"[A-Za-z0-9]+\""
+                         FAIL_REGULAR_EXPRESSION "\"blas_core\": \"(NoSuchCore|none)\""
+                         ENVIRONMENT "OPENBLAS_CORETYPE=NoSuchCore")
     # The den command sets OpenMP's wait policy for den-core (examples/launcher), which metrics.json records.
     add_test(NAME CliLauncherSetsTheWaitPolicy COMMAND den_launcher fit --epochs 1 --seconds 0 --no-progress)
     set_tests_properties(CliLauncherSetsTheWaitPolicy PROPERTIES PASS_REGULAR_EXPRESSION

@@ -54,8 +54,10 @@ void fused_step(torch::optim::Adam& adam) {
 }
 }  // namespace
 
-bool adam_step_fuses(torch::optim::Adam& adam) {
-  c10::optional<torch::ScalarType> dtype;
+namespace {
+/// adam_step_fuses's answer, and the dtype of the parameters with a gradient (none: no gradient at all).
+bool fusable(torch::optim::Adam& adam, c10::optional<torch::ScalarType>& dtype) {
+  dtype.reset();
   for (auto& group : adam.param_groups()) {
     const auto& o = static_cast<const torch::optim::AdamOptions&>(group.options());
     if (o.weight_decay() != 0 || o.amsgrad()) return false;
@@ -73,18 +75,21 @@ bool adam_step_fuses(torch::optim::Adam& adam) {
   }
   return true;
 }
+}  // namespace
+
+bool adam_step_fuses(torch::optim::Adam& adam) {
+  c10::optional<torch::ScalarType> dtype;
+  return fusable(adam, dtype);
+}
 
 void adam_step(torch::optim::Adam& adam) {
-  if (!adam_step_fuses(adam)) {
+  c10::optional<torch::ScalarType> dtype;
+  if (!fusable(adam, dtype)) {
     adam.step();
     return;
   }
+  if (!dtype) return;  // no gradient: Adam::step would change nothing either
   torch::NoGradGuard no_grad;
-  c10::optional<torch::ScalarType> dtype;
-  for (auto& group : adam.param_groups())
-    for (auto& p : group.params())
-      if (p.grad().defined()) dtype = p.scalar_type();
-  if (!dtype) return;
   if (*dtype == torch::kFloat64) return fused_step<double>(adam);
   fused_step<float>(adam);
 }

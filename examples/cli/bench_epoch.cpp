@@ -89,6 +89,13 @@ __attribute__((target("avx2,fma"))) double div_loop_avx2(int64_t iterations) {
   return sum_of_chains(acc);
 }
 
+/// sum_of_chains for the 16-lane chains below.
+__attribute__((target("avx512f"))) float sum_of_chains_avx512(const __m512* acc) {
+  __m512 s = acc[0];
+  for (int k = 1; k < 10; ++k) s = _mm512_add_ps(s, acc[k]);
+  return _mm512_reduce_add_ps(s);
+}
+
 /// The same chains 16 lanes wide (AVX-512 F): the machine's widest vectors where it has them.
 __attribute__((target("avx512f"))) double fma_loop_avx512(int64_t iterations) {
   __m512 acc[10];
@@ -96,9 +103,7 @@ __attribute__((target("avx512f"))) double fma_loop_avx512(int64_t iterations) {
   const __m512 x = _mm512_set1_ps(0.999999f), y = _mm512_set1_ps(1e-7f);
   for (int64_t i = 0; i < iterations; ++i)
     for (int k = 0; k < 10; ++k) acc[k] = _mm512_fmadd_ps(acc[k], x, y);
-  __m512 s = acc[0];
-  for (int k = 1; k < 10; ++k) s = _mm512_add_ps(s, acc[k]);
-  return _mm512_reduce_add_ps(s);
+  return sum_of_chains_avx512(acc);
 }
 
 __attribute__((target("avx512f"))) double div_loop_avx512(int64_t iterations) {
@@ -107,9 +112,7 @@ __attribute__((target("avx512f"))) double div_loop_avx512(int64_t iterations) {
   const __m512 x = _mm512_set1_ps(1.0000001f);
   for (int64_t i = 0; i < iterations; ++i)
     for (int k = 0; k < 10; ++k) acc[k] = _mm512_div_ps(x, acc[k]);
-  __m512 s = acc[0];
-  for (int k = 1; k < 10; ++k) s = _mm512_add_ps(s, acc[k]);
-  return _mm512_reduce_add_ps(s);
+  return sum_of_chains_avx512(acc);
 }
 #endif
 
