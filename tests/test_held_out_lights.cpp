@@ -48,3 +48,24 @@ TEST(HeldOutLights, TheStepsFusedErrorIsTheScoredErrorOfTheRendering) {
     EXPECT_LE((grads_fused[k] - grads_plain[k]).abs().max().item<double>(), 1e-10 * scale) << "parameter " << k;
   }
 }
+
+TEST(HeldOutLights, SeenWeightsAreMaskedFillToTheBit) {
+  // Values whose bits a select by arithmetic would change: -0, a negative, infinities, NaN, a denormal.
+  const auto c = den::random_layer_case(40, 12, 1, 3, den::BrdfOptions(), torch::kFloat64, 3);
+  const auto prepared = den::prepare(c.obs, c.brdf, "masked-fill case");
+  auto gen = at::detail::createCPUGenerator(4);
+  const auto hidden = torch::rand({40, 12}, gen) < 0.5;
+  for (auto dtype : {torch::kFloat32, torch::kFloat64}) {
+    auto batch = prepared.to(dtype);
+    auto w = torch::randn({40, 12}, gen).to(dtype);
+    const double specials[] = {-0.0, -1.5, INFINITY, -INFINITY, NAN, 1e-310, 1e-40};
+    for (int k = 0; k < 7; ++k) w.view(-1)[k * 13] = specials[k];
+    batch.dm_weight = w;
+    const auto seen = den::hold_out_lights(batch, hidden).seen.dm_weight;
+    const auto expected = w.masked_fill(hidden, 0.0);
+    const auto int_type = dtype == torch::kFloat32 ? torch::kInt32 : torch::kInt64;
+    ASSERT_EQ(seen.scalar_type(), dtype);
+    EXPECT_TRUE(torch::equal(seen.view(int_type), expected.view(int_type))) << dtype;
+    EXPECT_GT((hidden & (w != 0)).sum().item<int64_t>(), 0);  // some non-zero weight was hidden
+  }
+}

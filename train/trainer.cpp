@@ -11,8 +11,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <sstream>
+#include <type_traits>
 
 namespace den {
 namespace {
@@ -167,19 +169,33 @@ void add_prior(StepContext& c) {
 }  // namespace
 
 namespace {
+/// The bits of `w` where `hide` is false, +0 where it is true: the select as an AND with an all-ones or all-zeros
+/// mask, with no branch (a branch on the hold-out's random half mispredicts every other entry: 0.19 ms per
+/// [1024, 84] batch on pot1, against 0.03 ms without).
+template <typename scalar_t, typename bits_t>
+inline scalar_t zero_if(scalar_t w, bool hide) {
+  static_assert(sizeof(scalar_t) == sizeof(bits_t), "the mask is as wide as the value");
+  bits_t b;
+  std::memcpy(&b, &w, sizeof b);
+  b &= static_cast<bits_t>(hide) - bits_t(1);  // hide: 0; else all ones
+  std::memcpy(&w, &b, sizeof b);
+  return w;
+}
+
 /// weight where `hidden` is false, 0 where it is true: weight.masked_fill(hidden, 0) to the bit, in one parallel
 /// loop (ATen's masked_fill took 0.155 ms per [1024, 84] batch on pot1, 0.009 s of an epoch's 0.23 s).
 torch::Tensor zero_where_hidden(const torch::Tensor& weight, const torch::Tensor& hidden) {
   if (!weight.is_contiguous() || !hidden.is_contiguous() || hidden.scalar_type() != torch::kBool ||
-      !weight.is_floating_point())
+      (weight.scalar_type() != torch::kFloat && weight.scalar_type() != torch::kDouble))
     return weight.masked_fill(hidden, 0.0);
   auto out = torch::empty_like(weight);
   AT_DISPATCH_FLOATING_TYPES(weight.scalar_type(), "zero_where_hidden", [&] {
+    using bits_t = std::conditional_t<sizeof(scalar_t) == 4, uint32_t, uint64_t>;
     const scalar_t* w = weight.data_ptr<scalar_t>();
     const bool* h = hidden.data_ptr<bool>();
     scalar_t* o = out.data_ptr<scalar_t>();
     at::parallel_for(0, weight.numel(), 1 << 14, [&](int64_t begin, int64_t end) {
-      for (int64_t i = begin; i < end; ++i) o[i] = h[i] ? scalar_t(0) : w[i];
+      for (int64_t i = begin; i < end; ++i) o[i] = zero_if<scalar_t, bits_t>(w[i], h[i]);
     });
   });
   return out;
