@@ -65,12 +65,13 @@ TEST(TrainingLayout, CompactsWhereItPaysAndLeavesOutOnlyTheCosines) {
     const auto p = den::test::prepared(obs);
     const auto t = den::training_layout(p);
     EXPECT_FALSE(t.cosines.defined());
+    EXPECT_FALSE(t.terms.cos_h.defined());
     ASSERT_TRUE(p.cosines.defined());
     const auto expected = valid < 1 ? p.compacted() : p;
     EXPECT_EQ(t.m(), expected.m());
     if (valid < 1) EXPECT_LT(t.m(), m);
     for (const auto& [name, field] : den::observation_fields(expected)) {
-      if (name == "cosines") continue;
+      if (name == "cosines" || name == "cos_h") continue;
       const auto got = den::observation_fields(t);
       const auto it = std::find_if(got.begin(), got.end(), [&](const auto& f) { return f.first == name; });
       ASSERT_NE(it, got.end()) << name << " is missing from the training layout";

@@ -170,8 +170,8 @@ void add_prior(StepContext& c) {
 
 namespace {
 /// The bits of `w` where `hide` is false, +0 where it is true: the select as an AND with an all-ones or all-zeros
-/// mask, with no branch (a branch on the hold-out's random half mispredicts every other entry: 0.19 ms per
-/// [1024, 84] batch on pot1, against 0.03 ms without).
+/// mask, with no branch (a branch on the hold-out's random half mispredicts every other entry: the hold-out, its
+/// pattern drawn and these weights, took 0.235 ms per [1024, 84] batch on pot1 with it, 0.079 ms without).
 template <typename scalar_t, typename bits_t>
 inline scalar_t zero_if(scalar_t w, bool hide) {
   static_assert(sizeof(scalar_t) == sizeof(bits_t), "the mask is as wide as the value");
@@ -348,7 +348,10 @@ PreparedObservations training_layout(const PreparedObservations& data, const Com
   comm.max(kept);
   const int64_t m_kept = kept.item<int64_t>();
   auto layout = data;
-  layout.cosines = torch::Tensor();  // never read by the steps: not gathered with every batch
+  // Never read by the steps, so not gathered with every batch: the cosines (the parametric baselines' input) and
+  // h.n (its DM weight is dm_weight; h's NDF lookup is h.index and h.weight).
+  layout.cosines = torch::Tensor();
+  layout.terms.cos_h = torch::Tensor();
   return 4 * m_kept <= 3 * data.m() ? layout.compacted() : layout;
 }
 
