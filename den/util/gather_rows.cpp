@@ -36,6 +36,19 @@ torch::Tensor checked_rows(const torch::Tensor& rows, int64_t n) {
   }
   return r;
 }
+
+/// Rows ahead whose source lines are requested before they are copied: the rows are random, so the hardware
+/// prefetcher cannot see the next one coming, and each row's first lines would otherwise wait for memory.
+constexpr int64_t kPrefetchRows = 4;
+
+/// One row of every copy: what a source row of index `row` spans, cache line by cache line.
+template <typename Copies>
+inline void prefetch_rows(const Copies& copies, int64_t row) {
+  for (const auto& c : copies) {
+    const char* p = c.src + row * c.row_bytes;
+    for (size_t b = 0; b < c.row_bytes; b += 64) __builtin_prefetch(p + b);
+  }
+}
 }  // namespace
 
 std::vector<torch::Tensor> gather_rows(const std::vector<torch::Tensor>& sources, const torch::Tensor& rows) {
@@ -65,8 +78,10 @@ std::vector<torch::Tensor> gather_rows(const std::vector<torch::Tensor>& sources
   if (copies.empty() || k == 0) return out;
   const int64_t* idx = r.data_ptr<int64_t>();
   at::parallel_for(0, k, 16, [&](int64_t begin, int64_t end) {
-    for (int64_t i = begin; i < end; ++i)
+    for (int64_t i = begin; i < end; ++i) {
+      if (i + kPrefetchRows < end) prefetch_rows(copies, idx[i + kPrefetchRows]);
       for (const auto& c : copies) std::memcpy(c.dst + i * c.row_bytes, c.src + idx[i] * c.row_bytes, c.row_bytes);
+    }
   });
   return out;
 }
