@@ -33,6 +33,12 @@ void tanh_layer(torch::Tensor& out) {
   out.tanh_();
 }
 
+/// Whether a hidden layer's output and bias take den's fused float32 bias and tanh.
+bool fused_bias_tanh(const torch::Tensor& out, const torch::Tensor& b) {
+  return out.scalar_type() == torch::kFloat32 && out.is_contiguous() && b.is_contiguous() && out.dim() == 2 &&
+         b.numel() == out.size(1);
+}
+
 /// g <- g (1 - a^2): den's float32 kernel, the same values as ATen's `g.mul_(1 - a * a)`, which other dtypes
 /// take. g is the block's own gradient (a fresh GEMM output); a may be a block of rows of a_k.
 void tanh_backward_layer(torch::Tensor& g, const torch::Tensor& a) {
@@ -48,8 +54,16 @@ void forward_block(const torch::Tensor& x, const std::vector<torch::Tensor>& par
   auto in = x.narrow(0, begin, rows);
   for (size_t k = 0; k < L; ++k) {
     auto out = (k + 1 < L ? acts[k + 1] : y).narrow(0, begin, rows);
-    torch::addmm_out(out, params[2 * k + 1], in, params[2 * k].t());
-    if (k + 1 < L) tanh_layer(out);
+    const auto& b = params[2 * k + 1];
+    if (k + 1 < L && fused_bias_tanh(out, b)) {
+      // The GEMM alone, then bias and tanh in one pass: the same values as addmm, which adds the bias C it was
+      // handed to the product in one rounding, and saves addmm's pass that copies the bias into every row.
+      torch::mm_out(out, in, params[2 * k].t());
+      detail::bias_tanh_in_place(out.data_ptr<float>(), b.data_ptr<float>(), out.size(0), out.size(1));
+    } else {
+      torch::addmm_out(out, b, in, params[2 * k].t());
+      if (k + 1 < L) tanh_layer(out);
+    }
     in = out;
   }
 }

@@ -89,12 +89,13 @@ struct RpBackwardBlocks {
   static DEN_ALWAYS_INLINE void run(const RpBackwardArgs<scalar_t>& a, int64_t b_begin, int64_t b_end) {
     const auto& view = a.view;
     const int64_t n_c = view.n_c, m = view.m;
-    std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
+    std::vector<scalar_t> rho(view.kp()), w1(view.kp());
+    detail::RpPointGradients<scalar_t, kC> grads(view);
     for (int64_t b = b_begin; b < b_end; ++b) {
       scalar_t* acc = a.partial ? a.partial + b * view.table_entries() : nullptr;
       const int64_t x_end = std::min(a.n_p, (b + 1) * a.per_block);
       for (int64_t x = b * a.per_block; x < x_end; ++x) {
-        const scalar_t* zx = a.z + x * n_c;
+        grads.start(view, a.z + x * n_c);
         for (int64_t j = 0; j < m; ++j) {
           const int64_t obs = x * m + j;
           // dL/d rho for this observation: the upstream gradient times L (i.n) M (W2 of Eq. 12).
@@ -108,9 +109,9 @@ struct RpBackwardBlocks {
           int64_t k0;
           scalar_t t;
           view.eval(obs, rho.data(), w1.data(), k0, t);
-          detail::rp_observation_gradients<scalar_t, kC>(view, g, rho.data(), w1.data(), zx, k0, t,
-                                                          a.dz ? a.dz + x * n_c : nullptr, acc, e.data());
+          grads.add(view, g, rho.data(), w1.data(), k0, t, a.dz != nullptr, acc);
         }
+        if (a.dz) grads.finish(view, a.dz + x * n_c);
       }
     }
   }

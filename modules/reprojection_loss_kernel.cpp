@@ -30,7 +30,8 @@ struct RpSseBlocks {
   static DEN_ALWAYS_INLINE void run(const RpSseArgs<scalar_t>& a, int64_t b_begin, int64_t b_end) {
     const auto& view = a.view;
     const int64_t n_c = view.n_c, m = view.m;
-    std::vector<scalar_t> rho(view.kp()), w1(view.kp()), e(view.kp());  // e: zero in the padding
+    std::vector<scalar_t> rho(view.kp()), w1(view.kp());
+    detail::RpPointGradients<scalar_t, kC> grads(view);
     std::vector<int32_t> kept(m);
     for (int64_t b = b_begin; b < b_end; ++b) {
       scalar_t* acc = a.partial ? a.partial + b * view.table_entries() : nullptr;
@@ -39,6 +40,7 @@ struct RpSseBlocks {
       for (int64_t x = b * a.per_block; x < x_end; ++x) {
         const scalar_t* zx = a.z + x * n_c;
         const bool* cx = a.counted + x * m;
+        grads.start(view, zx);
         const int64_t n = detail::kept_observations(m, kept.data(), [&](int64_t j) { return cx[j]; });
         for (int64_t i = 0; i < n; ++i) {
           const int64_t obs = x * m + kept[i];
@@ -60,9 +62,9 @@ struct RpSseBlocks {
             sse += double(err) * double(err);
             g[col] = scalar_t(2) * err * r[col];
           }
-          detail::rp_observation_gradients<scalar_t, kC>(view, g, rho.data(), w1.data(), zx, k0, t,
-                                                          a.dz ? a.dz + x * n_c : nullptr, acc, e.data());
+          grads.add(view, g, rho.data(), w1.data(), k0, t, a.dz != nullptr, acc);
         }
+        if (a.dz) grads.finish(view, a.dz + x * n_c);
       }
       a.sse[b] = sse;
     }

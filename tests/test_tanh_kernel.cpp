@@ -102,3 +102,46 @@ TEST(TanhKernel, TheBackwardGivesAtensProductsToTheBit) {
   }
   den::reset_kernel_isa();
 }
+
+TEST(TanhKernel, TheBiasAndTanhPassIsTheBiasAddThenTanhToTheBit) {
+  std::vector<den::KernelIsa> clones{den::KernelIsa::Baseline};
+  if (den::cpu_has_avx2_fma()) clones.push_back(den::KernelIsa::Avx2Fma);
+  auto gen = at::detail::createCPUGenerator(6);
+  const auto x = torch::randn({13, 37}, gen) * 4.0;  // 37 columns: the vector loop's tail on every row
+  const auto b = torch::randn({37}, gen);
+  for (auto isa : clones) {
+    den::set_kernel_isa(isa);
+    auto expected = (x + b).contiguous();
+    den::detail::tanh_in_place(expected.data_ptr<float>(), expected.numel());
+    auto ours = x.clone();
+    den::detail::bias_tanh_in_place(ours.data_ptr<float>(), b.data_ptr<float>(), 13, 37);
+    EXPECT_TRUE(torch::equal(ours, expected)) << den::kernel_isa_name(isa) << " clone: largest gap "
+                                               << (ours - expected).abs().max().item<double>();
+  }
+  den::reset_kernel_isa();
+}
+
+TEST(TanhKernel, TheEncoderLayersAreAddmmAndTanhToTheBit) {
+  // The layers' forward takes the GEMM alone, then bias and tanh in one pass: the values addmm and den's tanh give.
+  torch::manual_seed(8);
+  den::Encoder e{den::EncoderOptions(9)};
+  const auto x = torch::randn({700, 9}) * 3.0;
+  std::vector<torch::Tensor> p;
+  for (const auto& t : e->layer_params()) p.push_back(t.detach().clone());
+  torch::NoGradGuard no_grad;
+  const auto ours = den::encoder_layers(x, p);
+  // The reference in rows of the same blocks (the GEMM's rounding may depend on its row count).
+  const int64_t block = den::encoder_block_rows(700);
+  std::vector<torch::Tensor> rows;
+  for (int64_t begin = 0; begin < 700; begin += block) {
+    auto in = x.narrow(0, begin, std::min(block, 700 - begin)).contiguous();
+    for (size_t k = 0; k < p.size(); k += 2) {
+      auto out = torch::addmm(p[k + 1], in, p[k].t()).contiguous();
+      if (k + 2 < p.size()) den::detail::tanh_in_place(out.data_ptr<float>(), out.numel());
+      in = out;
+    }
+    rows.push_back(in);
+  }
+  const auto expected = torch::cat(rows);
+  EXPECT_TRUE(torch::equal(ours, expected)) << "largest gap " << (ours - expected).abs().max().item<double>();
+}

@@ -4,8 +4,10 @@
 #include <den/brdf/microfacet.h>
 #include <den/modules/detail/kernel_isa.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 namespace den {
 namespace detail {
@@ -175,28 +177,76 @@ DEN_ALWAYS_INLINE void scatter_basis_gradient(scalar_t* acc, const BasisView<sca
   for (int64_t k = 0; k < Kp; ++k) a0[k] += e[k] * w1[k], akd[k] += e[k] * scalar_t(M_1_PI);
 }
 
-/// RP's gradients from one observation, given g[col] = dL/d(sum_c z_c rho_c) (W2 of Eq. 12 included) and the
-/// observation's basis values: dz_c += sum_col g_col rho_c (into dz, a point's row, if not null), and Eq. 11
-/// for the table, z_c W1 W2 into the two interpolated samples and z_c W2 / pi into k_d (into acc, if not
-/// null; e is scratch of kp() entries, zero in the padding).
+/// The entries k = c C + col of each colour: colour(col)[k] = 1 where entry k is of colour col, 0 elsewhere and
+/// in the padding. A per-colour value v_col spread over the entries is then sum_col v_col colour(col)[k], exact
+/// (the other colours' terms are v times 0), in whole vectors instead of a scalar loop per basis.
 template <typename scalar_t, int64_t kC>
-DEN_ALWAYS_INLINE void rp_observation_gradients(const BasisView<scalar_t>& view, const scalar_t* g,
-                                                const scalar_t* rho, const scalar_t* w1, const scalar_t* zx,
-                                                int64_t k0, scalar_t t, scalar_t* dz, scalar_t* acc, scalar_t* e) {
-  const int64_t n_c = view.n_c;
-  if (dz) {
-    for (int64_t c = 0; c < n_c; ++c) {
+struct ColourMasks {
+  std::vector<scalar_t> mask;  // [kC, kp]
+  int64_t kp;
+  explicit ColourMasks(const BasisView<scalar_t>& view) : mask(kC * view.kp()), kp(view.kp()) {
+    for (int64_t k = 0; k < view.nc3(); ++k) mask[(k % kC) * kp + k] = scalar_t(1);
+  }
+  const scalar_t* colour(int64_t col) const { return mask.data() + col * kp; }
+};
+
+/// RP's gradients over one point's observations, in whole vectors of entries k = c C + col: dz_c = sum over
+/// observations and colours of g_col rho_c,col (W2 of Eq. 12 in g), and Eq. 11 for the table, z_c g_col W1 into
+/// the two interpolated NDF samples and z_c g_col / pi into k_d. Per observation, g_col is spread over the
+/// entries of its colour (gk = g_col(k)), dz's terms gk rho_k are summed per entry, and each entry's sums are
+/// added over its colours once at the end of the point: three vector operations per lane block where the
+/// per-basis sums were scalar. Scratch of kp() entries each, built once per kernel call.
+template <typename scalar_t, int64_t kC>
+struct RpPointGradients {
+  ColourMasks<scalar_t, kC> colour;
+  std::vector<scalar_t> zk;      // [kp]: z_c of entry k's basis, 0 in the padding
+  std::vector<scalar_t> dz_k;    // [kp]: the point's dz terms summed per entry
+  std::vector<scalar_t> e;       // [kp]: dL/d rho of one observation, z_c g_col (0 in the padding)
+
+  explicit RpPointGradients(const BasisView<scalar_t>& view)
+      : colour(view), zk(view.kp()), dz_k(view.kp()), e(view.kp()) {}
+  /// Start point x of weights zx [n_c].
+  void start(const BasisView<scalar_t>& view, const scalar_t* zx) {
+    for (int64_t k = 0; k < view.nc3(); ++k) zk[k] = zx[k / kC];
+    std::fill(dz_k.begin(), dz_k.end(), scalar_t(0));
+  }
+  /// One observation's gradients from g[col] and its basis values; acc: the block's table gradient, or null.
+  DEN_ALWAYS_INLINE void add(const BasisView<scalar_t>& view, const scalar_t* g, const scalar_t* rho,
+                             const scalar_t* w1, int64_t k0, scalar_t t, bool need_dz, scalar_t* acc) {
+    scalar_t gc[kC];
+    for (int64_t c = 0; c < kC; ++c) gc[c] = g[c];
+    if (need_dz)
+      spread<true>(view, gc, rho);
+    else
+      spread<false>(view, gc, rho);
+    if (acc) scatter_basis_gradient(acc, view, k0, t, e.data(), w1);
+  }
+  /// gk = g_col(k) (exact: the other colours' terms are g times 0), e_k = gk z_k, and dz's terms gk rho_k.
+  template <bool kNeedDz>
+  DEN_ALWAYS_INLINE void spread(const BasisView<scalar_t>& view, const scalar_t (&g)[kC], const scalar_t* rho) {
+    spread_entries<kNeedDz>(view.blocks, view.kp(), g, colour.colour(0), zk.data(), rho, dz_k.data(), e.data());
+  }
+  template <bool kNeedDz>
+  static DEN_ALWAYS_INLINE void spread_entries(int64_t blocks, int64_t Kp, const scalar_t (&g)[kC],
+                                               const scalar_t* __restrict col, const scalar_t* __restrict z,
+                                               const scalar_t* __restrict rho, scalar_t* __restrict dz,
+                                               scalar_t* __restrict e) {
+    for (int64_t k = 0; k < blocks * kBasisLanes; ++k) {
+      scalar_t gk = g[0] * col[k];
+      for (int64_t c = 1; c < kC; ++c) gk += g[c] * col[c * Kp + k];
+      if (kNeedDz) dz[k] += gk * rho[k];
+      e[k] = gk * z[k];
+    }
+  }
+  /// End the point: dz_c += the sum of its entries' sums over the colours (into dz [n_c]).
+  void finish(const BasisView<scalar_t>& view, scalar_t* dz) const {
+    for (int64_t c = 0; c < view.n_c; ++c) {
       scalar_t s = 0;
-      for (int64_t col = 0; col < kC; ++col) s += g[col] * rho[c * kC + col];
+      for (int64_t col = 0; col < kC; ++col) s += dz_k[c * kC + col];
       dz[c] += s;
     }
   }
-  if (acc) {
-    for (int64_t c = 0; c < n_c; ++c)
-      for (int64_t col = 0; col < kC; ++col) e[c * kC + col] = g[col] * zx[c];
-    scatter_basis_gradient(acc, view, k0, t, e, w1);
-  }
-}
+};
 
 /// Zeroed table-gradient buffers of a backward's blocks, [blocks, (n_s + 1) kp], in B's dtype.
 torch::Tensor zero_table_gradient(const torch::Tensor& B, int64_t blocks);

@@ -21,6 +21,10 @@ namespace detail {
 /// x[i] <- tanh(x[i]) for i < n.
 void tanh_in_place(float* x, int64_t n);
 
+/// x[r, c] <- tanh(x[r, c] + b[c]) for x [rows, cols] (row-major) and b [cols]: a layer's bias and activation in
+/// one pass over its GEMM's output. The sum is rounded to float before the tanh, as addmm rounds its output.
+void bias_tanh_in_place(float* x, const float* b, int64_t rows, int64_t cols);
+
 /// The backward through tanh, in place: g[i] <- g[i] (1 - a[i] a[i]) for i < n, where a = tanh(x) is the
 /// forward's output. Each product and difference is rounded as ATen's `g.mul_(1 - a * a)` rounds it (its own
 /// translation unit, compiled without contracting them into FMAs), so the values are those to the bit, from one
