@@ -40,7 +40,7 @@ struct RpSseBlocks {
       for (int64_t x = b * a.per_block; x < x_end; ++x) {
         const scalar_t* zx = a.z + x * n_c;
         const bool* cx = a.counted + x * m;
-        grads.start(view, zx);
+        if (a.dz || acc) grads.start(view, zx);
         const int64_t n = detail::kept_observations(m, kept.data(), [&](int64_t j) { return cx[j]; });
         for (int64_t i = 0; i < n; ++i) {
           const int64_t obs = x * m + kept[i];
@@ -62,7 +62,7 @@ struct RpSseBlocks {
             sse += double(err) * double(err);
             g[col] = scalar_t(2) * err * r[col];
           }
-          grads.add(view, g, rho.data(), w1.data(), k0, t, a.dz != nullptr, acc);
+          if (a.dz || acc) grads.add(view, g, rho.data(), w1.data(), k0, t, a.dz != nullptr, acc);
         }
         if (a.dz) grads.finish(view, a.dz + x * n_c);
       }

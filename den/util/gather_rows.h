@@ -2,11 +2,11 @@
 // Rows of several tensors at the same indices, in one pass: a training batch's gather (PreparedObservations::
 // select).
 //
-// A batch of 1024 points reads 13 tensors' rows ([n_p, m] and [n_p, m, C]; 69 bytes per observation on pot1).
-// One index_select per tensor is 13 parallel regions, each with its own TensorIterator set-up and its own walk
-// over the indices; here one parallel loop over the rows copies every tensor's row of each index in turn, so
-// each index is read once and the copies of a row stay on one thread. The values are copied bit for bit: the
-// result equals index_select's.
+// A batch of 1024 points reads the rows of up to 13 tensors ([n_p, m] and [n_p, m, C]; on pot1's training layout
+// 9 of them, 65 bytes per observation). One index_select per tensor is a parallel region per tensor, each with
+// its own TensorIterator set-up and its own walk over the indices; here one parallel loop over the rows copies
+// every tensor's row of each index in turn, so each index is read once and the copies of a row stay on one
+// thread. The values are copied bit for bit: the result equals index_select's.
 #include <torch/torch.h>
 
 #include <vector>

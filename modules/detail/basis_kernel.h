@@ -215,18 +215,23 @@ struct RpPointGradients {
                              const scalar_t* w1, int64_t k0, scalar_t t, bool need_dz, scalar_t* acc) {
     scalar_t gc[kC];
     for (int64_t c = 0; c < kC; ++c) gc[c] = g[c];
-    if (need_dz)
-      spread<true>(view, gc, rho);
-    else
-      spread<false>(view, gc, rho);
-    if (acc) scatter_basis_gradient(acc, view, k0, t, e.data(), w1);
+    if (acc) {
+      if (need_dz)
+        spread<true, true>(view, gc, rho);
+      else
+        spread<false, true>(view, gc, rho);
+      scatter_basis_gradient(acc, view, k0, t, e.data(), w1);
+    } else if (need_dz) {
+      spread<true, false>(view, gc, rho);
+    }
   }
-  /// gk = g_col(k) (exact: the other colours' terms are g times 0), e_k = gk z_k, and dz's terms gk rho_k.
-  template <bool kNeedDz>
+  /// gk = g_col(k) (exact: the other colours' terms are g times 0), dz's terms gk rho_k, and e_k = gk z_k.
+  template <bool kNeedDz, bool kNeedE>
   DEN_ALWAYS_INLINE void spread(const BasisView<scalar_t>& view, const scalar_t (&g)[kC], const scalar_t* rho) {
-    spread_entries<kNeedDz>(view.blocks, view.kp(), g, colour.colour(0), zk.data(), rho, dz_k.data(), e.data());
+    spread_entries<kNeedDz, kNeedE>(view.blocks, view.kp(), g, colour.colour(0), zk.data(), rho, dz_k.data(),
+                                    e.data());
   }
-  template <bool kNeedDz>
+  template <bool kNeedDz, bool kNeedE>
   static DEN_ALWAYS_INLINE void spread_entries(int64_t blocks, int64_t Kp, const scalar_t (&g)[kC],
                                                const scalar_t* __restrict col, const scalar_t* __restrict z,
                                                const scalar_t* __restrict rho, scalar_t* __restrict dz,
@@ -235,7 +240,7 @@ struct RpPointGradients {
       scalar_t gk = g[0] * col[k];
       for (int64_t c = 1; c < kC; ++c) gk += g[c] * col[c * Kp + k];
       if (kNeedDz) dz[k] += gk * rho[k];
-      e[k] = gk * z[k];
+      if (kNeedE) e[k] = gk * z[k];
     }
   }
   /// End the point: dz_c += the sum of its entries' sums over the colours (into dz [n_c]).
