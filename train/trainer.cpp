@@ -172,9 +172,10 @@ namespace {
 /// The bits of `w` where `hide` is false, +0 where it is true: the select as an AND with an all-ones or all-zeros
 /// mask, with no branch (a branch on the hold-out's random half mispredicts every other entry: the hold-out, its
 /// pattern drawn and these weights, took 0.235 ms per [1024, 84] batch on pot1 with it, 0.079 ms without).
-template <typename scalar_t, typename bits_t>
+template <typename scalar_t>
 inline scalar_t zero_if(scalar_t w, bool hide) {
-  static_assert(sizeof(scalar_t) == sizeof(bits_t), "the mask is as wide as the value");
+  using bits_t = std::conditional_t<sizeof(scalar_t) == 4, uint32_t, uint64_t>;  // as wide as the value
+  static_assert(sizeof(scalar_t) == sizeof(bits_t), "float or double");
   bits_t b;
   std::memcpy(&b, &w, sizeof b);
   b &= static_cast<bits_t>(hide) - bits_t(1);  // hide: 0; else all ones
@@ -190,12 +191,11 @@ torch::Tensor zero_where_hidden(const torch::Tensor& weight, const torch::Tensor
     return weight.masked_fill(hidden, 0.0);
   auto out = torch::empty_like(weight);
   AT_DISPATCH_FLOATING_TYPES(weight.scalar_type(), "zero_where_hidden", [&] {
-    using bits_t = std::conditional_t<sizeof(scalar_t) == 4, uint32_t, uint64_t>;
     const scalar_t* w = weight.data_ptr<scalar_t>();
     const bool* h = hidden.data_ptr<bool>();
     scalar_t* o = out.data_ptr<scalar_t>();
     at::parallel_for(0, weight.numel(), 1 << 14, [&](int64_t begin, int64_t end) {
-      for (int64_t i = begin; i < end; ++i) o[i] = zero_if<scalar_t, bits_t>(w[i], h[i]);
+      for (int64_t i = begin; i < end; ++i) o[i] = zero_if(w[i], h[i]);
     });
   });
   return out;

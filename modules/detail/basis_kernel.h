@@ -177,70 +177,41 @@ DEN_ALWAYS_INLINE void scatter_basis_gradient(scalar_t* acc, const BasisView<sca
   for (int64_t k = 0; k < Kp; ++k) a0[k] += e[k] * w1[k], akd[k] += e[k] * scalar_t(M_1_PI);
 }
 
-/// The entries k = c C + col of each colour: colour(col)[k] = 1 where entry k is of colour col, 0 elsewhere and
-/// in the padding. A per-colour value v_col spread over the entries is then sum_col v_col colour(col)[k], exact
-/// (the other colours' terms are v times 0), in whole vectors instead of a scalar loop per basis.
-template <typename scalar_t, int64_t kC>
-struct ColourMasks {
-  std::vector<scalar_t> mask;  // [kC, kp]
-  int64_t kp;
-  explicit ColourMasks(const BasisView<scalar_t>& view) : mask(kC * view.kp()), kp(view.kp()) {
-    for (int64_t k = 0; k < view.nc3(); ++k) mask[(k % kC) * kp + k] = scalar_t(1);
-  }
-  const scalar_t* colour(int64_t col) const { return mask.data() + col * kp; }
-};
-
 /// RP's gradients over one point's observations, in whole vectors of entries k = c C + col: dz_c = sum over
 /// observations and colours of g_col rho_c,col (W2 of Eq. 12 in g), and Eq. 11 for the table, z_c g_col W1 into
 /// the two interpolated NDF samples and z_c g_col / pi into k_d. Per observation, g_col is spread over the
-/// entries of its colour (gk = g_col(k)), dz's terms gk rho_k are summed per entry, and each entry's sums are
-/// added over its colours once at the end of the point: three vector operations per lane block where the
-/// per-basis sums were scalar. Scratch of kp() entries each, built once per kernel call.
+/// entries of its colour by 0/1 masks (gk = sum_col g_col colour[col][k], exact: the other colours' terms are g
+/// times 0), dz's terms gk rho_k are summed per entry, and each entry's sums are added over its colours once at
+/// the end of the point: vector operations per lane block where the per-basis sums were scalar. Scratch of
+/// kp() entries each, built once per kernel call.
 template <typename scalar_t, int64_t kC>
 struct RpPointGradients {
-  ColourMasks<scalar_t, kC> colour;
+  std::vector<scalar_t> colour;  // [kC, kp]: 1 where entry k is of colour col, 0 elsewhere and in the padding
   std::vector<scalar_t> zk;      // [kp]: z_c of entry k's basis, 0 in the padding
   std::vector<scalar_t> dz_k;    // [kp]: the point's dz terms summed per entry
   std::vector<scalar_t> e;       // [kp]: dL/d rho of one observation, z_c g_col (0 in the padding)
 
   explicit RpPointGradients(const BasisView<scalar_t>& view)
-      : colour(view), zk(view.kp()), dz_k(view.kp()), e(view.kp()) {}
+      : colour(kC * view.kp()), zk(view.kp()), dz_k(view.kp()), e(view.kp()) {
+    for (int64_t k = 0; k < view.nc3(); ++k) colour[(k % kC) * view.kp() + k] = scalar_t(1);
+  }
   /// Start point x of weights zx [n_c].
   void start(const BasisView<scalar_t>& view, const scalar_t* zx) {
     for (int64_t k = 0; k < view.nc3(); ++k) zk[k] = zx[k / kC];
     std::fill(dz_k.begin(), dz_k.end(), scalar_t(0));
   }
   /// One observation's gradients from g[col] and its basis values; acc: the block's table gradient, or null.
-  DEN_ALWAYS_INLINE void add(const BasisView<scalar_t>& view, const scalar_t* g, const scalar_t* rho,
+  DEN_ALWAYS_INLINE void add(const BasisView<scalar_t>& view, const scalar_t (&g)[kC], const scalar_t* rho,
                              const scalar_t* w1, int64_t k0, scalar_t t, bool need_dz, scalar_t* acc) {
-    scalar_t gc[kC];
-    for (int64_t c = 0; c < kC; ++c) gc[c] = g[c];
+    const int64_t blocks = view.blocks, Kp = view.kp();
     if (acc) {
       if (need_dz)
-        spread<true, true>(view, gc, rho);
+        spread<true, true>(blocks, Kp, g, colour.data(), zk.data(), rho, dz_k.data(), e.data());
       else
-        spread<false, true>(view, gc, rho);
+        spread<false, true>(blocks, Kp, g, colour.data(), zk.data(), rho, dz_k.data(), e.data());
       scatter_basis_gradient(acc, view, k0, t, e.data(), w1);
     } else if (need_dz) {
-      spread<true, false>(view, gc, rho);
-    }
-  }
-  /// gk = g_col(k) (exact: the other colours' terms are g times 0), dz's terms gk rho_k, and e_k = gk z_k.
-  template <bool kNeedDz, bool kNeedE>
-  DEN_ALWAYS_INLINE void spread(const BasisView<scalar_t>& view, const scalar_t (&g)[kC], const scalar_t* rho) {
-    spread_entries<kNeedDz, kNeedE>(view.blocks, view.kp(), g, colour.colour(0), zk.data(), rho, dz_k.data(),
-                                    e.data());
-  }
-  template <bool kNeedDz, bool kNeedE>
-  static DEN_ALWAYS_INLINE void spread_entries(int64_t blocks, int64_t Kp, const scalar_t (&g)[kC],
-                                               const scalar_t* __restrict col, const scalar_t* __restrict z,
-                                               const scalar_t* __restrict rho, scalar_t* __restrict dz,
-                                               scalar_t* __restrict e) {
-    for (int64_t k = 0; k < blocks * kBasisLanes; ++k) {
-      scalar_t gk = g[0] * col[k];
-      for (int64_t c = 1; c < kC; ++c) gk += g[c] * col[c * Kp + k];
-      if (kNeedDz) dz[k] += gk * rho[k];
-      if (kNeedE) e[k] = gk * z[k];
+      spread<true, false>(blocks, Kp, g, colour.data(), zk.data(), rho, dz_k.data(), e.data());
     }
   }
   /// End the point: dz_c += the sum of its entries' sums over the colours (into dz [n_c]).
@@ -249,6 +220,21 @@ struct RpPointGradients {
       scalar_t s = 0;
       for (int64_t col = 0; col < kC; ++col) s += dz_k[c * kC + col];
       dz[c] += s;
+    }
+  }
+
+ private:
+  /// gk, then dz's terms gk rho_k and e_k = gk z_k (restrict parameters: GCC vectorises this loop only so).
+  template <bool kNeedDz, bool kNeedE>
+  static DEN_ALWAYS_INLINE void spread(int64_t blocks, int64_t Kp, const scalar_t (&g)[kC],
+                                       const scalar_t* __restrict col, const scalar_t* __restrict z,
+                                       const scalar_t* __restrict rho, scalar_t* __restrict dz,
+                                       scalar_t* __restrict e) {
+    for (int64_t k = 0; k < blocks * kBasisLanes; ++k) {
+      scalar_t gk = g[0] * col[k];
+      for (int64_t c = 1; c < kC; ++c) gk += g[c] * col[c * Kp + k];
+      if (kNeedDz) dz[k] += gk * rho[k];
+      if (kNeedE) e[k] = gk * z[k];
     }
   }
 };
