@@ -128,6 +128,7 @@ TEST(TanhKernel, TheEncoderLayersAreAddmmAndTanhToTheBit) {
   const auto x = torch::randn({700, 9}) * 3.0;
   std::vector<torch::Tensor> p;
   for (const auto& t : e->layer_params()) p.push_back(t.detach().clone());
+  for (size_t k = 1; k < p.size(); k += 2) p[k] = torch::randn_like(p[k]) * 0.5;  // the encoder starts them at 0
   torch::NoGradGuard no_grad;
   const auto ours = den::encoder_layers(x, p);
   // The reference in rows of the same blocks (the GEMM's rounding may depend on its row count).
