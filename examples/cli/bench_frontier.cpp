@@ -1,12 +1,14 @@
-// `den bench frontier`: the speed/accuracy trade of every method. den's default (den fit with no options) and
-// each baseline fit the same prepared capture once per budget, from 5 s up to --seconds; per budget and method
-// the training RMSE, the held-out PSNR and the fit's own wall time (the k-means start included) go to
-// frontier.csv, frontier.json and frontier.png (held-out PSNR against wall time, one curve per method). The
-// wall time against the budget is also the check that every method keeps it (README, "Budgets").
+// `den bench frontier`: the speed/accuracy trade of every method. den's default (den fit with no options but
+// the budget, its epoch cap included) and each baseline (without a cap on its iterations: train/app/frontier.h)
+// fit the same prepared capture once per budget, from 5 s up to --seconds; per budget and method the training
+// RMSE, the held-out PSNR and the fit's own wall time (the k-means start included) go to frontier.csv,
+// frontier.json and frontier.png (held-out PSNR against wall time, one curve per method). The wall time against
+// the budget is also the check that every method keeps it (README, "Budgets").
 #include "commands.h"
 
 #include <den/train/app/outputs.h>
 #include <den/io/plot.h>
+#include <den/train/app/frontier.h>
 #include <den/train/app/run.h>
 
 #include <filesystem>
@@ -22,6 +24,7 @@ struct FrontierArgs {
   double seconds = 100;
   std::vector<std::string> methods{"den", "io", "acls", "dsc"};
   uint64_t seed = 0;
+  int64_t den_epochs = 0;  // 0: den fit's cap
 };
 
 void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
@@ -37,17 +40,9 @@ void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
   for (const double budget : budgets_up_to(a.seconds)) {
     for (const auto& method : a.methods) {
       std::cerr << "frontier: " << method << " for " << budget << " s ...\n";
-      // "den-unrefined": den's default without the closing refinement of the weights; "den-kmeans": without
-      // the IO start (DEN from its k-means tables): to measure each.
-      const bool unrefined = method == "den-unrefined", kmeans = method == "den-kmeans";
-      auto j = run_fit(RunOptions()
-                           .data(a.data)
-                           .method(unrefined || kmeans ? "den" : method)
-                           .refine_weights(!unrefined)
-                           .io_start(kmeans ? 0 : RunOptions().io_start())
-                           .trainer(TrainerOptions().epochs(1000000).seconds(budget).seed(a.seed))
-                           .progress(false),
-                       pc);
+      // den's methods at den fit's defaults, the baselines uncapped (train/app/frontier.h).
+      auto j = run_fit(
+          frontier_run_options(FrontierFit(method, budget).data(a.data).seed(a.seed).den_epochs(a.den_epochs)), pc);
       const double over = j.at("seconds").get<double>() / budget - 1.0;
       nlohmann::json row = {{"method", method},          {"budget_s", budget},
                             {"seconds", j.at("seconds")}, {"over_budget", over},
@@ -119,7 +114,15 @@ void add_frontier_bench(CLI::App& bench, const GlobalOptions& global) {
                   "closing refinement of the weights, and den-kmeans: den without the IO start)")
       ->capture_default_str();
   cmd->add_option("--seed", a->seed, "seed");
-  cmd->callback([a, &global] { run_frontier(*a, global); });
+  cmd->add_option("--den-epochs", a->den_epochs,
+                  "cap on the epochs of den's methods (default 0: den fit's, " +
+                      std::to_string(TrainerOptions().epochs()) + "; 1000000 lifts it, as the frontier did before "
+                      "2026-12-24)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->callback([a, &global] {
+    for (const auto& m : a->methods) frontier_run_options(FrontierFit(m, 1.0));  // refuse a bad name before any fit
+    run_frontier(*a, global);
+  });
 }
 
 }  // namespace den::cli
