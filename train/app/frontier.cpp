@@ -6,7 +6,11 @@
 namespace den {
 
 const std::vector<std::string>& frontier_methods() {
-  static const std::vector<std::string> methods{"den", "rden", "io", "dsc", "acls", "den-unrefined", "den-kmeans"};
+  static const std::vector<std::string> methods = [] {
+    auto m = fit_methods();  // den fit's, then den's without one of its steps
+    m.insert(m.end(), {"den-unrefined", "den-kmeans"});
+    return m;
+  }();
   return methods;
 }
 
@@ -20,13 +24,16 @@ RunOptions frontier_run_options(const FrontierFit& f) {
   TORCH_CHECK(f.budget() > 0, "den bench frontier: a budget must be positive, got ", f.budget());
   TORCH_CHECK(f.den_epochs() >= 0, "den bench frontier: --den-epochs must be >= 0, got ", f.den_epochs());
   const bool unrefined = f.method() == "den-unrefined", kmeans = f.method() == "den-kmeans";
-  const bool den = unrefined || kmeans || f.method() == "den" || f.method() == "rden";
+  const std::string method = unrefined || kmeans ? "den" : f.method();
   auto trainer = TrainerOptions().seconds(f.budget()).seed(f.seed());
-  if (!den) trainer.epochs(kFrontierBaselineIterations);
-  if (den && f.den_epochs() > 0) trainer.epochs(f.den_epochs());
+  if (method == "den" || method == "rden") {
+    if (f.den_epochs() > 0) trainer.epochs(f.den_epochs());
+  } else {
+    trainer.epochs(kFrontierBaselineIterations);
+  }
   return RunOptions()
       .data(f.data())
-      .method(unrefined || kmeans ? "den" : f.method())
+      .method(method)
       .refine_weights(!unrefined)
       .io_start(kmeans ? 0 : RunOptions().io_start())
       .trainer(trainer)
