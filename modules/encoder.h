@@ -7,7 +7,7 @@
 
 namespace den {
 
-/// How the DM distances d are scaled before the first layer (the paper does not say; DESIGN.md 4 reports that
+/// How the DM distances d are scaled before the first layer (the paper does not say; docs/design.md 4 reports that
 /// log(d) or d normalised to sum 1 let the weights collapse, while a constant scale or log(d) centred per
 /// point trained well).
 enum class EncoderInput {

@@ -10,12 +10,12 @@
 //   is then a tanh output; for k = 0 g W_0 is dx).
 //
 // Why: the GEMMs of 8 layers of at most 16 n_c nodes on a batch of 1024 rows are too small for a multi-threaded
-// BLAS to gain from, and den runs OpenBLAS on one thread (den/util/blas.h), so under autograd the encoder ran on
-// one core while the others waited. Each row's forward is its own and each weight gradient a sum over rows, so
-// the rows split into blocks: each block's forward, and its share of every gradient, on a thread of its own
-// (measured 4.1 -> 2.1 ms for a forward and backward at n_c 9 on two cores). The blocks depend on the row count
-// alone (encoder_blocks) and the blocks' weight gradients are added in block order, so the result is the same at
-// any thread count, bit for bit.
+// BLAS to gain from, and den runs OpenBLAS on one thread (den/util/blas.h), so under autograd the encoder would
+// run on one core while the others wait. Each row's forward is its own and each weight gradient a sum over rows,
+// so the rows split into blocks: each block's forward, and its share of every gradient, on a thread of its own,
+// which spreads a forward and backward over the cores (den bench epoch measures it). The blocks depend on the
+// row count alone (encoder_blocks) and the blocks' weight gradients are added in block order, so the result is
+// the same at any thread count, bit for bit.
 //
 // Shapes: x [n, n_0]; params = {W_0, b_0, W_1, b_1, ...}, W_k [n_{k+1}, n_k], b_k [n_{k+1}]; all one floating dtype
 // on the CPU. Returns y [n, n_L]. Gradients: one per tensor of (x, params), each skipped when not needed.

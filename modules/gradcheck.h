@@ -1,5 +1,5 @@
 #pragma once
-// Gradient validation of the two custom layers (DESIGN.md 4), in float64: each layer's explicit backward
+// Gradient validation of the two custom layers (docs/design.md 4), in float64: each layer's explicit backward
 // against autograd through the plain-tensor reference of the same forward (S and F held fixed), both against
 // central finite differences, and the gap between the Eq. 11 gradient and the exact one (autograd through S).
 #include <den/modules/layer_cases.h>

@@ -1,6 +1,6 @@
 // The encoder's tanh over float32 (modules/detail/tanh_kernel.h). Compiled with -fno-trapping-math, its own
 // translation unit (CMakeLists.txt): with FP traps assumed possible GCC does not if-convert the two branches'
-// select, and the loop stays scalar (4.7x slower); no value changes, since den enables no FP traps.
+// select, and the loop stays scalar (several times slower); no value changes, since den enables no FP traps.
 #include <den/modules/detail/tanh_kernel.h>
 
 #include <den/modules/detail/kernel_isa.h>

@@ -60,7 +60,7 @@ int64_t exr_value_size(const std::string& type, const std::string& bytes, size_t
 }
 
 /// The header's attribute list, walked before OpenEXR reads it: OpenEXR allocates each attribute's value at
-/// the size the file states, so a corrupt 1 KB file could ask for gigabytes (found by tests/fuzz/fuzz_exr).
+/// the size the file states, so a corrupt 1 KB file could ask for gigabytes (tests/fuzz/fuzz_exr feeds such files).
 /// Every stated size must fit in what is left of the file. Layout (OpenEXR's file-layout document): magic
 /// 76 2f 31 01, a 4-byte version with flags (0x400 long names, 0x1000 multi-part), then per part a list of
 /// attributes (name NUL, type NUL, int32 size, value), a NUL ending each list and, multi-part, one more NUL.
@@ -98,7 +98,7 @@ void check_exr_header(const std::string& path) {
         fail("attribute '" + name + "' claims " + std::to_string(size) + " bytes, but " +
              std::to_string(bytes.size() - pos) + " remain in the file");
       // OpenEXR reads a value of a known type by its type, not by the stated size: where the two differ, its
-      // reading and this walk would part, and a later size would go unchecked (found by fuzz_exr too).
+      // reading and this walk would part, and a later size would go unchecked (fuzz_exr feeds such files too).
       const auto value_size = exr_value_size(type, bytes, pos, static_cast<size_t>(size));
       if (value_size >= 0 && value_size != size)
         fail("attribute '" + name + "' of type " + type + " states " + std::to_string(size) +
@@ -226,7 +226,7 @@ ExrImage read_exr(const std::string& path) {
     const size_t xs = sizeof(float) * K, ys = xs * W;
     // OpenEXR addresses pixel (x, y) of the data window at origin + x * xs + y * ys. Slice::Make shifts the origin
     // so that the window's corner lands on element 0, in integer arithmetic: a pointer moved that far outside
-    // the tensor is undefined behaviour (UBSan, tests/fuzz/fuzz_exr: a data window at x = -2^31).
+    // the tensor is undefined behaviour (UBSan flags it under tests/fuzz/fuzz_exr for a data window at x = -2^31).
     Imf::FrameBuffer fb;
     for (int64_t k = 0; k < K; ++k)
       fb.insert(img.channel_names[k], Imf::Slice::Make(Imf::FLOAT, base + k * sizeof(float), dw, xs, ys));

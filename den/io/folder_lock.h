@@ -1,6 +1,6 @@
 #pragma once
 // An exclusive claim on an output folder: two den fits on one --out would overwrite each other's checkpoint and
-// outputs (tried: both raced on checkpoint.pt.tmp and one died part-way). The claim is an advisory lock
+// outputs (both would race on checkpoint.pt.tmp, and one could die part-way). The claim is an advisory lock
 // (flock) on FOLDER/.den.lock, which holds the owner's process id for the message; the kernel releases it when
 // the process ends however it ends (SIGKILL included), so a crashed run never leaves the folder claimed.
 #include <memory>

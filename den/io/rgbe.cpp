@@ -77,7 +77,7 @@ torch::Tensor read_rgbe(const std::string& path) {
               size_line, "'");
   // The smallest scanline of W pixels (read_scanline): run-length, 4 header bytes and at least 2 bytes per run of
   // up to 127 values in each of 4 channels; otherwise 4 bytes a pixel. A size the rest of the file cannot hold is
-  // refused before anything is allocated (and before 4 H W can overflow: tests/fuzz/fuzz_hdr found 2^63 - 1).
+  // refused before anything is allocated (and before 4 H W can overflow, e.g. for a stated size of 2^63 - 1).
   const int64_t left = static_cast<int64_t>(data.size() - pos);
   const int64_t row_min = W >= 8 && W < 32768 ? 4 + 8 * ((W + 126) / 127) : (W <= left / 4 ? 4 * W : left + 1);
   TORCH_CHECK(row_min <= left && H <= left / row_min, path, ": the size line asks for ", H, " x ", W,

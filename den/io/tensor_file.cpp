@@ -138,7 +138,7 @@ std::map<std::string, torch::Tensor> read_tensor_file(const std::string& path) {
       // An element takes at least a byte: a count past the file size cannot be stored (and this bounds the
       // product, so it cannot overflow).
       // Each size on its own too: after a 0 the product stays 0, and a size past int64 would turn negative
-      // (found by tests/fuzz/fuzz_tensor_file: shape [0, 128, 1238481442832388, 2^64 - 3088432267580020726]).
+      // (e.g. shape [0, 128, 1238481442832388, 2^64 - 3088432267580020726], a tests/fuzz/fuzz_tensor_file input).
       TORCH_CHECK(s <= file_size && (s == 0 || numel <= file_size / s), "read_tensor_file: ", path, ": ", what,
                   ": shape is larger than the file (", file_size, " bytes)");
       numel *= s;

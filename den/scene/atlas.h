@@ -1,5 +1,5 @@
 #pragma once
-// The mesh's UV atlas as a grid of surface points (DESIGN.md 9): a texel is covered when its centre lies inside
+// The mesh's UV atlas as a grid of surface points (docs/design.md 9): a texel is covered when its centre lies inside
 // a triangle's UV footprint; its world position and normal come from barycentric interpolation of that triangle.
 #include <den/scene/mesh.h>
 

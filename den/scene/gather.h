@@ -1,5 +1,5 @@
 #pragma once
-// A scene.json capture gathered into texture-space observations (DESIGN.md 2, 9): for every covered texel of the
+// A scene.json capture gathered into texture-space observations (docs/design.md 2, 9): for every covered texel of the
 // mesh's UV atlas and every image, the pixel it projects to (bilinear), the cosines, the irradiance, whether the
 // camera sees it (M) and how much of the light reaches it (V), from Embree ray queries against the mesh. What
 // comes out is the same Observations every other loader fills: nothing downstream knows it came from a mesh.
@@ -26,13 +26,13 @@ struct GatherOptions {
   /// Observations with o.n below this are masked: a pixel there spans 1 / (o.n) texel lengths of surface, over
   /// which a measured BRDF can fall tenfold (RGL paper_white, co-located: 0.19 at 70 degrees, 0.004 at 80), so a
   /// point sample of it is no longer the texel's value. 0.3 (72.5 degrees): on den synth's Suzanne the true
-  /// materials reproduce the gathered values to 45.4 dB, against 42.5 dB at 0.1 (84 degrees), for 14 % fewer
+  /// materials reproduce the gathered values more closely than at 0.1 (84 degrees), for about a seventh fewer
   /// observations.
   TORCH_ARG(double, min_view_cosine) = 0.3;
   /// Camera visibility: how far, in pixel footprints times (1 + tan theta_o), a footprint pixel's hit may lie off
   /// the texel's tangent plane and still count as the texel's own surface (gather.cpp, footprint_on_surface).
-  /// 1: on den synth's Suzanne the true materials reproduce the gathered values to 42.5 dB, against 40.1 dB at 3
-  /// (which lets through pixels of other surface close in front of the texel), for 6 % fewer observations.
+  /// 1: on den synth's Suzanne the true materials reproduce the gathered values more closely than at 3 (which
+  /// lets through pixels of other surface close in front of the texel), for a few per cent fewer observations.
   TORCH_ARG(double, depth_tolerance) = 1.0;
 };
 

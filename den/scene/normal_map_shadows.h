@@ -1,6 +1,6 @@
 #pragma once
 // Cast shadows of a normal-map capture (DiLiGenT's directional rig: orthographic camera down -z, lights at
-// infinity) predicted from its own geometry (issue 11): the normals are integrated into a height field
+// infinity) predicted from its own geometry: the normals are integrated into a height field
 // (den/scene/height_field.h), the height field is triangulated, and shadow rays go from every point towards every
 // light through Embree (den/scene/ray_scene.h), the visibility the mesh captures use. Nothing is fitted to the
 // photographs: V comes from geometry only, so it predicts the shadows of lights the fit never saw.

@@ -1,6 +1,6 @@
 #pragma once
 // Ray queries against a triangle mesh with Embree 3 (Debian's libembree-dev): occlusion (shadow) rays for the
-// visibility of DESIGN.md 9, and closest hits for rendering synthetic captures. Queries run in packets of 16
+// visibility of docs/design.md 9, and closest hits for rendering synthetic captures. Queries run in packets of 16
 // across at::get_num_threads() threads.
 #include <den/scene/mesh.h>
 

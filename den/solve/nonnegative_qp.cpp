@@ -41,8 +41,8 @@ constexpr double kSignTol = 1e-12;
 
 // Solves the working batch's problems restricted to their free sets. Holds the ridged matrices Hr [b, K, K] and
 // the ridges [b], and reuses its buffers across iterations: at K ~ 1000 a fresh [b, K, K] temporary costs more
-// than the Cholesky factorisation itself (page faults of a new allocation; measured 0.1-0.2 s per elementwise
-// op at b = 3, K = 800 against 0.06 s for the factorisation), so the restricted matrix is built in place.
+// than the Cholesky factorisation itself (the page faults of a new allocation, for every elementwise op), so the
+// restricted matrix is built in place.
 class FreeSetSolver {
  public:
   FreeSetSolver(torch::Tensor Hr, torch::Tensor ridge, bool simplex)
@@ -94,8 +94,8 @@ class FreeSetSolver {
       cholesky = info_.eq(0).all().item<bool>();
     }
     if (cholesky) {
-      // Two triangular solves: LibTorch 1.13's cholesky_solve costs as much as the factorisation at K = 800
-      // (measured 30 ms against 1 ms).
+      // Two triangular solves: LibTorch 1.13's cholesky_solve takes many times as long as they do at K ~ 1000
+      // (more than the factorisation itself).
       auto L = L_, Lt = L_.transpose(1, 2);
       solve_with = [L, Lt](const torch::Tensor& r) {
         return torch::linalg_solve_triangular(Lt, torch::linalg_solve_triangular(L, r, false), true);

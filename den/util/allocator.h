@@ -3,9 +3,9 @@
 //
 // glibc serves blocks above its mmap threshold (128 KB, growing to at most 32 MB) with fresh mmap pages and
 // returns freed heap top above 128 KB to the system, so every large temporary of a tensor expression is
-// page-faulted and zeroed anew; on this machine's VM a 4 KB page fault costs about 6 us of kernel time. den's
-// observation tensors are 20-130 MB each ([n_p, m, K] of a DiLiGenT object), and preparing them took more time
-// in the kernel than in arithmetic.
+// page-faulted and zeroed anew, at a cost in kernel time for every 4 KB page. den's observation tensors are
+// 20-130 MB each ([n_p, m, K] of a DiLiGenT object), so preparing them can spend more time in page faults than
+// in arithmetic.
 //
 // tune_allocator does two things:
 // - glibc keeps blocks up to 32 MB on the heap, and the freed heap mapped (mallopt);
@@ -13,7 +13,7 @@
 //   with transparent huge pages requested (madvise), and freed ones are kept, up to cache_bytes, for the next
 //   request of their size (best fit within a quarter above it). Smaller ones go to the allocator that was
 //   current.
-// Results are bit-identical (only where memory comes from changes). Measured figures: README, "Allocator".
+// Results are bit-identical (only where memory comes from changes). The timings are in docs/performance.md.
 // The den program calls it first thing; a host program may call it too (it changes the whole process).
 #include <cstddef>
 #include <cstdint>

@@ -2,9 +2,8 @@
 // OpenBLAS (Debian's libopenblas0-pthread, which libtorch's BLAS calls resolve to here) runs its own pool of
 // worker threads beside torch's OpenMP pool. After each call its workers spin and sched_yield for a while,
 // and on a 2-core machine they take the cores from torch's threads in the kernels that follow. den's BLAS
-// calls are small (the encoder's layers on a batch, normal equations), so they gain little from BLAS threads.
-// Measured on the ball crop (2 threads, 12 DEN epochs): 9.0 s with OpenBLAS's default pool, 3.9 s with one
-// BLAS thread (2.3x; PSNR equal to 1e-3 dB); IO and ACLS 7 % faster, DSC unchanged.
+// calls are small (the encoder's layers on a batch, normal equations), so they gain little from BLAS threads,
+// and one BLAS thread leaves the cores to torch's kernels (the timings are in docs/performance.md).
 // The den program calls limit_blas_threads first thing; a host program may call it too (it changes the
 // whole process), or set OPENBLAS_NUM_THREADS=1 before start.
 namespace den {

@@ -39,7 +39,7 @@ torch::Tensor checked_rows(const torch::Tensor& rows, int64_t n) {
 
 /// Rows ahead whose source lines are requested before they are copied: the rows are random, so the hardware
 /// prefetcher cannot see the next one coming, and each row's first lines would otherwise wait for memory.
-/// 2 measured faster than 4, and 4 than 8, on pot1's batches.
+/// Two rows ahead hide that latency; a deeper lookahead is slower (den bench epoch measures it).
 constexpr int64_t kPrefetchRows = 2;
 
 /// One row of every copy: what a source row of index `row` spans, cache line by cache line.

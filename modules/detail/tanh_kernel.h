@@ -1,9 +1,10 @@
 #pragma once
 // tanh over float32 in place: the encoder's activations (modules/encoder_function.cpp). Internal to modules/.
 //
-// ATen's tanh_ (Sleef's 1-ulp tanhf, through a TensorIterator per call) took 0.038 s of an epoch's 0.28 s on pot1
-// (22.9 M activations; as much as the encoder's GEMMs at their bound). This one is the classic split of Cephes's
-// tanhf, in one loop the compiler vectorises, in the kernels' clones (modules/detail/kernel_isa.h):
+// ATen's tanh_ (Sleef's 1-ulp tanhf, through a TensorIterator per call) costs an epoch about as much as the
+// encoder's GEMMs at their bound (an epoch on a DiLiGenT object evaluates tens of millions of activations; den
+// bench epoch measures it). This one is the classic split of Cephes's tanhf, in one loop the compiler
+// vectorises, in the kernels' clones (modules/detail/kernel_isa.h):
 //   |x| < 0.625:  x + x^3 P(x^2), P of degree 4 (Cephes's minimax coefficients);
 //   |x| >= 0.625: 1 - 2 / (e^{2|x|} + 1), e^{2|x|} = 2^k 2^f with k = round(2|x| log2 e), |f| <= 1/2 and 2^f by
 //                 its Taylor series of degree 7 (truncation 5e-9 relative); |x| is clamped at 10, where tanh is
