@@ -3,13 +3,13 @@
 //
 // torch::optim::Adam::step runs a dozen ATen operations per parameter tensor (the moments' mul_ and add_ /
 // addcmul_, sqrt, a division, add_, addcdiv_), each with its own dispatch and TensorIterator set-up. DEN's encoder
-// has 16 small tensors and the tables one, so an epoch of 56 batches on pot1 spent 0.02 s in that bookkeeping,
-// for about 30 thousand parameters. adam_step computes the same update per element in one loop over every
-// tensor, with the same roundings in the same order (LibTorch 1.13's Adam: m <- fma(1 - b1, g, m b1),
-// v <- fma((1 - b2) g, g, v b2), p <- p + (-lr / bc1) m / (sqrt(v) / sqrt(bc2) + eps), every constant rounded to
-// the parameter's dtype first), so the parameters and moments are torch's to the bit (AdamStep tests). The state
-// stays torch's own (AdamParamState: step, exp_avg, exp_avg_sq), so checkpoints and torch::optim serialisation
-// are unchanged.
+// has 16 small tensors and the tables one, so for its few tens of thousands of parameters that bookkeeping costs
+// more than the arithmetic (den bench epoch measures it). adam_step computes the same update per element in one
+// loop over every tensor, with the same roundings in the same order (LibTorch 1.13's Adam:
+// m <- fma(1 - b1, g, m b1), v <- fma((1 - b2) g, g, v b2), p <- p + (-lr / bc1) m / (sqrt(v) / sqrt(bc2) + eps),
+// every constant rounded to the parameter's dtype first), so the parameters and moments are torch's to the bit
+// (AdamStep tests). The state stays torch's own (AdamParamState: step, exp_avg, exp_avg_sq), so checkpoints and
+// torch::optim serialisation read and write it as they do torch's.
 #include <torch/torch.h>
 
 namespace den {

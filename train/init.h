@@ -1,5 +1,5 @@
 #pragma once
-// Initialisation of B* (paper Sec. 4.3, DESIGN.md 5): a per-point diffuse estimate, k-means++ on it in RGB, and
+// Initialisation of B* (paper Sec. 4.3, docs/design.md 5): a per-point diffuse estimate, k-means++ on it in RGB, and
 // per cluster an initial NDF table from the cluster's specular residuals with S = 1, excluding grazing samples.
 #include <den/data/observation_source.h>
 #include <den/data/observations.h>

@@ -1,5 +1,5 @@
 #pragma once
-// A fit on den's tabulated model (DESIGN.md 3): per-point blend weights z over bases B* [n_s + 1, n_c, C].
+// A fit on den's tabulated model (docs/design.md 3): per-point blend weights z over bases B* [n_s + 1, n_c, C].
 // DEN's result (z from its encoder) and IO's take this form, so they render, report and save alike.
 #include <den/model/tabulated_svbrdf.h>
 #include <den/train/fitted_svbrdf.h>

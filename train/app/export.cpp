@@ -57,7 +57,7 @@ nlohmann::json run_export(const ExportOptions& o) {
               " is ", saved.fit->method());
   const bool mesh = is_scene_capture(saved.data);
   auto surface = mesh ? mesh_surface(saved) : normal_map_surface(saved);
-  // Without Fresnel a basis's specular at normal incidence is its k_s itself (F0 folded in: DESIGN.md 3).
+  // Without Fresnel a basis's specular at normal incidence is its k_s itself (F0 folded in: docs/design.md 3).
   auto f0 = model->options().fresnel() ? model->f0() : torch::ones({model->n_c()}, torch::kFloat64);
   const auto bases = basis_materials(model->basis(), f0);
   const auto textures = material_textures(bases, surface.weights.to(torch::kFloat32));

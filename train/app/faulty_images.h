@@ -1,5 +1,5 @@
 #pragma once
-// Images the scene cannot explain (issue 11, item 5): real captures hold faulty photographs (DiLiGenT's full
+// Images the scene cannot explain: real captures hold faulty photographs (DiLiGenT's full
 // bear has 20: a wrong exposure or a light other than the calibrated one), which no model term fits and which
 // drag every fit towards them. den finds them after a first short fit and leaves them out of training and of
 // scoring, saying so; RunOptions::keep_faulty_images keeps them.
@@ -9,9 +9,9 @@
 // from a first fit of every training image (IO, FaultyImageOptions). A median over observations ignores the few
 // that no model fits in a good image (a highlight's peak, a missed shadow) and sees an error spread over the
 // whole image. Across images, log s_j is scored robustly: z_j = (log s_j - median) / (1.4826 MAD), and images
-// with z_j > threshold are faulty. On the five DiLiGenT objects in ../shared (and the 16-bit ball) no image
-// exceeds z = 4.42; images scaled by 2 reach 4.7-19.9, images photographed under another light 3.5-8.3
-// (README, "Faulty images").
+// with z_j > threshold are faulty. The default threshold sits above every image of the five DiLiGenT objects in
+// ../shared (and the 16-bit ball), and below most images scaled by 2 or photographed under another light
+// (docs/results.md has the z-scores).
 #include <den/train/app/split.h>
 
 #include <nlohmann/json.hpp>

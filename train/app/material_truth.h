@@ -1,5 +1,5 @@
 #pragma once
-// A texture-space fit against den synth's ground truth (issue 9's two figures): which true material each
+// A texture-space fit against den synth's ground truth, in two figures: which true material each
 // texel's dominant basis stands for, and how close the recovered NDF comes to the true material's.
 #include <den/train/app/capture.h>
 #include <den/train/fitted_svbrdf.h>

@@ -2,7 +2,7 @@
 // The sums behind den fit's and den eval's metrics (train/app/metrics.h), in one pass over a rendering and its
 // observations: the squared error over every value, per image, and over the shadow-like observations, summed in
 // float64, each image over the points in their order and the totals image by image, so the same at any thread
-// count (as tensor expressions they were eight passes over [n_p, m, C]: pot1's metrics took 0.6 s).
+// count (as tensor expressions they would be eight passes over [n_p, m, C]).
 #include <den/data/observations.h>
 
 #include <vector>

@@ -69,7 +69,7 @@ nlohmann::json fit_metrics(const FittedSvbrdf& fit, const CaptureSplit& s, const
     j["rmse_test"] = std::sqrt(mse_test);
   }
   // Every image up to kPerImageListed of them; beyond, the kPerImageListed worst (metrics.json stays a few
-  // hundred KB: a million images' entries were 133 MB), and per_image_listed says so.
+  // hundred KB, where a million images' entries would take over a hundred MB), and per_image_listed says so.
   constexpr size_t kPerImageListed = 4096;
   if (per_image.size() > kPerImageListed) {
     std::vector<nlohmann::json> all(per_image.begin(), per_image.end());

@@ -133,7 +133,7 @@ void write_images(const fs::path& dir, const FittedSvbrdf& fit, const Capture& c
   std::vector<std::vector<torch::Tensor>> sheet;
   nlohmann::json names = nlohmann::json::array();
   // The files are independent (each written to a temporary and renamed into place): they are encoded and
-  // written on the intra-op threads, a file per task (pot1, 3 views: 0.70 s one after the other).
+  // written on the intra-op threads, a file per task, rather than one after the other.
   std::vector<std::function<void()>> writes{[&] { write_weight_map(dir, fit, c); }};
   for (int64_t j : pick) {
     const auto cached = shown_views.find(j);

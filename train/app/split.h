@@ -1,5 +1,5 @@
 #pragma once
-// A capture's observations split into training and held-out images, prepared once (DESIGN.md 2): every method
+// A capture's observations split into training and held-out images, prepared once (docs/design.md 2): every method
 // fits the training split, and scoring, per-image metrics, outputs and den eval read the same prepared form.
 #include <den/train/app/capture.h>
 

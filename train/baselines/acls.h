@@ -1,6 +1,6 @@
 #pragma once
 // ACLS: alternating constrained least squares in the manner of Alldrin, Zickler & Kriegman 2008 ("Photometric
-// stereo with non-parametric and spatially-varying reflectance", DESIGN.md 7), with the normals given (the
+// stereo with non-parametric and spatially-varying reflectance", docs/design.md 7), with the normals given (the
 // cosines of the capture). Each point's BRDF is a non-negative blend of n_c non-parametric bivariate bases,
 //
 //   rho(x, i, o)_k = sum_c w_xc f_ck(theta_h, theta_d),   w >= 0, f >= 0,
@@ -18,7 +18,7 @@
 // after every w step (the product, hence the fit, is unchanged).
 //
 // Grid: theta_h in [0, pi/2] sampled at theta_a = (pi/2) (a / (n_theta_h - 1))^2, the sqrt mapping den uses for
-// its NDF (DESIGN.md 3; fine near theta_h = 0 where specular lobes are narrow); theta_d uniform in [0, pi/2]
+// its NDF (docs/design.md 3; fine near theta_h = 0 where specular lobes are narrow); theta_d uniform in [0, pi/2]
 // (Fresnel and shadowing change slowly with theta_d, and a photometric-stereo rig only reaches theta_d up to
 // half the largest light-to-view angle, so a coarse axis suffices and the rest is filled by the smoothness).
 //

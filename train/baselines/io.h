@@ -1,5 +1,5 @@
 #pragma once
-// IO: the iterative optimisation of Nam et al. 2018 as the DEN paper compares against it (Sec. 5.3, DESIGN.md 7),
+// IO: the iterative optimisation of Nam et al. 2018 as the DEN paper compares against it (Sec. 5.3, docs/design.md 7),
 // on den's own reflectance model (the same tabulated B* [n_s + 1, n_c, C] as DEN, so the two differ only in how
 // they are fitted). From the same k-means initialisation, alternate
 //   - z step: per point, a non-negative least squares for z with sum(z) = 1, B* fixed (exact, batched);
@@ -16,7 +16,7 @@ namespace den {
 struct IoOptions {
   IoOptions() = default;
   /// Weight of the NDF tables' second-difference smoothness in the table step, relative to the normal
-  /// matrix's mean diagonal (0: none, the plain alternation). See baseline_io.cpp for the measured effect.
+  /// matrix's mean diagonal (0: none, the plain alternation). train/baselines/io.cpp says why.
   TORCH_ARG(double, smoothness) = 1e-4;
   /// Alternate z and table steps (true), or hold z as given and take table steps only (false: the exact
   /// table solve for another method's z, e.g. DEN's encoder, train/app/run.h).
