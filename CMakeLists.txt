@@ -71,10 +71,10 @@ endif()
 target_compile_options(den PRIVATE -Wall -Wextra -Wno-unused-parameter)
 # Precompiled headers: LibTorch's are most of every translation unit's compile time.
 target_precompile_headers(den PRIVATE <torch/torch.h> <vector> <string> <cmath>)
-# Unity build: 8 sources per translation unit, so LibTorch's headers and inline code are compiled 13 times
-# instead of 97 (CI builds from a clean checkout). Helpers in anonymous namespaces must then have names unique
-# within the library (the compiler says which when two meet). The communicator defines USE_C10D_GLOO before
-# its includes, so it stays a translation unit of its own.
+# Unity build: 8 sources per translation unit, so LibTorch's headers and inline code are compiled once per 8
+# sources instead of once per source (CI builds from a clean checkout). Helpers in anonymous namespaces must
+# then have names unique within the library (the compiler says which when two meet). The communicator defines
+# USE_C10D_GLOO before its includes, so it stays a translation unit of its own.
 set_target_properties(den PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
 set_source_files_properties(${PROJECT_SOURCE_DIR}/train/distributed/communicator.cpp PROPERTIES
                             SKIP_UNITY_BUILD_INCLUSION ON)
@@ -144,7 +144,8 @@ if(DEN_BUILD_TESTS)
   add_test(NAME FuzzSmoke COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR}
                                   -DSECONDS=10 -P ${PROJECT_SOURCE_DIR}/cmake/test_fuzz.cmake)
   # The longest test (its own clang build, then 11 harnesses): a clean checkout has no timings yet, so the cost
-  # makes CTest start it first instead of last, alone, after the rest (measured: 1,339 s for the suite then).
+  # makes CTest start it first, beside the rest, instead of last and alone (which adds its whole time to the
+  # suite's).
   set_tests_properties(FuzzSmoke PROPERTIES TIMEOUT 2700 COST 100000)
   # The program's checks, run as a user would.
   if(DEN_BUILD_CLI)

@@ -1,12 +1,13 @@
 // The `den` command: chooses how OpenMP's threads wait, then runs den-core (the den program) beside it.
 //
 // OpenMP's threads wait for work by spinning (libgomp: 300,000 spins) unless told otherwise, and beside another
-// busy process they take the cores from the threads doing the work. 10 DEN epochs on pot1, uncontended / beside
-// one busy loop (README, "Threads and other processes"): 9.6 / 37 s with libgomp's default, 11.9 / 13.5 s with
-// OMP_WAIT_POLICY=PASSIVE, 10.1 / 17.3 s with GOMP_SPINCOUNT=1000. den takes the last: the speed of an idle
-// machine, and little lost to a busy one. libgomp reads the setting once, as it loads, before any main runs,
-// so it is set here, in a process without LibTorch, and not in den-core (which would have to run itself again,
-// paying LibTorch's 0.7 s start twice). A user's own OMP_WAIT_POLICY or GOMP_SPINCOUNT (not empty) is kept.
+// busy process they take the cores from the threads doing the work. Of the three settings, libgomp's default
+// is the fastest alone and by far the slowest beside a busy process, OMP_WAIT_POLICY=PASSIVE the reverse, and
+// GOMP_SPINCOUNT=1000 nearly as fast as the default alone and far less slowed by a busy process. den takes the
+// last: the speed of an idle machine, and little lost to a busy one (docs/performance.md has the timings).
+// libgomp reads the setting once, as it loads, before any main runs, so it is set here, in a process without
+// LibTorch, and not in den-core (which would have to run itself again, paying LibTorch's start-up twice). A
+// user's own OMP_WAIT_POLICY or GOMP_SPINCOUNT (not empty) is kept.
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
