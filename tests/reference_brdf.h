@@ -1,5 +1,5 @@
 #pragma once
-// An independent reference of the reflectance model of DESIGN.md 3 for the tests, in plain double arithmetic and
+// An independent reference of the reflectance model of docs/design.md 3 for the tests, in plain double arithmetic and
 // without any den code: the NDF interpolant of a table, Lambda(theta_k) = integral of max(k.h, 0) D(h) dw_h and
 // k_s = Lambda(n) by direct quadrature over theta_h and phi_h, and S(k) = (k.n) k_s / Lambda(k) with Lambda
 // interpolated linearly in mu = cos(theta_k) between the n_t nodes mu_t = t / (n_t - 1), as the model tabulates

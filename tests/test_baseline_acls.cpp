@@ -45,7 +45,7 @@ den::SyntheticCapture capture(den::SyntheticLayout layout) {
       den::SyntheticOptions().resolution(20).m(32).n_c(3).layout(layout).dtype(torch::kFloat64));
 }
 
-// The test grid: 16 x 8 (K = 384 per channel at n_c = 3) keeps a table step ~0.05 s.
+// The test grid: 16 x 8 (K = 384 per channel at n_c = 3) keeps a table step small.
 den::AclsOptions small_grid() { return den::AclsOptions().n_theta_h(16).n_theta_d(8); }
 
 den::BaselineOptions options() { return den::BaselineOptions().n_c(3).seed(1).max_iterations(8); }
@@ -56,7 +56,7 @@ struct Fitted {
   std::unique_ptr<den::FittedSvbrdf> fit;
 };
 
-// One fit per layout, shared by the tests (each fit takes ~1-2 s).
+// One fit per layout, shared by the tests.
 const Fitted& fitted(den::SyntheticLayout layout) {
   static std::map<int, Fitted> cache;
   auto it = cache.find(static_cast<int>(layout));
@@ -83,7 +83,7 @@ void expect_error(F&& f, const std::string& needle) {
 
 TEST(AclsFit, BlendLayoutLowersTheLossAndFitsTheTrainingImages) {
   // Blend: the one-hot k-means start is far from the smooth true weights; the w steps recover them.
-  // Measured: start 4.0e-4 (33.9 dB), after 8 iterations 1.5e-6 (58.1 dB), ~1.5 s.
+  // Measured: start 4.0e-4 (33.9 dB), after 8 iterations 1.5e-6 (58.1 dB).
   const auto& f = fitted(den::SyntheticLayout::Blend);
   ASSERT_EQ(f.fit->trace.size(), static_cast<size_t>(f.fit->iterations + 1));
   const double first = f.fit->trace.front().mse, last = f.fit->trace.back().mse;

@@ -1,4 +1,4 @@
-// DSC baseline (DESIGN.md 7): per-cluster Cook-Torrance fits recover the synthetic capture's Beckmann materials.
+// DSC baseline (docs/design.md 7): per-cluster Cook-Torrance fits recover the synthetic capture's Beckmann materials.
 #include <gtest/gtest.h>
 
 #include "test_support.h"
@@ -23,7 +23,7 @@ std::vector<Mat> beckmann_materials() {
           {Mat::Lobe::Beckmann, 0.50, 12.0, {{0.50, 0.58, 0.80}}}};
 }
 
-// Built once (0.25 s) and shared by the tests.
+// Built once and shared by the tests.
 const den::SyntheticCapture& beckmann_capture() {
   static const den::SyntheticCapture cap = den::make_synthetic_capture(den::SyntheticOptions()
                                          .n_c(3)
@@ -86,7 +86,7 @@ TEST(DscFit, RecoversBeckmannRoughnessPerCluster) {
                 static_cast<long long>(c), alpha, mats[c].alpha, rel, kd_err, f0, ks_rel);
     // Measured (seed 0): alpha rel err 7.5e-4 / 2.7e-4 / 3.6e-6, k_d err <= 2.3e-4, k_s rel err <= 6.8e-4 (the
     // capture's table interpolant and Ashikhmin quadrature differ from the analytic lobe and Smith G1 by about
-    // that much). The brief's bound is 10 % on alpha; these are 5-10 times the measured errors.
+    // that much). The required bound is 10 % on alpha; these are 5-10 times the measured errors.
     EXPECT_LT(rel, 0.10);
     EXPECT_LT(rel, 5e-3);
     EXPECT_LT(kd_err, 2e-3);
@@ -327,7 +327,7 @@ TEST(DscModel, NormalisedBeckmannAndSmithMatchTheProjectModel) {
                             (M_PI / 2 / N);
     EXPECT_NEAR(integral, 1.0, 1e-4) << alpha;
   }
-  // Smith G1 of the Beckmann lobe vs the project's Ashikhmin shadowing of its table (DESIGN.md 3): the same
+  // Smith G1 of the Beckmann lobe vs the project's Ashikhmin shadowing of its table (docs/design.md 3): the same
   // quantity, up to the table's interpolation.
   const double alpha = 0.3;
   auto tables = den::make_brdf_tables(90, 64, torch::kFloat64);

@@ -1,4 +1,4 @@
-// Properties of the BRDF maths (DESIGN.md 3): shadowing bounds, k_s of normalised lobes, the Lambda bound,
+// Properties of the BRDF maths (docs/design.md 3): shadowing bounds, k_s of normalised lobes, the Lambda bound,
 // reciprocity, the kernels against the plain-tensor reference, and float32 against float64.
 #include <gtest/gtest.h>
 
@@ -99,11 +99,10 @@ TEST(BrdfShadowing, IsOneAtTheNormalAndWithinZeroOne) {
 }
 
 TEST(BrdfShadowing, UnclampedRatioStaysBelowOne) {
-  // den::shadowing clamps to [0, 1]; the bound must hold before the clamp too (DESIGN.md 3: Lambda >= (k.n) k_s
+  // den::shadowing clamps to [0, 1]; the bound must hold before the clamp too (docs/design.md 3: Lambda >= (k.n) k_s
   // at the nodes and both sides linear in mu between them), up to rounding. Measured max of
-  // mu k_s / Lambda - 1 over the grid and all tables and sizes: 8.9e-16 (4 ulp; 2.2e-16 while every table
-  // carried the old absolute regulariser, which also pulled the delta table's S down). Asserted: 4e-15, a
-  // rounding bound: interpolating Lambda in theta instead of mu breaks it by ~1e-3.
+  // mu k_s / Lambda - 1 over the grid and all tables and sizes: 8.9e-16 (4 ulp). Asserted: 4e-15, a rounding
+  // bound: interpolating Lambda in theta instead of mu breaks it by ~1e-3.
   double worst = -1.0;
   for (auto sz : kSizes) {
     auto tables = den::make_brdf_tables(sz.n_s, sz.n_t, torch::kFloat64);

@@ -1,4 +1,4 @@
-// Cast shadows of a normal map from its own geometry (issue 11, item 1; den/scene/normal_map_shadows.h): a
+// Cast shadows of a normal map from its own geometry (den/scene/normal_map_shadows.h): a
 // hemisphere standing on a plane, seen from above under low lights, casts a shadow on the plane that the
 // integrated height field and Embree's shadow rays predict, checked against the analytic shadow of the sphere.
 #include <den/scene/normal_map_shadows.h>

@@ -26,7 +26,7 @@ using den::test::expect_identical;
 const auto& model_tensors = den::test::checkpoint_tensors;
 const auto& bytes = den::test::file_bytes;
 
-const int64_t kKillEpochs = 400;  // 20 kills took 54 epochs on a busy machine: the run outlasts them
+const int64_t kKillEpochs = 400;  // several times what 20 kills take, even on a busy machine: the run outlasts them
 const int64_t kEpochs = 300;       // the signal and lock tests' runs
 
 den::RunOptions options(const fs::path& out, int64_t epochs = kEpochs) {
@@ -87,7 +87,7 @@ TEST_F(CrashSafety, TwentySigkillsThenResumeEqualUninterrupted) {
   const auto out = dir.path / "out";
   std::mt19937 rng(2026);
   // Kill 0 comes right after the first checkpoint, which also measures the program's start (LibTorch, the
-  // capture, the k-means start: a second here, several on a busy machine). Then, alternately, a kill at a
+  // capture, the k-means start: longer on a busy machine). Then, alternately, a kill at a
   // seeded moment of the start (before the process's first checkpoint) and one at a seeded moment of training
   // (0 to 0.3 s after the process's checkpoint first advances: before, during or after a checkpoint's write).
   double start_s = 0;

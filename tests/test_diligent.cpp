@@ -236,8 +236,8 @@ TEST(DiligentErrors, ImageMalformed) {
 }
 
 TEST(DiligentErrors, ImageNamesOutsideTheFolderAreRefused) {
-  // The fuzzer's finding: "/work/" in filenames.txt was read as that directory, and the error named neither the
-  // folder nor the list. Each name here would read a file outside the folder.
+  // From the fuzzer: "/work/" in filenames.txt must not be read as that directory, and the error must name the
+  // folder and the list. Each name here would read a file outside the folder.
   for (const std::string bad : {"/work/", "/etc/passwd", "../img_1.png", "sub/../../img_1.png"}) {
     SCOPED_TRACE(bad);
     TempDir dir;
@@ -446,7 +446,7 @@ TEST(DiligentReal, Ball8BitCropMatches16Bit) {
   const int64_t best = d.argmin().item<int64_t>();
   const double gap = d[best].item<double>();
   std::cout << "[ ball ] crop centre normal found in the full map at distance " << gap << std::endl;
-  // The crop is documented as a window of the same data (DESIGN.md 8): its normals must be found exactly. A gap
+  // The crop is documented as a window of the same data (docs/design.md 8): its normals must be found exactly. A gap
   // means the crop or the loader's orientation is wrong, which is what this test is for: fail, do not skip.
   ASSERT_LE(gap, 1e-6) << "the crop's centre normal is not in the full normal map: the crop is not an exact window "
                           "of the full map, or one of the two is loaded with another orientation";

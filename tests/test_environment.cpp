@@ -156,7 +156,7 @@ TEST(EnvironmentShading, WhiteFurnaceRadiatesTheConstant) {
     const double worst = (L - 1).abs().max().item<double>();
     std::cout << "furnace spp " << spp << ": mean " << mean << ", per-point RMS error " << rms << ", worst " << worst
               << "\n";
-    // Measured 2026-12-16: mean 0.99992 / 1.00035, per-point RMS 0.062 / 0.016 (half of the map's uniform
+    // Measured: mean 0.99992 / 1.00035, per-point RMS 0.062 / 0.016 (half of the map's uniform
     // samples fall below a point's horizon, so MIS is not zero-variance here as pure cosine sampling would be).
     EXPECT_NEAR(mean, 1.0, 0.002) << spp;
     EXPECT_LT(rms, spp == 64 ? 0.08 : 0.02) << spp;
@@ -206,7 +206,7 @@ TEST(EnvironmentShading, TabulatedLobeMatchesBruteForceQuadrature) {
   auto estimate = den::shade_environment(map, f, n, wo, den::EnvironmentShadingOptions().spp(65536).seed(9));
   auto rel = ((estimate - reference) / reference).abs();
   std::cout << "tabulated lobe: reference " << reference.select(1, 0) << " relative error " << rel.select(1, 0) << "\n";
-  EXPECT_LT(rel.max().item<double>(), 0.01);  // measured 2026-12-16: 0.16 % to 0.33 %
+  EXPECT_LT(rel.max().item<double>(), 0.01);  // measured: 0.16 % to 0.33 %
   EXPECT_GT(reference.min().item<double>(), 0.0);
 }
 

@@ -1,4 +1,4 @@
-// Images the scene cannot explain (issue 11, item 5): found after a first short fit by the robust statistic of
+// Images the scene cannot explain: found after a first short fit by the robust statistic of
 // train/app/faulty_images.h, reported, and left out unless kept.
 #include <den/train/app/faulty_images.h>
 #include <den/train/app/run.h>

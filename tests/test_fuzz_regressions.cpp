@@ -1,5 +1,5 @@
-// Inputs the fuzzers (tests/fuzz) found faults with, rebuilt by hand (byte for byte what matters), kept so that
-// the faults stay fixed: each is refused with an error naming the file, before anything large is allocated.
+// Inputs from the fuzzers (tests/fuzz) that reach a loader's edge cases, rebuilt by hand (byte for byte what
+// matters): each is refused with an error naming the file, before anything large is allocated.
 #include "rgl_test_support.h"
 #include "test_support.h"
 
@@ -53,8 +53,8 @@ void expect_refused(const std::string& path, const std::string& reason,
 }
 
 TEST(FuzzRegression, RgbeSizeLineBeyondTheFileIsRefused) {
-  // fuzz_hdr, 2026-12-17: a size line of -Y 9223372036854775807 +X 2048; 4 H W overflowed int64 (UBSan) before
-  // anything checked it against the file. The same with sizes that do not overflow but that no file this short
+  // From fuzz_hdr: a size line of -Y 9223372036854775807 +X 2048, whose 4 H W overflows int64 (UBSan) unless the
+  // size is checked against the file first. The same with sizes that do not overflow but that no file this short
   // can hold, and a valid 1 x 1 flat image beside them.
   den::test::TempDir dir;
   const std::string header = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n";
@@ -72,8 +72,8 @@ TEST(FuzzRegression, RgbeSizeLineBeyondTheFileIsRefused) {
 }
 
 TEST(FuzzRegression, ExrAttributeClaimingGigabytesIsRefused) {
-  // fuzz_exr, 2026-12-17: 876 bytes whose "channels" attribute claimed 1.8 GB; OpenEXR allocated it
-  // (libFuzzer: out-of-memory, malloc(1879048192)).
+  // From fuzz_exr: 876 bytes whose "channels" attribute claims 1.8 GB, which OpenEXR allocates unless the
+  // header walk refuses it first (libFuzzer: out-of-memory, malloc(1879048192)).
   den::test::TempDir dir;
   const auto path = dir.file("huge_attribute.exr");
   write(path, kMagicAndVersion + attribute("channels", "chlist", 0x70000000, std::string(40, 'x')) + '\0');
@@ -98,8 +98,8 @@ TEST(FuzzRegression, ExrDataWindowBeyondTheFileIsRefused) {
 }
 
 TEST(FuzzRegression, ExrAttributeStatingAnotherSizeThanItsTypeIsRefused) {
-  // fuzz_exr, 2026-12-17: a "compression" attribute stating 292 bytes. OpenEXR reads its 1 byte and goes on
-  // 291 bytes early, where an attribute of unknown type claimed 2 GB (malloc(2003763712)).
+  // From fuzz_exr: a "compression" attribute stating 292 bytes. OpenEXR reads its 1 byte and goes on 291 bytes
+  // early, where an attribute of unknown type claims 2 GB (malloc(2003763712)).
   den::test::TempDir dir;
   const auto path = dir.file("misaligned.exr");
   const std::string inner = attribute("junk", "opaque_type", 0x77000000, "");
@@ -110,9 +110,9 @@ TEST(FuzzRegression, ExrAttributeStatingAnotherSizeThanItsTypeIsRefused) {
 }
 
 TEST(FuzzRegression, ExrDataWindowFarFromTheOriginReads) {
-  // fuzz_exr, 2026-12-17 (UBSan): a data window far from (0, 0) made den's frame-buffer origin a pointer gigabytes
-  // outside the tensor. A 1 x 1 image at (1e9, 1e9), uncompressed: its one value must read back (under UBSan,
-  // tests/fuzz, without undefined behaviour).
+  // From fuzz_exr (UBSan): a data window far from (0, 0), which would put a frame-buffer origin computed by
+  // pointer arithmetic gigabytes outside the tensor. A 1 x 1 image at (1e9, 1e9), uncompressed: its one value
+  // must read back (under UBSan, tests/fuzz, without undefined behaviour).
   den::test::TempDir dir;
   const auto path = dir.file("far.exr");
   const int32_t at = 1000000000;  // OpenEXR refuses windows beyond 2^30
@@ -144,8 +144,8 @@ TEST(FuzzRegression, ExrHeaderEndingInsideAnAttributeIsRefused) {
 }
 
 TEST(FuzzRegression, TensorFileShapeWithAHugeSizeAfterAZeroIsRefused) {
-  // fuzz_tensor_file, 2026-12-17: a field of shape [0, 128, 1238481442832388, 2^64 - 3088432267580020726]: the
-  // product stayed 0, the last size turned negative as int64 and LibTorch's error named no file.
+  // From fuzz_tensor_file: a field of shape [0, 128, 1238481442832388, 2^64 - 3088432267580020726]: the product
+  // stays 0 and the last size turns negative as int64, where LibTorch's own error would name no file.
   den::test::TempDir dir;
   const auto path = dir.file("huge_shape.bsdf");
   den::test::write_bytes(path, den::test::encode_tensor_file(
@@ -161,14 +161,15 @@ TEST(FuzzRegression, TensorFileShapeWithAHugeSizeAfterAZeroIsRefused) {
 }
 
 TEST(FuzzRegression, ModelJsonWhoseCaptureDoesNotMatchIsNamed) {
-  // fuzz_saved_model, 2026-12-17: model.json's "channels" changed (3 to 1): the error named the capture only...
+  // From fuzz_saved_model: model.json's "channels" changed (3 to 1), which the capture's check alone would
+  // report without naming model.json...
   den::test::TempDir dir;
   const auto out = dir.path / "fit";
   den::run_fit(den::RunOptions().out(out.string()).n_c(2).progress(false).trainer(
       den::TrainerOptions().epochs(1).seconds(0)));
   auto model = nlohmann::json::parse(std::ifstream(out / "model.json"));
   const auto original = model;
-  // ... and its "n_c" set to 0: the error came from DistanceMeasure, naming no file.
+  // ... and its "n_c" set to 0, which DistanceMeasure's own check would report, naming no file.
   for (const auto& [field, value] : std::vector<std::pair<std::string, int>>{{"channels", 1}, {"n_c", 0}}) {
     model = original;
     model[field] = value;
@@ -185,8 +186,8 @@ TEST(FuzzRegression, ModelJsonWhoseCaptureDoesNotMatchIsNamed) {
 }
 
 TEST(FuzzRegression, ModelJsonThatTheCheckpointDoesNotMatchIsNamed) {
-  // fuzz_saved_model, 2026-12-17: model.json's n_s changed (90 to 91); the checkpoint's refusal named only
-  // checkpoint.pt, though model.json may be the file that is wrong. Now both are named.
+  // From fuzz_saved_model: model.json's n_s changed (90 to 91). The checkpoint's refusal names both files, since
+  // model.json may be the one that is wrong, not checkpoint.pt.
   den::test::TempDir dir;
   const auto out = dir.path / "fit";
   den::run_fit(den::RunOptions().out(out.string()).n_c(2).progress(false).trainer(

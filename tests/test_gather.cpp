@@ -231,7 +231,7 @@ TEST(Gather, UnderObservedTexelsAreReportedNotKept) {
 
 namespace {
 
-// DESIGN.md 9: I^ = V rho L (i.n), and DM compares rho~ = I / (V L (i.n)) only where V > 0.
+// docs/design.md 9: I^ = V rho L (i.n), and DM compares rho~ = I / (V L (i.n)) only where V > 0.
 TEST(PrepareVisibility, ScalesTheRadianceAndKeepsShadowedObservationsOutOfDm) {
   den::Observations obs;
   obs.I = torch::full({1, 3, 3}, 0.2, torch::kFloat64);

@@ -108,8 +108,7 @@ TEST(NonnegativeQp, SimplexRowsSumToOneAndStayNonNegative) {
 
 TEST(NonnegativeQp, LargeBoundsProblemSatisfiesKkt) {
   // K = 800 (the size of an ACLS basis table), 2 problems; block pivoting changes many indices per iteration.
-  // Measured (Release, one thread, shared 2-core machine): 0.29-0.32 s for both, 7 iterations, 30% of the
-  // bounds active, KKT residual 4e-16.
+  // Measured: 7 iterations, 30% of the bounds active, KKT residual 4e-16 (the time is printed, not judged).
   auto [H, g] = nnls_problems(2, 800, 1200, 5);
   auto t0 = std::chrono::steady_clock::now();
   auto r = den::solve_nonnegative_qp(H, g, NonnegativeQp::Bounds);
@@ -139,7 +138,7 @@ TEST(NonnegativeQp, TooSmallBudgetReturnsFeasibleIterateAndHonestResidual) {
 }
 
 TEST(NonnegativeQp, ATimeLimitEndsTheSolveWithAFeasibleIterateMarkedUnconverged) {
-  // K = 800, 2 problems (about 0.3 s and 7 iterations, above): 1 ms ends it in its first iterations.
+  // K = 800, 2 problems (7 iterations, above, each far longer than 1 ms): 1 ms ends it in its first iterations.
   auto [H, g] = nnls_problems(2, 800, 1200, 5);
   const auto full = den::solve_nonnegative_qp(H, g, NonnegativeQp::Bounds);
   auto t0 = std::chrono::steady_clock::now();

@@ -13,7 +13,7 @@ struct Reference {
   torch::Tensor cosines, target, radiance, rho_obs, dm_weight;
 };
 
-/// prepare()'s values as tensor expressions (den 0.x before the one pass), from DESIGN.md 2 and 9.
+/// prepare()'s values as tensor expressions (den 0.x before the one pass), from docs/design.md 2 and 9.
 Reference tensor_expressions(const den::Observations& obs, bool colocated) {
   Reference r;
   auto P01 = obs.P.clamp(0.0, 1.0);

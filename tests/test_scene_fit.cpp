@@ -1,7 +1,7 @@
 // The 3D round trip at test scale: den synth renders Suzanne with three materials (one RGL measured) from a
 // sphere of co-located flash views, den fit gathers it in texture space and fits it, and the result is held
-// against the ground truth. The full-scale figures (512^2 texture, 64 views, 100 s) are in the README; the bounds
-// here are what this smaller capture reaches, with a margin (measured: see each assertion).
+// against the ground truth. The full-scale figures (512^2 texture, 64 views, 100 s) are in docs/results.md; the
+// bounds here are what this smaller capture reaches, with a margin (measured: see each assertion).
 #include "test_support.h"
 #include "viewer_test_support.h"
 
@@ -40,7 +40,7 @@ nlohmann::json synth_and_fit(const den::test::TempDir& dir, den::RigLights light
                       .texture_size(96)
                       // 1.7 texels at this size (Suzanne's 96^2 texels are 0.03 radii); at 0.15 (5 texels) a
                       // third of the texels are blends and the point-light fit's dominant bases split them
-                      // differently from seed to seed (material_accuracy 0.58 to 0.86, measured 2026-12-16)
+                      // differently from seed to seed (material_accuracy 0.58 to 0.86 measured)
                       .border_width(0.05)
                       .out(dir.file("capture")));
   auto j = den::run_fit(den::RunOptions()
@@ -114,7 +114,7 @@ void check_export(const den::test::TempDir& dir) {
   };
   std::cout << "viewer: IoU " << overlap << ", mean colour " << rgb(mean_shot) << " against the texture's "
             << rgb(mean_den) << " (max " << colour_error * 255 << "/255), " << shot.seconds << " s\n";
-  // Measured 2026-12-16 (chromium 156, three 0.187.0): IoU 0.9991, colour within 0.15/255.
+  // Measured (chromium 156, three 0.187.0): IoU 0.9991, colour within 0.15/255.
   EXPECT_GE(overlap, 0.95);
   EXPECT_LE(colour_error, 3.0 / 255);
 }
@@ -127,7 +127,7 @@ TEST(SceneFit, ColocatedSuzanneRecoversItsMaterials) {
   EXPECT_FALSE(j.at("fresnel").get<bool>());  // co-located: the reduced model folds F0 into the NDF
   EXPECT_EQ(j.at("capture").at("shadow_rays").get<int64_t>(), 0);  // the flash lights what the camera sees
   EXPECT_TRUE(j.at("capture").at("under_observed_texels").get<int64_t>() < j.at("capture").at("covered_texels").get<int64_t>() / 4);
-  // Measured 2026-12-16: 39.7 dB training, 43.3 dB held out, material_accuracy 0.967, ndf_rel_err 0.61; the
+  // Measured: 39.7 dB training, 43.3 dB held out, material_accuracy 0.967, ndf_rel_err 0.61; the
   // true materials reproduce the gathered observations to 38.1 dB (a fit can pass them: it absorbs part of the
   // gathering error into its weights).
   EXPECT_GE(j.at("psnr_db").get<double>(), 38.0);
@@ -143,7 +143,7 @@ TEST(SceneFit, PointLightsOffTheCameraUseTheGeneralModelAndShadowRays) {
   den::test::TempDir dir;
   const auto j = synth_and_fit(dir, den::RigLights::Point, true);
   EXPECT_GT(j.at("capture").at("shadow_rays").get<int64_t>(), 0);
-  // Measured 2026-12-16: 39.6 dB training, 45.6 dB held out, material_accuracy 0.930, ndf_rel_err 0.82; the
+  // Measured: 39.6 dB training, 45.6 dB held out, material_accuracy 0.930, ndf_rel_err 0.82; the
   // true materials reproduce the gathered observations to 41.1 dB.
   EXPECT_TRUE(j.at("fresnel").get<bool>());  // the general model: point lights off the camera show Fresnel
   EXPECT_GE(j.at("psnr_db").get<double>(), 38.0);
@@ -160,9 +160,9 @@ TEST(SceneFit, PointLightsOffTheCameraUseTheGeneralModelAndShadowRays) {
   for (const auto& im : r.at("images"))
     std::cout << "  " << im.at("name") << ": " << im.at("psnr_db") << " dB, on the surface den fit scored "
               << im.at("psnr_observed_db") << " dB; den fit " << im.at("fit_psnr_db") << " dB\n";
-  // Measured 2026-12-16: 40.7 dB pooled against den fit's 45.6 dB. At this scale each of the 5118 texels spans
-  // several pixels of the 192^2 views, so a texel's fitting error covers more of the image than of den fit's
-  // score (at full scale, 512^2 texels and 64 views, the gap is 0.7 dB: README).
+  // Measured: 40.7 dB pooled against den fit's 45.6 dB. At this scale each of the 5118 texels spans several
+  // pixels of the 192^2 views, so a texel's fitting error covers more of the image than of den fit's score (at
+  // full scale, 512^2 texels and 64 views, the gap is far smaller: docs/results.md).
   EXPECT_GE(r.at("psnr_db").get<double>(), 38.0);
 }
 

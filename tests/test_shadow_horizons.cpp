@@ -148,7 +148,7 @@ TEST(ShadowRefine, AnOccluderTheNormalsMissIsFoundAndPredictsHeldOutShadows) {
   ASSERT_TRUE(r.tried);
   ASSERT_TRUE(r.adopted) << r.report().dump();
   EXPECT_LT(r.validation_sse_horizons, 0.5 * r.validation_sse_geometric) << r.report().dump();
-  // On the held-out images (never read by the fit), V now follows the occluder where the light faces the point
+  // On the held-out images (never read by the fit), the adopted V follows the occluder where the light faces the point
   // (i.n > 0.3: grazing shadows are faint, and a horizon is set only where it removes 30 % of a sector's error).
   const auto test = torch::tensor(split.test);
   const auto facing = c.obs.M.index_select(1, test) & (c.obs.P.index_select(1, test).select(2, 0) > 0.3);

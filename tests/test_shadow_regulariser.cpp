@@ -53,8 +53,8 @@ double den_shadowing(const std::vector<double>& D, double mu, torch::ScalarType 
 // where the integrand's second derivative is singular), which the reference splits at: measured gap den vs
 // reference at most 1.4e-8 relative for these lobes (alpha 0.5 at 1.2 rad) and 3.3e-8 for the flat lobe
 // (0.6 rad). Asserted: 1e-7,
-// 280 times below the 2.8e-5 that the old absolute regulariser moved the delta lobe's S at 0.6 rad (2.3e-4 at
-// 1.2 rad, 1.7e-3 at 1.5 rad, 0.39 relative at 89.99 deg).
+// 280 times below the 2.8e-5 that an absolute regulariser (1e-10 of the all-ones table) moves the delta lobe's
+// S at 0.6 rad (2.3e-4 at 1.2 rad, 1.7e-3 at 1.5 rad, 0.39 relative at 89.99 deg).
 constexpr double kTolerance = 1e-7;
 constexpr double kReferenceSelfTolerance = 1e-9;
 
@@ -96,7 +96,7 @@ TEST(ShadowRegulariser, LeavesLambdaOfNonZeroTablesExactlyAD) {
       EXPECT_TRUE(torch::equal(st.ks, plain[kNt - 1]));
     }
   }
-  // The delta lobe at 89.99 deg, where the old absolute regulariser (1e-10 of the all-ones table) moved S from
+  // The delta lobe at 89.99 deg, where an absolute regulariser (1e-10 of the all-ones table) moves S from
   // 0.857 (the reference) to 0.519: S against the same ratio computed here from the plain product, interpolated
   // by hand.
   auto tables = den::make_brdf_tables(kNs, kNt, torch::kFloat64);

@@ -1,5 +1,5 @@
-// The held-out split (issue 11, item 3): the rotated default spreads the held-out images over every column of a
-// light grid; the old stride split is kept for comparison; faulty images leave both splits.
+// The held-out split: the rotated default spreads the held-out images over every column of a light grid; the
+// plain stride split is there for comparison; faulty images leave both splits.
 #include <den/train/app/run.h>
 
 #include <gtest/gtest.h>

@@ -1,5 +1,5 @@
 // The synthetic capture generator (den/data/synthetic.h): shapes, conventions, determinism, and that the known
-// answer (B_true, z_true) reproduces the pixels under the literal model of DESIGN.md 3, evaluated independently
+// answer (B_true, z_true) reproduces the pixels under the literal model of docs/design.md 3, evaluated independently
 // of den in plain double arithmetic (tests/reference_brdf.h).
 #include <gtest/gtest.h>
 
@@ -64,7 +64,7 @@ std::vector<double> material_table(const SyntheticMaterial& mat, int n_s, double
   return den_ref::tabulate(n_s, lobe, fold * mat.k_s);
 }
 
-// k_s of a table by the reference quadrature: Lambda at the normal (DESIGN.md 3, Eq. 3).
+// k_s of a table by the reference quadrature: Lambda at the normal (docs/design.md 3, Eq. 3).
 double reference_ks(const std::vector<double>& D) { return den_ref::lambda_integral(D, 1.0); }
 }  // namespace
 
@@ -231,7 +231,7 @@ TEST(Synthetic, MaskedObservationsAreZero) {
   }
 }
 
-// The literal model of DESIGN.md 3 for one observation, written out here from the geometry (normal, light and
+// The literal model of docs/design.md 3 for one observation, written out here from the geometry (normal, light and
 // view directions) and the materials, not through den::eval_bases / den::render:
 //   I = sum_c z_c [k_d,c / pi + D_c(theta_h) S_c(i) S_c(o) F(i.h) / (4 (i.n)(o.n))] L (i.n),
 // D_c the material's analytic lobe tabulated and interpolated here, S_c the reference quadrature's shadowing,

@@ -1,4 +1,4 @@
-// Terms chosen per scene (issue 11, item 2): select_terms keeps the terms a capture was made with and drops the
+// Terms chosen per scene: select_terms keeps the terms a capture was made with and drops the
 // ones it was made without, and says so in its report (and so in metrics.json).
 #include <den/data/geometry.h>
 #include <den/data/synthetic.h>

@@ -1,4 +1,4 @@
-// The exported glTF checked by the real tools (issue 10): the Khronos glTF Validator (examples/viewer/validate.mjs)
+// The exported glTF checked by the real tools: the Khronos glTF Validator (examples/viewer/validate.mjs)
 // reports no errors on files write_glb makes, and the viewer page (three.js) rendered by headless Chromium
 // (examples/viewer/screenshot.mjs) shows the object where den's own camera rays see it.
 //
@@ -9,7 +9,7 @@
 //   unlit (the base colour texture only): the mean screenshot colour over S_chromium & S_den is the sRGB encoding
 //   of the base colour within 2/255 per channel;
 //   neutral (three's RoomEnvironment, Khronos PBR Neutral tone mapping): the mean colour depends on the environment,
-//   so it is bounded by what was measured: each channel within 0.1 of the unlit mean (measured 2026-12-16 with
+//   so it is bounded by what was measured: each channel within 0.1 of the unlit mean (measured with
 //   Debian's chromium 156 / SwiftShader and three 0.187.0: (0.956, 0.643, 0.552) against (0.906, 0.584, 0.486),
 //   0.066 at most), channels in the base colour's order.
 // The tests skip, saying what is missing, without node, the viewer's node_modules (npm ci --prefix
