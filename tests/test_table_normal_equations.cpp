@@ -1,5 +1,5 @@
 // The table step's per-bin normal equations (modules/table_normal_equations.h) against rows formed from the
-// reference basis evaluation (eval_bases of a unit table, as IO's table step formed them before the kernel), and
+// reference basis evaluation (eval_bases of a unit table: the rows formed as tensors, without the kernel), and
 // against the rendering they describe: x^T H x - 2 g^T x + I.I must be RP's squared error at B*'s own entries.
 #include <gtest/gtest.h>
 
