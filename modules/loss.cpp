@@ -32,14 +32,6 @@ torch::Tensor reconstruction_loss(const torch::Tensor& rendered, const PreparedO
   return squared_error(rendered, obs, scored).mse();
 }
 
-std::pair<torch::Tensor, torch::Tensor> squared_error_per_image(const torch::Tensor& rendered,
-                                                                const PreparedObservations& obs) {
-  check_shape(rendered, "rendered", {obs.n_p(), obs.m(), obs.channels()}, "[n_p, m, C] like the observations");
-  auto sse = (rendered - obs.target).to(torch::kFloat64).pow(2).sum(torch::IntArrayRef{0, 2});  // [m]
-  auto n = (obs.mask.sum(0) * obs.channels()).to(torch::kFloat64);                             // [m]
-  return {sse, n};
-}
-
 double psnr_from_mse(double mse) {
   return mse > 0 ? -10.0 * std::log10(mse) : std::numeric_limits<double>::infinity();
 }

@@ -1,9 +1,7 @@
 #pragma once
-// The rendering error of Eq. 10, the one formula behind the training loss (with or without the light
-// hold-out), the logged and reported MSE and PSNR, and the per-image metrics.
+// The rendering error of Eq. 10 (docs/design.md 3), the one formula behind the training loss (with or without the
+// light hold-out) and the logged and reported MSE and PSNR.
 #include <den/data/observations.h>
-
-#include <utility>
 
 namespace den {
 
@@ -22,10 +20,6 @@ SquaredError squared_error(const torch::Tensor& rendered, const PreparedObservat
 /// The rendering loss (Eq. 10): squared_error(...).mse().
 torch::Tensor reconstruction_loss(const torch::Tensor& rendered, const PreparedObservations& obs,
                                   const torch::Tensor& scored = {});
-
-/// Per image j: (sse [m], n_values [m]), both float64.
-std::pair<torch::Tensor, torch::Tensor> squared_error_per_image(const torch::Tensor& rendered,
-                                                                const PreparedObservations& obs);
 
 /// PSNR in dB for values in [0, 1]: -10 log10(mse); +inf for mse = 0.
 double psnr_from_mse(double mse);

@@ -115,6 +115,14 @@ den::RigView top_view(double height, int64_t size, double focal, den::LightType 
   return view;
 }
 
+// The uv of each covered texel's centre: [n_p, 2] float64, ((col + 0.5) / S, (row + 0.5) / S).
+torch::Tensor texel_centre_uv(const den::TextureAtlas& atlas) {
+  const int64_t s = atlas.size;
+  auto texel = atlas.texel.to(torch::kInt64);
+  auto col = torch::remainder(texel, s).to(torch::kFloat64), row = torch::div(texel, s, "floor").to(torch::kFloat64);
+  return torch::stack({(col + 0.5) / static_cast<double>(s), (row + 0.5) / static_cast<double>(s)}, 1);
+}
+
 // The world direction through pixel (row, col)'s centre.
 std::array<double, 3> pixel_ray(const den::PinholeCamera& cam, int64_t row, int64_t col) {
   const double d[3] = {(col + 0.5 - cam.cx) / cam.fx, (row + 0.5 - cam.cy) / cam.fy, 1.0};
@@ -188,7 +196,7 @@ TEST(SynthTexture, TexelCentresReadTheLayoutAtTheirSurfacePoints) {
   auto expected = layout.weights(atlas.position);
   auto map = texture.texel_weights().view({-1, 3}).index_select(0, atlas.texel).to(torch::kFloat64);
   EXPECT_LT((map - expected).abs().max().item<double>(), 1e-6);
-  auto centres = den::atlas_texel_uv(atlas);
+  auto centres = texel_centre_uv(atlas);
   auto read = texture.weights(centres, torch::zeros({centres.size(0), 3}, kF64));
   EXPECT_LT((read - expected).abs().max().item<double>(), 1e-12);
   // Uncovered texels stay 0 in the map.

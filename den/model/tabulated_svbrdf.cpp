@@ -57,12 +57,6 @@ const ShadowTables& TabulatedSvbrdf::shadow() const {
   return shadow_;
 }
 
-TabulatedSvbrdf TabulatedSvbrdf::with_basis(const torch::Tensor& B) const {
-  TORCH_CHECK(B.defined() && B.sizes() == B_.sizes(), "B has shape ", shape_string(B), "; expected ",
-              shape_string(B_), " (the model's [n_s + 1, n_c, C])");
-  return TabulatedSvbrdf(B, f0_, options_);
-}
-
 TabulatedSvbrdf TabulatedSvbrdf::snapshot(c10::optional<torch::ScalarType> dtype) const {
   const auto type = dtype.value_or(B_.scalar_type());
   return TabulatedSvbrdf(B_.detach().to(type).clone(), f0_.clone(), options_);

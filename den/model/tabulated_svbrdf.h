@@ -44,8 +44,6 @@ class TabulatedSvbrdf {
   /// shadowing is off. Rebuilt (and B* checked for NaN and Inf) when B* changed since the last call.
   const ShadowTables& shadow() const;
 
-  /// The same model (options, F0) over another table of B*'s shape, e.g. a perturbed B* or a solver's iterate.
-  TabulatedSvbrdf with_basis(const torch::Tensor& B) const;
   /// A copy that shares nothing with this one (B* detached and cloned), in `dtype` (default: B*'s).
   TabulatedSvbrdf snapshot(c10::optional<torch::ScalarType> dtype = c10::nullopt) const;
 

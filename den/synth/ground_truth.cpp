@@ -33,13 +33,6 @@ double ndf_hemisphere_integral(const SynthMaterial& material) {
   return integrand.sum().item<double>() / static_cast<double>(kIntegralCells);
 }
 
-torch::Tensor atlas_texel_uv(const TextureAtlas& atlas) {
-  const int64_t s = atlas.size;
-  auto texel = atlas.texel.to(torch::kInt64);
-  auto col = torch::remainder(texel, s).to(torch::kFloat64), row = torch::div(texel, s, "floor").to(torch::kFloat64);
-  return torch::stack({(col + 0.5) / static_cast<double>(s), (row + 0.5) / static_cast<double>(s)}, 1);
-}
-
 nlohmann::json material_ground_truth(const SynthMaterial& material) {
   auto theta = ground_truth_ndf_angles();
   const double integral = ndf_hemisphere_integral(material);

@@ -39,10 +39,6 @@ torch::Tensor ground_truth_ndf_angles();
 /// u = sqrt(theta_h / (pi/2)) (fine near theta_h = 0, where sharp lobes peak). Returns the integral (~1).
 double ndf_hemisphere_integral(const SynthMaterial& material);
 
-/// The uv of each covered texel's centre: [n_p, 2] float64, ((col + 0.5) / S, (row + 0.5) / S).
-torch::Tensor atlas_texel_uv(const TextureAtlas& atlas);
-
-
 /// The JSON entry of one material (see the file comment).
 nlohmann::json material_ground_truth(const SynthMaterial& material);
 

@@ -41,6 +41,4 @@ std::string stop_reason_name() {
 
 void request_stop(int signal) { requested.store(signal == 0 ? -1 : signal, std::memory_order_relaxed); }
 
-void clear_stop_request() { requested.store(0, std::memory_order_relaxed); }
-
 }  // namespace den

@@ -24,9 +24,6 @@ std::string stop_reason_name();
 /// Ask running loops to stop, as a signal would (signal: what stop_signal() reports; -1 = none).
 void request_stop(int signal = -1);
 
-/// Forget a request (a test, or a program that goes on to other work after handling it).
-void clear_stop_request();
-
 /// Thrown by a fit stopped at a request after it saved what resumes it; what() says what was kept.
 class Interrupted : public std::runtime_error {
  public:
