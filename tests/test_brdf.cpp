@@ -2,6 +2,7 @@
 // reciprocity, the kernels against the plain-tensor reference, and float32 against float64.
 #include <gtest/gtest.h>
 
+#include <den/brdf/fresnel.h>
 #include <den/brdf/microfacet.h>
 #include <den/brdf/ndf_table.h>
 #include <den/brdf/shadowing.h>
@@ -74,6 +75,25 @@ struct TableSize {
   int64_t n_s, n_t;
 };
 const std::vector<TableSize> kSizes = {{90, 64}, {16, 8}, {90, 2}, {2, 2}};
+
+TEST(BrdfFresnel, SchlickIsF0AtNormalIncidenceOneAtGrazingAndOneFormForScalarsAndTensors) {
+  // F(i.h = 1) = F0, F(i.h = 0) = 1, and (1 - c)^5 in between; the scalar and tensor forms round alike.
+  const double f0 = 0.04;
+  EXPECT_EQ(den::schlick_fresnel(f0, den::schlick_weight(1.0)), f0);
+  EXPECT_EQ(den::schlick_fresnel(f0, den::schlick_weight(0.0)), 1.0);
+  EXPECT_EQ(den::schlick_fresnel(0.04f, den::schlick_weight(1.0f)), 0.04f);
+  auto c = torch::linspace(0.0, 1.0, 101, torch::kFloat64);
+  auto w = den::schlick_weight(c);
+  auto F = den::schlick_fresnel(f0, w);
+  auto F_t = den::schlick_fresnel(torch::full({101}, f0, torch::kFloat64), w);
+  EXPECT_TRUE(torch::equal(F, F_t));
+  EXPECT_LT((w - (1.0 - c).pow(5)).abs().max().item<double>(), 1e-15);
+  for (int64_t k = 0; k < 101; ++k) {
+    const double ck = c[k].item<double>();
+    EXPECT_EQ(w[k].item<double>(), den::schlick_weight(ck)) << "c = " << ck;
+    EXPECT_EQ(F[k].item<double>(), den::schlick_fresnel(f0, den::schlick_weight(ck))) << "c = " << ck;
+  }
+}
 
 TEST(BrdfShadowing, IsOneAtTheNormalAndWithinZeroOne) {
   for (auto sz : kSizes) {

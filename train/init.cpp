@@ -1,5 +1,6 @@
 #include <den/train/init.h>
 
+#include <den/brdf/fresnel.h>
 #include <den/util/checks.h>
 
 #include <ATen/Parallel.h>
@@ -132,7 +133,7 @@ std::pair<torch::Tensor, torch::Tensor> specular_samples(const PreparedObservati
             if (!(pw[o] > 0)) continue;
             const double cos_i = pc[o * K], cos_o = bo.colocated() ? cos_i : static_cast<double>(pc[o * K + 1]);
             if (cos_i < min_cosine || cos_o < min_cosine) continue;
-            const double scale = 4.0 * cos_i * cos_o / (ps ? f0 + (1.0 - f0) * static_cast<double>(ps[o]) : 1.0);
+            const double scale = 4.0 * cos_i * cos_o / (ps ? schlick_fresnel(f0, static_cast<double>(ps[o])) : 1.0);
             const double t = pf[o];
             const int64_t k0 = pi[o], k1 = std::min(k0 + 1, n_s - 1);
             const int64_t s0 = c * n_s + k0, s1 = c * n_s + k1;

@@ -2,6 +2,7 @@
 #include <den/brdf/cook_torrance.h>
 
 #include <den/brdf/brdf_options.h>
+#include <den/brdf/fresnel.h>
 #include <den/util/checks.h>
 
 #include <ATen/Parallel.h>
@@ -54,9 +55,8 @@ torch::Tensor cook_torrance_specular(const torch::Tensor& cos_i, const torch::Te
     auto a = c / (alpha_t * s.clamp_min(kMinSine));
     return 2.0 / (c * (1.0 + torch::erf(a)) + alpha_t * s * torch::exp(-a * a) / std::sqrt(M_PI));
   };
-  auto x = 1.0 - cos_d.clamp(0.0, 1.0);
-  auto x2 = x * x;
-  auto F = f0 + (1.0 - f0) * (x2 * x2 * x);  // Schlick's (1 - i.h)^5, as products (pow is slower)
+  // i.h clamped into [0, 1] as the other cosines: the callers' cosines are not clamped.
+  auto F = schlick_fresnel(f0, schlick_weight(cos_d.clamp(0.0, 1.0)));
   return D * g1_over_cos(cos_i) * g1_over_cos(cos_o) * F.to(cos_i.scalar_type()) / 4.0;
 }
 
@@ -138,8 +138,9 @@ torch::Tensor cook_torrance_point_sse(const std::array<torch::Tensor, 4>& cos, c
         double sse = 0;
         for (int64_t j = 0; j < m; ++j) {
           const int64_t e = p * m + j;
-          const double x = 1.0 - std::min(std::max(cd[e], 0.0), 1.0), x2 = x * x;
-          const double spec = lobe(al[k], ci[e], co[e], ch[e]) * (F0 + (1.0 - F0) * (x2 * x2 * x));
+          // i.h clamped into [0, 1] as cook_torrance_specular does.
+          const double F = schlick_fresnel(F0, schlick_weight(std::min(std::max(cd[e], 0.0), 1.0)));
+          const double spec = lobe(al[k], ci[e], co[e], ch[e]) * F;
           for (int64_t c = 0; c < C; ++c) {
             const double r = (kdv[k * C + c] / M_PI + ksv[k * C + c] * spec) * Rv[e * C + c] - Yv[e * C + c];
             sse += r * r;

@@ -1,5 +1,6 @@
 #include <den/brdf/microfacet.h>
 
+#include <den/brdf/fresnel.h>
 #include <den/util/checks.h>
 
 namespace den {
@@ -37,7 +38,7 @@ torch::Tensor eval_bases(const torch::Tensor& B, const TabulatedSvbrdf& model, c
     // Exact: S from the table being evaluated, differentiable (shadow_tables casts the model's quadratures to
     // D's dtype); Held: the model's cached S.
     const ShadowTables st = mode == ShadowMode::Exact ? shadow_tables(D, model.tables()) : model.shadow();
-    // S(k) / (k.n) = k_s / Lambda(k): the (i.n)(o.n) of Eq. 7 cancel analytically (DESIGN.md 3).
+    // S(k) / (k.n) = k_s / Lambda(k): the (i.n)(o.n) of Eq. 7 cancel analytically (docs/design.md 3).
     auto ks = st.ks.to(B.scalar_type());
     auto lambda = st.lambda.to(B.scalar_type());
     auto r_i = ks / interpolate_table(lambda, terms.i);
@@ -47,7 +48,7 @@ torch::Tensor eval_bases(const torch::Tensor& B, const TabulatedSvbrdf& model, c
     specular = D_h * terms.inv_cos.to(B.scalar_type()).unsqueeze(-1).unsqueeze(-1);
   }
   if (terms.schlick.defined()) {
-    auto F = f0 + (1.0 - f0) * terms.schlick.to(B.scalar_type()).unsqueeze(-1);  // [n_p, m, n_c]
+    auto F = schlick_fresnel(f0, terms.schlick.to(B.scalar_type()).unsqueeze(-1));  // [n_p, m, n_c]
     specular = specular * F.unsqueeze(-1);
   }
   return k_d / M_PI + specular;

@@ -1,5 +1,6 @@
 #include <den/brdf/observation_terms.h>
 
+#include <den/brdf/fresnel.h>
 #include <den/util/checks.h>
 
 #include <sstream>
@@ -77,7 +78,7 @@ ObservationTerms make_observation_terms_of_clamped(const torch::Tensor& P01, con
   } else {
     t.inv_cos = 0.25 / (cos_i.clamp_min(kMinCosine) * cos_o.clamp_min(kMinCosine));
   }
-  if (options.fresnel() && !options.colocated()) t.schlick = (1.0 - P01.select(2, 3)).pow(5);
+  if (options.fresnel() && !options.colocated()) t.schlick = schlick_weight(P01.select(2, 3));
   return t;
 }
 

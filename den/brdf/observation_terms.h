@@ -1,5 +1,5 @@
 #pragma once
-// What the reflectance model needs from the geometry of each observation (DESIGN.md 3), computed once from the
+// What the reflectance model needs from the geometry of each observation (docs/design.md 3), computed once from the
 // cosines P and independent of B*: the NDF and shadowing lookups, Schlick's (1 - i.h)^5 and DM's weight h.n.
 #include <den/brdf/brdf_options.h>
 #include <den/brdf/shadowing.h>

@@ -1,5 +1,6 @@
 #include <den/synth/materials.h>
 
+#include <den/brdf/fresnel.h>
 #include <den/brdf/ndf_table.h>
 
 #include <cmath>
@@ -153,7 +154,7 @@ torch::Tensor ggx_specular(const torch::Tensor& wi, const torch::Tensor& wo, dou
   auto i_h = (wi * h).sum(1).clamp(0.0, 1.0);
   const double a2 = alpha * alpha;
   auto d = a2 / (M_PI * (cos_h * cos_h * (a2 - 1.0) + 1.0).pow(2));
-  auto fresnel = f0 + (1.0 - f0) * (1.0 - i_h).pow(5);
+  auto fresnel = schlick_fresnel(f0, schlick_weight(i_h));
   auto cip = ci.clamp_min(0.0), cop = co.clamp_min(0.0);
   auto denom = cop * torch::sqrt(cip * cip * (1.0 - a2) + a2) + cip * torch::sqrt(cop * cop * (1.0 - a2) + a2);
   // denom > 0 wherever both cosines are > 0 (alpha >= 0.01 keeps each square root >= alpha); the floor only

@@ -1,6 +1,7 @@
 #pragma once
 // The per-observation evaluation shared by the RP and DM kernels: every basis and colour of B* at one
-// observation, in the stable form of DESIGN.md 3, with S and F held fixed (Eq. 11). Internal to modules/.
+// observation, in the stable form of docs/design.md 3, with S and F held fixed (Eq. 11). Internal to modules/.
+#include <den/brdf/fresnel.h>
 #include <den/brdf/microfacet.h>
 #include <den/modules/detail/kernel_isa.h>
 
@@ -104,7 +105,7 @@ struct BasisView {
       const scalar_t s = schlick[obs];
       return entry_loop(r, [&](int64_t k) DEN_ALWAYS_INLINE_LAMBDA {
         scalar_t w = geometry(k);
-        w *= f0[k] + (scalar_t(1) - f0[k]) * s;
+        w *= schlick_fresnel(f0[k], s);
         return w;
       });
     }

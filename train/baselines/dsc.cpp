@@ -2,6 +2,7 @@
 #include <den/train/baselines/dsc.h>
 #include <den/util/tensor_options.h>
 
+#include <den/brdf/fresnel.h>
 #include <den/train/init.h>
 #include <den/util/checks.h>
 
@@ -79,9 +80,8 @@ ClusterData gather_cluster(const DscData& d, const torch::Tensor& points, const 
   c.Saa = (a * a).sum(0).view({1, 1, C});
   c.Sya = (y * a).sum(0).view({1, 1, C});
   c.Syy = (y * y).sum(0).view({1, 1, C});
-  auto x = 1.0 - c.cos[3].clamp(0.0, 1.0).unsqueeze(1);  // [N, 1]
-  auto x2 = x * x;
-  auto s5 = x2 * x2 * x, t5 = 1.0 - s5;  // as in cook_torrance_specular
+  // i.h clamped into [0, 1] as cook_torrance_specular does: s5 is its Schlick weight.
+  auto s5 = schlick_weight(c.cos[3].clamp(0.0, 1.0).unsqueeze(1)), t5 = 1.0 - s5;  // [N, 1]
   auto rr = r * r, rra = rr / M_PI, yr = y * r;
   c.w1 = torch::cat({rra * t5, rra * s5, yr * t5, yr * s5}, 1);
   c.w2 = torch::cat({rr * (t5 * t5), rr * (t5 * s5), rr * (s5 * s5)}, 1);
