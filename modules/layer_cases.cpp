@@ -21,6 +21,29 @@ torch::Tensor random_basis(int64_t n_s, int64_t n_c, int64_t C, at::Generator& g
   B[n_s].copy_(uniform({n_c, C}, 0.1, 0.9, gen));
   return B;
 }
+
+// Grazing and zero cosines, theta_h = 0 and theta_h -> 90 degrees, in the local frame (n = z): 75 direction
+// pairs as 15 points x 5 images, every observation valid.
+LayerCase grazing_case(const BrdfOptions& brdf, torch::ScalarType dtype, uint64_t seed) {
+  const std::vector<double> cosines = {0.0, 1e-7, 1e-3, 0.5, 1.0};
+  std::vector<torch::Tensor> wi_list, wo_list;
+  for (double ci : cosines)
+    for (double co : cosines)
+      for (double phi : {0.0, 0.5 * M_PI, M_PI}) {
+        const double si = std::sqrt(1 - ci * ci), so = std::sqrt(1 - co * co);
+        wi_list.push_back(torch::tensor({si, 0.0, ci}, torch::kFloat64));
+        wo_list.push_back(torch::tensor({so * std::cos(phi), so * std::sin(phi), co}, torch::kFloat64));
+      }
+  auto wi = torch::stack(wi_list).view({-1, 5, 3});
+  auto wo = torch::stack(wo_list).view({-1, 5, 3});
+  auto n = torch::tensor({0.0, 0.0, 1.0}, torch::kFloat64).view({1, 1, 3});
+  auto P = cosines_from_directions(n, wi, wo);
+  const int64_t n_p = P.size(0);
+  auto c = random_layer_case(n_p, 5, 3, 3, brdf, dtype, seed);
+  c.obs.P = P.to(dtype);
+  c.obs.M = torch::ones({n_p, 5}, torch::kBool);
+  return c;
+}
 }  // namespace
 
 void PrintTo(const LayerCase& c, std::ostream* os) { *os << c.name; }
@@ -58,26 +81,7 @@ std::vector<LayerCase> extreme_layer_cases(torch::ScalarType dtype, uint64_t see
   };
   const int64_t n_s = small.n_s();
 
-  {  // Grazing and zero cosines, theta_h = 0 and theta_h -> 90 degrees, in the local frame (n = z).
-    const std::vector<double> cosines = {0.0, 1e-7, 1e-3, 0.5, 1.0};
-    std::vector<torch::Tensor> wi_list, wo_list;
-    for (double ci : cosines)
-      for (double co : cosines)
-        for (double phi : {0.0, 0.5 * M_PI, M_PI}) {
-          const double si = std::sqrt(1 - ci * ci), so = std::sqrt(1 - co * co);
-          wi_list.push_back(torch::tensor({si, 0.0, ci}, torch::kFloat64));
-          wo_list.push_back(torch::tensor({so * std::cos(phi), so * std::sin(phi), co}, torch::kFloat64));
-        }
-    auto wi = torch::stack(wi_list).view({-1, 5, 3});  // 75 direction pairs as 15 points x 5 images
-    auto wo = torch::stack(wo_list).view({-1, 5, 3});
-    auto n = torch::tensor({0.0, 0.0, 1.0}, torch::kFloat64).view({1, 1, 3});
-    auto P = cosines_from_directions(n, wi, wo);
-    const int64_t n_p = P.size(0);
-    auto c = random_layer_case(n_p, 5, 3, 3, small, dtype, seed);
-    c.obs.P = P.to(dtype);
-    c.obs.M = torch::ones({n_p, 5}, torch::kBool);
-    add("grazing-and-normal-angles", c);
-  }
+  add("grazing-and-normal-angles", grazing_case(small, dtype, seed));
   {
     auto c = base();
     c.B.narrow(0, 0, n_s).zero_();

@@ -202,13 +202,8 @@ struct BufferBuilder {
   }
 };
 
-tinygltf::Model build_model(const std::string& path, const GltfAsset& asset, const std::string& den_json) {
-  tinygltf::Model model;
-  model.asset.version = "2.0";
-  model.asset.generator = "den (glTF export, DEN_svbrdf extension)";
-  model.buffers.resize(1);
-  BufferBuilder b{model};
-
+// The mesh's one triangle primitive (material 0): its attributes' and indices' accessors, appended to the buffer.
+tinygltf::Primitive mesh_primitive(BufferBuilder& b, const GltfAsset& asset) {
   tinygltf::Primitive prim;
   prim.mode = TINYGLTF_MODE_TRIANGLES;
   const auto& m = asset.mesh;
@@ -225,13 +220,18 @@ tinygltf::Model build_model(const std::string& path, const GltfAsset& asset, con
   prim.indices = b.accessor(m.triangles.reshape({-1, 1}), TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
                             TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER, false);
   prim.material = 0;
+  return prim;
+}
 
+// The metallic-roughness material of the asset's textures (PNGs appended to the buffer), read through the
+// model's sampler 0, which this adds.
+tinygltf::Material svbrdf_material(BufferBuilder& b, const GltfAsset& asset, const std::string& path) {
   tinygltf::Sampler sampler;
   sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
   sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
   sampler.wrapS = TINYGLTF_TEXTURE_WRAP_REPEAT;
   sampler.wrapT = TINYGLTF_TEXTURE_WRAP_REPEAT;
-  model.samplers.push_back(sampler);
+  b.model.samplers.push_back(sampler);
 
   tinygltf::Material material;
   material.name = "den_svbrdf";
@@ -245,21 +245,12 @@ tinygltf::Model build_model(const std::string& path, const GltfAsset& asset, con
     material.normalTexture.index =
         b.texture(png_bytes((asset.normal_texture.to(torch::kFloat64) + 1.0) * 0.5, path, "normal_texture"),
                   "normal_texture");
-  model.materials.push_back(material);
+  return material;
+}
 
-  tinygltf::Mesh mesh;
-  mesh.name = "den_mesh";
-  mesh.primitives.push_back(prim);
-  model.meshes.push_back(mesh);
-  tinygltf::Node node;
-  node.mesh = 0;
-  model.nodes.push_back(node);
-  tinygltf::Scene scene;
-  scene.nodes.push_back(0);
-  model.scenes.push_back(scene);
-  model.defaultScene = 0;
-
-  // den's extension.
+// den's extension: its version, den_json as bytes and every den tensor (each appended to the buffer).
+tinygltf::Value den_extension(BufferBuilder& b, const GltfAsset& asset, const std::string& path,
+                              const std::string& den_json) {
   tinygltf::Value::Object tensors;
   for (const auto& [name, tensor] : asset.den_tensors) {
     auto c = tensor.contiguous();
@@ -286,7 +277,30 @@ tinygltf::Model build_model(const std::string& path, const GltfAsset& asset, con
   data["mimeType"] = tinygltf::Value(std::string("application/json"));
   ext["data"] = tinygltf::Value(std::move(data));
   ext["tensors"] = tinygltf::Value(std::move(tensors));
-  model.extensions[kDenGltfExtension] = tinygltf::Value(std::move(ext));
+  return tinygltf::Value(std::move(ext));
+}
+
+tinygltf::Model build_model(const std::string& path, const GltfAsset& asset, const std::string& den_json) {
+  tinygltf::Model model;
+  model.asset.version = "2.0";
+  model.asset.generator = "den (glTF export, DEN_svbrdf extension)";
+  model.buffers.resize(1);
+  BufferBuilder b{model};
+  // The buffer's order: the mesh's accessors, the textures, den's tensors, den's JSON.
+  tinygltf::Mesh mesh;
+  mesh.name = "den_mesh";
+  mesh.primitives.push_back(mesh_primitive(b, asset));
+  model.materials.push_back(svbrdf_material(b, asset, path));
+  model.meshes.push_back(mesh);
+  tinygltf::Node node;
+  node.mesh = 0;
+  model.nodes.push_back(node);
+  tinygltf::Scene scene;
+  scene.nodes.push_back(0);
+  model.scenes.push_back(scene);
+  model.defaultScene = 0;
+
+  model.extensions[kDenGltfExtension] = den_extension(b, asset, path, den_json);
   model.extensionsUsed.push_back(kDenGltfExtension);
   // The BIN chunk is padded to 4 bytes; keep the buffer's own length a multiple of 4 as well.
   auto& buf = model.buffers[0].data;

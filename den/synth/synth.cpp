@@ -113,55 +113,49 @@ nlohmann::json layout_record(const MaterialLayout& layout, const torch::Tensor& 
           {"area_fraction", fractions}};
 }
 
-}  // namespace
-
-SynthResult synthesise(const SynthOptions& o) {
-  const auto t0 = Clock::now();
-  // 1. Everything that can be wrong with the input, before any file is touched.
-  check_options(o);
+// What the input yields once checked: the parsed materials, the mesh and its UV atlas.
+struct SynthInput {
   std::vector<SynthMaterial> materials;
-  for (const auto& spec : o.materials()) materials.push_back(SynthMaterial::parse(spec));
-  // UVs outside the unit tile repeat: rasterise_atlas and the layout both wrap them.
-  TriangleMesh mesh = load_gltf(o.mesh());
-  const TextureAtlas atlas = rasterise_atlas(mesh, o.texture_size());
-  const int64_t overlapping = atlas.overlapping;
-  const int64_t k = static_cast<int64_t>(materials.size());
-  TORCH_CHECK(atlas.n_p() >= k * o.cells_per_material(), "den synth: the ", o.texture_size(), "^2 atlas of '",
-              o.mesh(), "' covers ", atlas.n_p(), " texels, fewer than the ", k * o.cells_per_material(),
-              " layout cells: use a larger texture_size");
-  for (const auto& m : materials) (void)material_ground_truth(m);  // throws for an NDF that cannot be normalised
+  TriangleMesh mesh;
+  TextureAtlas atlas;
+};
 
-  // 2. Layout, rig, render (unit intensity).
-  const auto [centre, radius] = bounding_sphere(mesh.positions);
-  MaterialLayout layout(LayoutOptions()
-                            .n_materials(k)
-                            .cells_per_material(o.cells_per_material())
-                            .border_width(o.border_width() * radius)
-                            .seed(o.seed()),
-                        atlas.position);
-  MaterialTexture texture(layout, atlas);
-  auto views = make_rig(rig_options(o), centre, radius);
-  SynthScene scene(std::move(mesh), materials, texture);
-  const double prepare_seconds = seconds_since(t0);
-  const auto t_render = Clock::now();
+// Everything that can be wrong with the input, checked before any file is touched.
+SynthInput read_input(const SynthOptions& o) {
+  check_options(o);
+  SynthInput in;
+  for (const auto& spec : o.materials()) in.materials.push_back(SynthMaterial::parse(spec));
+  // UVs outside the unit tile repeat: rasterise_atlas and the layout both wrap them.
+  in.mesh = load_gltf(o.mesh());
+  in.atlas = rasterise_atlas(in.mesh, o.texture_size());
+  const int64_t k = static_cast<int64_t>(in.materials.size());
+  TORCH_CHECK(in.atlas.n_p() >= k * o.cells_per_material(), "den synth: the ", o.texture_size(), "^2 atlas of '",
+              o.mesh(), "' covers ", in.atlas.n_p(), " texels, fewer than the ", k * o.cells_per_material(),
+              " layout cells: use a larger texture_size");
+  for (const auto& m : in.materials) (void)material_ground_truth(m);  // throws for an NDF that cannot be normalised
+  return in;
+}
+
+// Every view at unit light intensity, and the brightest pixel among them (> 0, else no view sees a lit point).
+struct UnitRenders {
   std::vector<torch::Tensor> images;
   double brightest = 0.0;
+};
+UnitRenders render_views(const SynthScene& scene, const std::vector<RigView>& views, const SynthOptions& o) {
+  UnitRenders r;
+  const MeshSurface surface = scene.surface();
   for (const auto& view : views) {
-    images.push_back(render_view(scene, view, render_options(o)).radiance);
-    brightest = std::max(brightest, images.back().max().item<double>());
+    r.images.push_back(render_view(surface, view.camera, view.light, render_options(o)).radiance);
+    r.brightest = std::max(r.brightest, r.images.back().max().item<double>());
   }
-  const double render_seconds = seconds_since(t_render);
-  TORCH_CHECK(brightest > 0.0, "den synth: no view sees a lit point of '", o.mesh(), "'");
+  TORCH_CHECK(r.brightest > 0.0, "den synth: no view sees a lit point of '", o.mesh(), "'");
+  return r;
+}
 
-  // 3. One intensity for every view, then the sensor.
-  const auto t_noise = Clock::now();
-  const double intensity = o.peak() / brightest;
-  for (auto& img : images) img.mul_(intensity);
-  add_noise(images, o);
-  const double noise_seconds = seconds_since(t_noise);
-
-  // 4. Write: images, ground truth, and scene.json last.
-  const auto t_write = Clock::now();
+// Write every view (EXR and 16-bit PNG) under out/images; returns the scene description of the views, their
+// lights at the capture's one `intensity`.
+SceneDescription write_views(const SynthOptions& o, const std::vector<torch::Tensor>& images,
+                             const std::vector<RigView>& views, double intensity) {
   const fs::path out(o.out());
   fs::create_directories(out / "images");
   SceneDescription desc;
@@ -169,7 +163,7 @@ SynthResult synthesise(const SynthOptions& o) {
   const auto exr_options = ExrWriteOptions().pixel_type(o.exr_pixel_type());
   for (size_t i = 0; i < images.size(); ++i) {
     write_exr((out / view_name(i, "exr")).string(), images[i], {"R", "G", "B"}, exr_options);
-    // zlib level 3: on these noisy 16-bit images about 3x faster than the default 6, for about 3 % more bytes.
+    // zlib level 3: on these noisy 16-bit images faster than the default 6, for a few per cent more bytes.
     write_png((out / view_name(i, "png")).string(), images[i], PngWriteOptions().bit_depth(16).compression_level(3));
     SceneImage image;
     image.file = view_name(i, o.scene_png() ? "png" : "exr");
@@ -180,49 +174,104 @@ SynthResult synthesise(const SynthOptions& o) {
     image.light.intensity = {intensity, intensity, intensity};
     desc.images.push_back(image);
   }
+  return desc;
+}
+
+// What ground_truth.json records of the capture beyond the materials: layout, atlas, noise, rig.
+nlohmann::json capture_record(const SynthOptions& o, const MaterialLayout& layout, const TextureAtlas& atlas,
+                              const std::vector<RigView>& views, const std::array<double, 3>& centre, double radius,
+                              double intensity) {
   auto area = layout.area_fractions(atlas.position);
-  nlohmann::json extra = {
-      {"layout", layout_record(layout, area)},
-      {"atlas", {{"covered_texels", atlas.n_p()}, {"overlapping_texels", overlapping}}},
-      {"noise",
-       {{"model", "clip(v + sqrt(v / full_well) N + read_noise N, 0, 1)"},
-        {"full_well", o.full_well()},
-        {"read_noise", o.read_noise()},
-        {"seed", o.seed() + 2},
-        {"png_bits", 16},
-        {"exr_pixel_type", o.exr_pixel_type() == ExrPixelType::Float ? "float32" : "half"}}},
-      {"rig", rig_record(o, views, centre, radius, intensity)},
-      {"scene_images", o.scene_png() ? "png" : "exr"}};
-  desc.ground_truth = write_ground_truth(o.out(), materials, texture, atlas, extra);
-  const std::string scene_path = (out / "scene.json").string();
+  return {{"layout", layout_record(layout, area)},
+          {"atlas", {{"covered_texels", atlas.n_p()}, {"overlapping_texels", atlas.overlapping}}},
+          {"noise",
+           {{"model", "clip(v + sqrt(v / full_well) N + read_noise N, 0, 1)"},
+            {"full_well", o.full_well()},
+            {"read_noise", o.read_noise()},
+            {"seed", o.seed() + 2},
+            {"png_bits", 16},
+            {"exr_pixel_type", o.exr_pixel_type() == ExrPixelType::Float ? "float32" : "half"}}},
+          {"rig", rig_record(o, views, centre, radius, intensity)},
+          {"scene_images", o.scene_png() ? "png" : "exr"}};
+}
+
+// Wall-clock seconds of synthesise's steps.
+struct StepSeconds {
+  double prepare = 0, render = 0, noise = 0, write = 0;
+};
+
+// SynthResult::summary: what was written, the materials' share of the surface, and the steps' seconds.
+nlohmann::json summary_record(const SynthResult& result, const std::vector<SynthMaterial>& materials,
+                              const nlohmann::json& capture, const TextureAtlas& atlas, const StepSeconds& seconds) {
+  nlohmann::json names = nlohmann::json::array();
+  for (const auto& m : materials) names.push_back(m.name());
+  return {{"out", result.out},
+          {"scene", result.scene},
+          {"ground_truth", result.ground_truth},
+          {"views", result.views},
+          {"materials", names},
+          {"material_area_fraction", capture["layout"]["area_fraction"]},
+          {"covered_texels", atlas.n_p()},
+          {"overlapping_texels", atlas.overlapping},
+          {"intensity", result.intensity},
+          {"seconds",
+           {{"prepare", seconds.prepare},
+            {"render", seconds.render},
+            {"noise", seconds.noise},
+            {"write", seconds.write},
+            {"total", result.total_seconds}}}};
+}
+
+}  // namespace
+
+SynthResult synthesise(const SynthOptions& o) {
+  const auto t0 = Clock::now();
+  StepSeconds seconds;
+  // 1. Everything that can be wrong with the input, before any file is touched.
+  SynthInput in = read_input(o);
+  const TextureAtlas& atlas = in.atlas;
+
+  // 2. Layout, rig, render (unit intensity).
+  const auto [centre, radius] = bounding_sphere(in.mesh.positions);
+  MaterialLayout layout(LayoutOptions()
+                            .n_materials(static_cast<int64_t>(in.materials.size()))
+                            .cells_per_material(o.cells_per_material())
+                            .border_width(o.border_width() * radius)
+                            .seed(o.seed()),
+                        atlas.position);
+  MaterialTexture texture(layout, atlas);
+  auto views = make_rig(rig_options(o), centre, radius);
+  SynthScene scene(std::move(in.mesh), in.materials, texture);
+  seconds.prepare = seconds_since(t0);
+  const auto t_render = Clock::now();
+  UnitRenders renders = render_views(scene, views, o);
+  seconds.render = seconds_since(t_render);
+
+  // 3. One intensity for every view, then the sensor.
+  const auto t_noise = Clock::now();
+  const double intensity = o.peak() / renders.brightest;
+  for (auto& img : renders.images) img.mul_(intensity);
+  add_noise(renders.images, o);
+  seconds.noise = seconds_since(t_noise);
+
+  // 4. Write: images, ground truth, and scene.json last.
+  const auto t_write = Clock::now();
+  SceneDescription desc = write_views(o, renders.images, views, intensity);
+  const nlohmann::json capture = capture_record(o, layout, atlas, views, centre, radius, intensity);
+  desc.ground_truth = write_ground_truth(o.out(), in.materials, texture, atlas, capture);
+  const std::string scene_path = (fs::path(o.out()) / "scene.json").string();
   write_scene(desc, scene_path);
-  const double write_seconds = seconds_since(t_write);
+  seconds.write = seconds_since(t_write);
 
   SynthResult result;
   result.out = o.out();
   result.scene = scene_path;
-  result.ground_truth = (out / desc.ground_truth).string();
+  result.ground_truth = (fs::path(o.out()) / desc.ground_truth).string();
   result.views = static_cast<int64_t>(views.size());
   result.intensity = intensity;
-  result.render_seconds = render_seconds;
+  result.render_seconds = seconds.render;
   result.total_seconds = seconds_since(t0);
-  nlohmann::json names = nlohmann::json::array();
-  for (const auto& m : materials) names.push_back(m.name());
-  result.summary = {{"out", result.out},
-                    {"scene", result.scene},
-                    {"ground_truth", result.ground_truth},
-                    {"views", result.views},
-                    {"materials", names},
-                    {"material_area_fraction", extra["layout"]["area_fraction"]},
-                    {"covered_texels", atlas.n_p()},
-                    {"overlapping_texels", overlapping},
-                    {"intensity", intensity},
-                    {"seconds",
-                     {{"prepare", prepare_seconds},
-                      {"render", render_seconds},
-                      {"noise", noise_seconds},
-                      {"write", write_seconds},
-                      {"total", result.total_seconds}}}};
+  result.summary = summary_record(result, in.materials, capture, atlas, seconds);
   return result;
 }
 

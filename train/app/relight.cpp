@@ -108,59 +108,94 @@ Plan plan_shots(const RelightOptions& o, const SavedModel& saved, const RelightS
   return p;
 }
 
-}  // namespace
+/// The inputs besides the model: an environment map, lights and a camera, each if given; read and checked
+/// before the (long) loading and rendering, with the options and the output folder.
+struct RelightInputs {
+  std::optional<EnvironmentMap> map;
+  std::vector<SceneLight> lights;
+  std::optional<PinholeCamera> camera;
+};
 
-nlohmann::json run_relight(const RelightOptions& o) {
-  const auto start = std::chrono::steady_clock::now();
+RelightInputs read_inputs(const RelightOptions& o) {
   TORCH_CHECK(!o.model().empty(), "den relight: --model DIR is required");
   TORCH_CHECK(!o.out().empty(), "den relight: --out DIR is required");
   TORCH_CHECK(o.turntable() >= 0 && o.turntable() <= 3600, "den relight: --turntable expected 0 to 3600 frames, got ",
               o.turntable());
   check_render_options(o.render());
-  // Every input is read and checked before the (long) loading and rendering.
-  std::optional<EnvironmentMap> map;
-  if (!o.envmap().empty()) map = EnvironmentMap::read(o.envmap());
-  std::vector<SceneLight> lights;
-  if (!o.light().empty()) lights = read_lights(o.light());
-  std::optional<PinholeCamera> camera;
-  if (!o.camera().empty()) camera = read_camera_file(o.camera());
-  const fs::path out = o.out();
-  check_writable(out);
+  RelightInputs in;
+  if (!o.envmap().empty()) in.map = EnvironmentMap::read(o.envmap());
+  if (!o.light().empty()) in.lights = read_lights(o.light());
+  if (!o.camera().empty()) in.camera = read_camera_file(o.camera());
+  check_writable(o.out());
+  return in;
+}
 
-  const auto saved = load_saved_model(o.model(), o.data());
-  const RelightScene scene(saved);
-  const auto plan = plan_shots(o, saved, scene, lights, map ? &*map : nullptr, camera);
-  TORCH_CHECK(!camera || scene.is_mesh(), "den relight: --camera applies to mesh captures; ", saved.data,
-              " is a normal map seen by its fixed orthographic camera");
+/// The reference photographs of the shots that have one (undefined elsewhere) and the run's one exposure: from
+/// those photographs if there are any, else from the renders.
+struct Exposure {
+  std::vector<torch::Tensor> photos, valid;  ///< per shot: the photograph and where it is valid
+  double exposure = 1.0;
+  bool from_photos = false;
+};
 
-  std::vector<RelitImage> images;
-  for (const auto& s : plan.shots) images.push_back(scene.render(s, o.render()));
-  const double render_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-
-  // One exposure for the run: from the reference photographs if there are any, else from the renders.
-  std::vector<torch::Tensor> photos(plan.shots.size()), valid(plan.shots.size()), exposure_set;
+Exposure choose_exposure(const Plan& plan, const std::vector<RelitImage>& images, const RelightScene& scene) {
+  Exposure x;
+  x.photos.resize(plan.shots.size());
+  x.valid.resize(plan.shots.size());
+  std::vector<torch::Tensor> exposure_set;
   for (size_t i = 0; i < plan.shots.size(); ++i)
     if (plan.reference[i] >= 0) {
-      std::tie(photos[i], valid[i]) = scene.photo(plan.reference[i]);
-      TORCH_CHECK(photos[i].sizes() == images[i].radiance.sizes(), "den relight: the photograph of image ",
-                  plan.reference[i], " is ", photos[i].sizes(), "; the render is ", images[i].radiance.sizes());
-      exposure_set.push_back(photos[i] * images[i].mask.unsqueeze(2));
+      std::tie(x.photos[i], x.valid[i]) = scene.photo(plan.reference[i]);
+      TORCH_CHECK(x.photos[i].sizes() == images[i].radiance.sizes(), "den relight: the photograph of image ",
+                  plan.reference[i], " is ", x.photos[i].sizes(), "; the render is ", images[i].radiance.sizes());
+      exposure_set.push_back(x.photos[i] * images[i].mask.unsqueeze(2));
     }
-  const bool from_photos = !exposure_set.empty();
-  if (!from_photos)
+  x.from_photos = !exposure_set.empty();
+  if (!x.from_photos)
     for (size_t i = 0; i < plan.shots.size(); ++i)
       if (!plan.turntable[i]) exposure_set.push_back(images[i].radiance);
-  const double exposure = display_exposure(exposure_set);
+  x.exposure = display_exposure(exposure_set);
+  return x;
+}
 
-  nlohmann::json summary = {{"model", o.model()}, {"data", saved.data}, {"method", saved.fit->method()},
-                            {"kind", scene.is_mesh() ? "mesh" : "normal_map"}};
-  nlohmann::json files = nlohmann::json::array(), list = nlohmann::json::array();
+/// Running sums of the squared error against the photographs over all shots, and its count of values.
+struct ErrorSums {
   double sse = 0, count = 0;
-  if (o.turntable() > 0) fs::create_directories(out / "turntable");
+};
+
+/// Shot i's render against its reference photograph `view`: PSNR over every valid pixel it covers, and over the
+/// pixels den fit scored (like for like with fit_psnr_db), into the shot's record j; adds to the run's sums.
+void compare_to_photo(const RelitImage& image, const torch::Tensor& photo, const torch::Tensor& valid, int64_t view,
+                      const RelightScene& scene, const SavedModel& saved, nlohmann::json& j, ErrorSums& sums) {
+  const auto m = (image.mask & valid).unsqueeze(2).to(torch::kFloat64);
+  const auto squared = (image.radiance.to(torch::kFloat64) - photo.to(torch::kFloat64)).square();
+  const double e = (squared * m).sum().item<double>();
+  const double n = 3.0 * m.sum().item<double>();
+  sums.sse += e;
+  sums.count += n;
+  j["psnr_db"] = n > 0 ? nlohmann::json(psnr_from_mse(e / n)) : nlohmann::json();
+  j["pixels"] = static_cast<int64_t>(n / 3);
+  // Like for like with fit_psnr_db: only pixels on surface den fit scored in this image.
+  const auto mo = ((m.squeeze(2) > 0) & scene.observed_pixels(view)).unsqueeze(2).to(torch::kFloat64);
+  const double eo = (squared * mo).sum().item<double>();
+  const double no = 3.0 * mo.sum().item<double>();
+  j["psnr_observed_db"] = no > 0 ? nlohmann::json(psnr_from_mse(eo / no)) : nlohmann::json();
+  j["observed_pixels"] = static_cast<int64_t>(no / 3);
+  j["fit_psnr_db"] = scene.fit_psnr_db(view);
+  j["held_out"] = saved.capture.split.held_out(view);
+}
+
+/// Write every shot under `out` (its turntable/ folder made already; PNG; besides, off the turntable, the EXR and the photograph's PNG) and fill
+/// summary's "images" and "psnr_db"; returns the files written.
+nlohmann::json write_shots(const fs::path& out, const Plan& plan, const std::vector<RelitImage>& images,
+                           const Exposure& x, const RelightScene& scene, const SavedModel& saved,
+                           nlohmann::json& summary) {
+  nlohmann::json files = nlohmann::json::array(), list = nlohmann::json::array();
+  ErrorSums sums;
   for (size_t i = 0; i < plan.shots.size(); ++i) {
     const auto& s = plan.shots[i];
     const auto base = (out / s.name).string();
-    write_png(base + ".png", to_display(images[i].radiance, exposure));
+    write_png(base + ".png", to_display(images[i].radiance, x.exposure));
     files.push_back(s.name + ".png");
     if (plan.turntable[i]) continue;
     write_exr(base + ".exr", images[i].radiance, {"R", "G", "B"});
@@ -170,36 +205,27 @@ nlohmann::json run_relight(const RelightOptions& o) {
     if (s.light) j["light"] = light_json(*s.light);
     if (s.envmap) j["envmap"] = s.envmap->source();
     if (plan.reference[i] >= 0) {
-      const auto m = (images[i].mask & valid[i]).unsqueeze(2).to(torch::kFloat64);
-      const auto squared = (images[i].radiance.to(torch::kFloat64) - photos[i].to(torch::kFloat64)).square();
-      const double e = (squared * m).sum().item<double>();
-      const double n = 3.0 * m.sum().item<double>();
-      sse += e;
-      count += n;
-      j["psnr_db"] = n > 0 ? nlohmann::json(psnr_from_mse(e / n)) : nlohmann::json();
-      j["pixels"] = static_cast<int64_t>(n / 3);
-      // Like for like with fit_psnr_db: only pixels on surface den fit scored in this image.
-      const auto mo = ((m.squeeze(2) > 0) & scene.observed_pixels(plan.reference[i])).unsqueeze(2).to(torch::kFloat64);
-      const double eo = (squared * mo).sum().item<double>();
-      const double no = 3.0 * mo.sum().item<double>();
-      j["psnr_observed_db"] = no > 0 ? nlohmann::json(psnr_from_mse(eo / no)) : nlohmann::json();
-      j["observed_pixels"] = static_cast<int64_t>(no / 3);
-      j["fit_psnr_db"] = scene.fit_psnr_db(plan.reference[i]);
-      j["held_out"] = saved.capture.split.held_out(plan.reference[i]);
-      write_png(base + "_photo.png", to_display(photos[i], exposure));
+      compare_to_photo(images[i], x.photos[i], x.valid[i], plan.reference[i], scene, saved, j, sums);
+      write_png(base + "_photo.png", to_display(x.photos[i], x.exposure));
       files.push_back(s.name + "_photo.png");
       j["photo_png"] = s.name + "_photo.png";
     }
     list.push_back(j);
   }
   summary["images"] = list;
-  summary["psnr_db"] = count > 0 ? nlohmann::json(psnr_from_mse(sse / count)) : nlohmann::json();
+  summary["psnr_db"] = sums.count > 0 ? nlohmann::json(psnr_from_mse(sums.sse / sums.count)) : nlohmann::json();
+  return files;
+}
+
+/// The summary's records of how the images were made: tone map, render settings, extrapolation, filled texels.
+void record_rendering(const RelightOptions& o, const Exposure& x, const RelightScene& scene, nlohmann::json& summary) {
   summary["turntable_frames"] = o.turntable();
   summary["tone_map"] = {
       {"png", "display-referred: srgb(clamp(exposure * linear, 0, 1)), IEC 61966-2-1; the EXRs are linear"},
-      {"exposure", exposure},
-      {"exposure_rule", from_photos ? "1 / the 99.5th percentile of the reference photos' brightest channel over the object"
-                                    : "1 / the 99.5th percentile of the renders' brightest channel (pixels above 0)"}};
+      {"exposure", x.exposure},
+      {"exposure_rule", x.from_photos
+                            ? "1 / the 99.5th percentile of the reference photos' brightest channel over the object"
+                            : "1 / the 99.5th percentile of the renders' brightest channel (pixels above 0)"}};
   summary["render"] = {{"samples_per_pixel", o.render().samples_per_pixel()}, {"spp", o.render().spp()},
                        {"seed", o.render().seed()}};
   summary["extrapolated"] = scene.extrapolated();
@@ -207,6 +233,31 @@ nlohmann::json run_relight(const RelightOptions& o) {
     summary["note"] = "a co-located fit relit off its axis: its tables are evaluated by the general model with "
                       "Fresnel off (F0 folded into the NDF), which the capture never tested";
   if (scene.is_mesh()) summary["filled_texels"] = scene.filled_texels();
+}
+
+}  // namespace
+
+nlohmann::json run_relight(const RelightOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  const RelightInputs in = read_inputs(o);
+  const fs::path out = o.out();
+
+  const auto saved = load_saved_model(o.model(), o.data());
+  const RelightScene scene(saved);
+  const auto plan = plan_shots(o, saved, scene, in.lights, in.map ? &*in.map : nullptr, in.camera);
+  TORCH_CHECK(!in.camera || scene.is_mesh(), "den relight: --camera applies to mesh captures; ", saved.data,
+              " is a normal map seen by its fixed orthographic camera");
+
+  std::vector<RelitImage> images;
+  for (const auto& s : plan.shots) images.push_back(scene.render(s, o.render()));
+  const double render_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const Exposure exposure = choose_exposure(plan, images, scene);
+
+  nlohmann::json summary = {{"model", o.model()}, {"data", saved.data}, {"method", saved.fit->method()},
+                            {"kind", scene.is_mesh() ? "mesh" : "normal_map"}};
+  if (o.turntable() > 0) fs::create_directories(out / "turntable");
+  nlohmann::json files = write_shots(out, plan, images, exposure, scene, saved, summary);
+  record_rendering(o, exposure, scene, summary);
   summary["render_seconds"] = render_seconds;
   files.push_back("relight.json");
   summary["files"] = files;

@@ -72,15 +72,11 @@ struct Scorer {
   }
 };
 
-}  // namespace
-
-TermChoice select_terms(const Capture& capture, const RunOptions& options, const TermSelectOptions& select) {
-  const auto start = std::chrono::steady_clock::now();
-  const uint64_t seed = options.trainer().seed();
+/// The training images (the held-out ones take part in neither the fits nor the validation) split into the
+/// scorer's fit images and its validation images (one in validation_stride, rotated).
+void split_images(const Capture& capture, const RunOptions& options, const TermSelectOptions& select, Scorer& score) {
   const int64_t m = capture.obs.m();
-  // The held-out images take part in neither the fits nor the validation.
   const auto train = other_images(m, held_out_images(m, options.test_stride(), options.test_split()));
-  Scorer score;
   const auto validating = held_out_images(static_cast<int64_t>(train.size()), select.validation_stride(), "rotated");
   for (size_t k = 0; k < train.size(); ++k)  // validating is ascending: a binary search, not a scan
     (std::binary_search(validating.begin(), validating.end(), static_cast<int64_t>(k))
@@ -90,17 +86,19 @@ TermChoice select_terms(const Capture& capture, const RunOptions& options, const
   TORCH_CHECK(!score.validation_images.empty() && !score.fit_images.empty(), "den fit --model auto: ",
               capture.source, " has too few training images (", train.size(), ") to hold one in ",
               select.validation_stride(), " out for validation");
+}
+
+/// The capture at `select.points()` of its points drawn at random (seeded), in ascending order.
+Capture sample_points(const Capture& capture, const TermSelectOptions& select, uint64_t seed) {
   auto gen = at::detail::createCPUGenerator(seed);
   const int64_t n_p = capture.obs.n_p();
   const auto points = std::get<0>(
       torch::randperm(n_p, gen, torch::kInt64).slice(0, 0, std::min(select.points(), n_p)).sort());
-  const auto sample = subsample(capture, points);
-  score.sample = &sample;
-  score.seed = seed;
-  score.select = select;
-  score.trainer = TrainerOptions(options.trainer()).epochs(select.epochs()).seconds(0).plateau_epochs(0)
-                      .checkpoint("").resume(false);
+  return subsample(capture, points);
+}
 
+/// The full model the search starts from: every term on (visibility where the capture has it), the general form.
+Terms full_terms(const Capture& capture, const RunOptions& options) {
   Terms t;
   t.visibility = capture.obs.V.defined();
   t.shadowing = t.fresnel = true;
@@ -111,6 +109,24 @@ TermChoice select_terms(const Capture& capture, const RunOptions& options, const
           : capture.z_true.defined()           ? capture.z_true.size(1)
           : capture.material_weights.defined() ? capture.material_weights.size(1)
                                                : 9;
+  return t;
+}
+
+}  // namespace
+
+TermChoice select_terms(const Capture& capture, const RunOptions& options, const TermSelectOptions& select) {
+  const auto start = std::chrono::steady_clock::now();
+  const uint64_t seed = options.trainer().seed();
+  Scorer score;
+  split_images(capture, options, select, score);
+  const auto sample = sample_points(capture, select, seed);
+  score.sample = &sample;
+  score.seed = seed;
+  score.select = select;
+  score.trainer = TrainerOptions(options.trainer()).epochs(select.epochs()).seconds(0).plateau_epochs(0)
+                      .checkpoint("").resume(false);
+
+  Terms t = full_terms(capture, options);
   TermChoice choice;
   auto candidates = nlohmann::json::array();
   auto run = [&](const Terms& c, const std::string& step) {

@@ -1,5 +1,5 @@
 #pragma once
-// Terms chosen per scene (issue 11, item 2; `den fit --model auto`): which terms of DESIGN.md's model a capture
+// Terms chosen per scene (`den fit --model auto`): which terms of the model of docs/design.md 3 a capture
 // needs: cast-shadow visibility V, the shadowing term S, the Fresnel term F, the co-located reduction, and the
 // sizes n_s and n_c. "Model only what a scene requires": a term stays only where the capture shows it.
 //
@@ -9,7 +9,7 @@
 // on the validation images. Starting from the full model, each term in turn is dropped (and each size
 // lowered) when that costs at most `tolerance` of the validation RMSE; otherwise it is kept. Every candidate is
 // scored on the same points and images, so the comparisons are paired. The candidates together cost about as much
-// as one short fit (README, "Terms chosen per scene").
+// as one short fit.
 #include <den/train/app/run.h>
 
 #include <nlohmann/json.hpp>
@@ -22,7 +22,7 @@ struct TermSelectOptions {
   TermSelectOptions() = default;
   /// Points of each candidate fit (seeded subsample; all when fewer).
   TORCH_ARG(int64_t, points) = 3000;
-  /// DEN epochs per candidate (a short fit: about 0.03 s per epoch at 3000 points of 96 images).
+  /// DEN epochs per candidate (a short fit).
   TORCH_ARG(int64_t, epochs) = 40;
   /// One in `validation_stride` training images validates.
   TORCH_ARG(int64_t, validation_stride) = 4;

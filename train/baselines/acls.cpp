@@ -1,4 +1,4 @@
-// ACLS baseline (Alldrin et al. 2008 style, DESIGN.md 7): bivariate tabulated bases, alternating exact NNLS.
+// ACLS baseline (Alldrin et al. 2008 style, docs/design.md 7): bivariate tabulated bases, alternating exact NNLS.
 #include <den/train/baselines/acls.h>
 #include <den/util/tensor_options.h>
 
@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 
 namespace den {
 namespace {
@@ -132,8 +133,8 @@ torch::Tensor table_step(const AclsData& d, const torch::Tensor& w, const torch:
     auto col = (cell.unsqueeze(1) + col_offset).reshape({-1, Q});                            // [N, Q]
     auto flat = (col.unsqueeze(2) * K + col.unsqueeze(1)).reshape({-1});                     // [N Q Q]
     auto outer = (u.unsqueeze(2) * u.unsqueeze(1)).reshape({1, -1, Q * Q});                  // [1, N, QQ]
-    // One 1-D index_add_ per channel into that channel's contiguous row (measured at K = 1536: 0.02 s per
-    // 2.4M values, against 0.08 s for bincount and 0.45 s for index_add_ along dim 1 of [C, K K]).
+    // One 1-D index_add_ per channel into that channel's contiguous row: faster than bincount or an index_add_
+    // along dim 1 of [C, K K].
     auto cols = col.reshape({-1});
     for (int64_t k = 0; k < C; ++k) {
       auto rk = r.select(1, k);
@@ -189,19 +190,77 @@ void normalise(torch::Tensor& w, torch::Tensor& tables, const Communicator& comm
   tables = tables * scale.view({-1, 1, 1, 1});
 }
 
+void check_acls_options(const BaselineOptions& options, const AclsOptions& acls) {
+  TORCH_CHECK(options.n_c() >= 1, "fit_acls: options.n_c (bases) must be >= 1, got ", options.n_c());
+  check_table_size(acls.n_theta_h(), "fit_acls: acls.n_theta_h");
+  check_table_size(acls.n_theta_d(), "fit_acls: acls.n_theta_d");
+  TORCH_CHECK(acls.smoothness() >= 0 && std::isfinite(acls.smoothness()),
+              "fit_acls: acls.smoothness must be finite and >= 0, got ", acls.smoothness());
+}
+
+// The alternation's state: the weights w [n_p, n_c], the tables [n_c, C, n_h, n_d], the last table solve's
+// seconds (over every rank) and whether it converged.
+struct AclsState {
+  torch::Tensor w, tables;
+  double solve_s = 0;
+  bool converged = true;
+};
+
+// The start: w one-hot in the k-means labels, then a first table step from all-ones tables.
+AclsState start_state(const AclsData& d, const torch::Tensor& labels, const torch::Tensor& S, int64_t n_c,
+                      const AclsOptions& acls, const Budget& step_budget, at::Generator& gen,
+                      const Communicator& comm) {
+  const int64_t C = d.Y.size(2);
+  AclsState st;
+  st.w = torch::one_hot(labels.to(torch::kInt64), n_c).to(torch::kFloat64);
+  // All cells free as the first table step's warm start (the solver reads only x0 > 0 from it): most entries
+  // of a fitted table are positive, so block pivoting starts near the answer (from all-fixed it needed 78
+  // iterations on the co-located test capture, from all-free a handful).
+  st.tables = torch::ones({n_c, C, acls.n_theta_h(), acls.n_theta_d()}, kF64);
+  normalise(st.w, st.tables, comm);
+  // The first table step leaves time for the loss after it: a pass estimated from one chunk's rendering. Its
+  // sums also leave the solve such a pass, as no solve has been timed yet (leaving none, a short budget cut the
+  // solve after its first iterations). A first solve the budget cut short is still taken: the tables it starts
+  // from are a placeholder, not a fit.
+  const double first_pass_s = comm.max(estimated_pass_seconds(d, st.w, st.tables));
+  st.tables = table_step(d, st.w, st.tables, S, acls.smoothness(), step_budget, 2 * first_pass_s, first_pass_s, gen,
+                         comm, &st.solve_s, &st.converged);
+  st.solve_s = comm.max(st.solve_s);
+  return st;
+}
+
+// One alternation: the w step, then the table step. False when the budget cut it short (`spent`, with the
+// seconds to leave): the points solved so far keep their new w, and the tables stay as they were.
+bool alternate(AclsState& st, const AclsData& d, const torch::Tensor& S, const AclsOptions& acls,
+               const Budget& step_budget, double loss_pass_s, const std::function<bool(double)>& spent,
+               at::Generator& gen, const Communicator& comm) {
+  bool complete = true;
+  st.w = weight_step(d, st.tables, st.w, step_budget, &complete);
+  // What a table step leaves after its sums: its solve (the last one's time, with a margin of a fifth) and the
+  // loss after it. The solves' times vary from step to step by several times, so the solve is also cut where
+  // only the loss pass is left, and a cut solve keeps the tables it started from.
+  const double table_reserve = loss_pass_s + 1.2 * st.solve_s;
+  if (!complete || spent(table_reserve)) return false;
+  normalise(st.w, st.tables, comm);
+  double step_solve_s = 0;
+  auto next = table_step(d, st.w, st.tables, S, acls.smoothness(), step_budget, table_reserve, loss_pass_s, gen, comm,
+                         &step_solve_s, &st.converged);
+  st.solve_s = comm.max(step_solve_s);
+  // The budget ended the solve: its iterate may fit worse than the tables.
+  if (!st.converged && spent(loss_pass_s)) return false;
+  st.tables = std::move(next);
+  return true;
+}
+
 }  // namespace
 
 std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const BaselineOptions& options,
                                        const AclsOptions& acls) {
   const Budget budget(options.seconds());
   auto elapsed = [&] { return budget.elapsed(); };
-  TORCH_CHECK(options.n_c() >= 1, "fit_acls: options.n_c (bases) must be >= 1, got ", options.n_c());
-  check_table_size(acls.n_theta_h(), "fit_acls: acls.n_theta_h");
-  check_table_size(acls.n_theta_d(), "fit_acls: acls.n_theta_d");
-  TORCH_CHECK(acls.smoothness() >= 0 && std::isfinite(acls.smoothness()),
-              "fit_acls: acls.smoothness must be finite and >= 0, got ", acls.smoothness());
+  check_acls_options(options, acls);
   torch::NoGradGuard no_grad;
-  const int64_t n_c = options.n_c(), C = train.channels(), n_p = train.n_p();
+  const int64_t n_c = options.n_c(), n_p = train.n_p();
   const int64_t n_h = acls.n_theta_h(), n_d = acls.n_theta_d();
 
   // The k-means start shared with DEN and DSC: a low quantile of each point's reflectance, k-means++ on it.
@@ -215,29 +274,15 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
   const bool parallel = comm.distributed();
   const Budget unlimited(0.0);
   const Budget& step_budget = parallel ? unlimited : budget;
-  auto spent = [&](double reserve) {
+  const std::function<bool(double)> spent = [&](double reserve) {
     return parallel ? comm.max(budget.spent(reserve) ? 1.0 : 0.0) > 0 : budget.spent(reserve);
   };
   auto agreed_elapsed = [&] { return comm.max(elapsed()); };
 
-  torch::Tensor w = torch::one_hot(init.labels.to(torch::kInt64), n_c).to(torch::kFloat64);
-  // All cells free as the first table step's warm start (the solver reads only x0 > 0 from it): most entries
-  // of a fitted table are positive, so block pivoting starts near the answer (from all-fixed it needed 78
-  // iterations on the co-located test capture, from all-free a handful).
-  torch::Tensor tables = torch::ones({n_c, C, n_h, n_d}, kF64);
-  normalise(w, tables, comm);
   auto gen = at::detail::createCPUGenerator(options.seed());
-  // The first table step leaves time for the loss after it: a pass estimated from one chunk's rendering. Its
-  // solve has no estimate yet (the later steps reserve the last solve's time: solve_s).
-  // Its sums also leave the solve an estimated pass (no solve has been timed yet; cat at 5 s, leaving none,
-  // cut the solve after its first iterations: 22.3 dB). A first solve the budget cut short is still taken: the
-  // tables it starts from are a placeholder, not a fit.
-  double solve_s = 0;
-  bool converged = true;
-  const double first_pass_s = comm.max(estimated_pass_seconds(d, w, tables));
-  tables = table_step(d, w, tables, S, acls.smoothness(), step_budget, 2 * first_pass_s, first_pass_s, gen, comm,
-                      &solve_s, &converged);
-  solve_s = comm.max(solve_s);
+  AclsState st = start_state(d, init.labels, S, n_c, acls, step_budget, gen, comm);
+  torch::Tensor& w = st.w;
+  torch::Tensor& tables = st.tables;
 
   const double loss_start = agreed_elapsed();
   std::vector<TracePoint> trace{{elapsed(), acls_training_mse(d, w, tables, comm)}};
@@ -253,30 +298,12 @@ std::unique_ptr<FittedSvbrdf> fit_acls(const PreparedObservations& train, const 
       stop_reason = why;
       break;
     }
-    bool complete = true;
-    w = weight_step(d, tables, w, step_budget, &complete);
-    // What a table step leaves after its sums: its solve (the last one's time, with a margin of a fifth) and the
-    // loss after it. The solves' times vary (16-bit ball, 30 s: 0.66, 4.0, 1.0, 0.57, 0.52 s), so the solve is
-    // also cut where only the loss pass is left, and a cut solve keeps the tables it started from. Before both,
-    // a 5-s fit there ran 15.3 s: the second step's sums ended in time, its solve did not.
-    const double table_reserve = loss_pass_s + 1.2 * solve_s;
-    if (!complete || spent(table_reserve)) {  // points solved so far keep their w; the tables stay
-      ++iterations;
-      stop_reason = "seconds";
-      break;
-    }
-    normalise(w, tables, comm);
-    double step_solve_s = 0;
-    auto next = table_step(d, w, tables, S, acls.smoothness(), step_budget, table_reserve, loss_pass_s, gen, comm,
-                           &step_solve_s, &converged);
-    solve_s = comm.max(step_solve_s);
-    if (!converged && spent(loss_pass_s)) {  // the budget ended the solve: its iterate may fit worse than the tables
-      ++iterations;
-      stop_reason = "seconds";
-      break;
-    }
-    tables = std::move(next);
+    const bool whole = alternate(st, d, S, acls, step_budget, loss_pass_s, spent, gen, comm);
     ++iterations;
+    if (!whole) {
+      stop_reason = "seconds";
+      break;
+    }
     const double previous = trace.back().mse;
     trace.push_back({elapsed(), acls_training_mse(d, w, tables, comm)});
     if (options.on_iteration()) options.on_iteration()(trace.back());

@@ -1,4 +1,4 @@
-// DSC baseline (Lensch et al. 2003 style, DESIGN.md 7): hard clusters, one Cook-Torrance (Beckmann) BRDF each.
+// DSC baseline (Lensch et al. 2003 style, docs/design.md 7): hard clusters, one Cook-Torrance (Beckmann) BRDF each.
 #include <den/train/baselines/dsc.h>
 #include <den/util/tensor_options.h>
 
@@ -259,9 +259,8 @@ ClusterFit fit_cluster(const ClusterData& c, double f0_fixed, int64_t C) {
   return out;
 }
 
-// Each point's squared error under every cluster's BRDF, [n_c, n_p]. Fused (den/brdf/cook_torrance.h): the tensor
-// form rendered [n_p, m, C] per cluster with ~25 temporaries each, about 35 s for all clusters on pot1. One
-// evaluation per pass serves both the pass's training MSE (the current labels' entries) and the reassignment.
+// Each point's squared error under every cluster's BRDF, [n_c, n_p]. Fused (den/brdf/cook_torrance.h): no
+// [n_p, m, C] rendering per cluster with its temporaries. One evaluation per pass serves both the pass's training MSE (the current labels' entries) and the reassignment.
 torch::Tensor point_errors(const DscData& d, const CookTorranceClusters& p) {
   return cook_torrance_point_sse(d.cos, d.R, d.Y, p.kd, p.ks, p.alpha, p.f0);
 }
@@ -290,6 +289,86 @@ torch::Tensor reassign(const torch::Tensor& E, const torch::Tensor& labels) {
 }
 
 
+// The start: every cluster at F0 = f0 and the middle alpha of the search range (geometric mean), no specular,
+// and its k_d the mean diffuse estimate of its points over every rank.
+CookTorranceClusters start_clusters(const InitResult& init, const torch::Tensor& labels, int64_t n_c, int64_t C,
+                                    double f0, const Communicator& comm) {
+  CookTorranceClusters p;
+  p.f0 = torch::full({n_c}, f0, kF64);
+  p.alpha = torch::full({n_c}, std::sqrt(kAlphaMin * kAlphaMax), kF64);
+  p.ks = torch::zeros({n_c, C}, kF64);
+  auto kd_sums = torch::zeros({n_c, C}, kF64).index_add_(0, labels, init.diffuse.to(torch::kFloat64));
+  auto counts = torch::bincount(labels, {}, n_c).to(torch::kFloat64);
+  comm.sum(kd_sums);
+  comm.sum(counts);
+  p.kd = kd_sums / counts.clamp_min(1.0).unsqueeze(1);
+  return p;
+}
+
+// What the passes of one DSC fit share: the data, the options, the clock, and how long the refits took so far
+// (what the next refit is expected to take). A data-parallel fit sums over the ranks' points and takes every
+// decision together: any rank's spent budget or stop request, the slowest rank's clock.
+struct DscPasses {
+  DscPasses(const DscData& data, const BaselineOptions& o, const Budget& b, int64_t n_c)
+      : d(data), options(o), comm(o.parallel().communicator), budget(b), refit_s(static_cast<size_t>(n_c), 0.0) {}
+
+  const DscData& d;
+  const BaselineOptions& options;
+  const Communicator& comm;
+  const Budget& budget;
+  double errors_pass_s = 0;                    // one point_errors pass, with a margin: what the refits leave
+  std::vector<double> refit_s;                 // each cluster's last refit, seconds (0: none yet)
+  double refit_total_s = 0, refit_points = 0;  // every refit so far: seconds, points
+
+  // Whether less than `reserve` seconds are left, on any rank.
+  bool spent(double reserve) const {
+    return comm.distributed() ? comm.max(budget.spent(reserve) ? 1.0 : 0.0) > 0 : budget.spent(reserve);
+  }
+
+  // One pass of refits with the labels fixed: each cluster's BRDF fitted to its points. `cut_short` when the
+  // budget ran out first: the clusters not refitted keep their BRDF.
+  CookTorranceClusters refit(const CookTorranceClusters& p, const torch::Tensor& labels, bool first_pass,
+                             bool& cut_short) {
+    const int64_t n_c = p.kd.size(0), C = p.kd.size(1);
+    CookTorranceClusters q = p;
+    q.kd = p.kd.clone();
+    q.ks = p.ks.clone();
+    q.alpha = p.alpha.clone();
+    q.f0 = p.f0.clone();
+    cut_short = false;
+    auto members = torch::bincount(labels, {}, n_c);  // each cluster's points over every rank
+    comm.sum(members);
+    // The first pass refits the smallest clusters first: the first refit of all, which has no estimate, is then
+    // the cheapest, and the larger ones are estimated from it (each refit is its own least squares, so the order
+    // changes nothing but which clusters a spent budget leaves as they were).
+    const auto order = first_pass ? std::get<1>(torch::sort(members, /*stable=*/true, 0, false))
+                                  : torch::arange(n_c, torch::kInt64);
+    for (int64_t k = 0; k < n_c; ++k) {
+      const int64_t c = order[k].item<int64_t>();
+      // A refit is expected to take as long as the same cluster's last one; in the first pass, the refits so far
+      // per point times its points.
+      const double expected = refit_s[c] > 0 ? refit_s[c]
+                              : refit_points > 0 ? refit_total_s / refit_points * members[c].item<double>() : 0.0;
+      if ((k > 0 || !first_pass) && spent(errors_pass_s + expected)) {
+        cut_short = true;
+        break;
+      }
+      auto points = (labels == c).nonzero().squeeze(1);
+      if (members[c].item<int64_t>() == 0) continue;  // emptied by reassignment: keep its BRDF, it may win points back
+      const double refit_start = budget.elapsed();
+      auto fit = fit_cluster(gather_cluster(d, points, comm), options.f0(), C);
+      refit_s[c] = comm.max(budget.elapsed() - refit_start);
+      refit_total_s += refit_s[c];
+      refit_points += members[c].item<double>();
+      q.kd[c].copy_(fit.kd);
+      q.ks[c].copy_(fit.ks);
+      q.alpha[c] = fit.alpha;
+      q.f0[c] = fit.f0;
+    }
+    return q;
+  }
+};
+
 }  // namespace
 
 std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const BaselineOptions& options) {
@@ -305,82 +384,32 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
   auto init = kmeans_start(train, options);
   torch::Tensor labels = init.labels.to(torch::kInt64);
   DscData d = make_data(train);
-
+  const auto& comm = options.parallel().communicator;
   // F0 is fitted per cluster with alpha, k_d and k_s. It shows only in (1 - i.h)^5, which is below 1e-4 for most
   // half angles of a photometric-stereo rig (i.h > 0.85 when lights are within ~60 degrees of the view), so it is
   // weakly identified there: k_s F0 is what the data pin down. options.f0() is the start and the value held in a
   // co-located rig (i.h = 1), where F0 cannot be told from the scale of k_s at all.
-  CookTorranceClusters p;
-  p.f0 = torch::full({n_c}, options.f0(), kF64);
-  p.alpha = torch::full({n_c}, std::sqrt(kAlphaMin * kAlphaMax), kF64);
-  p.ks = torch::zeros({n_c, C}, kF64);
-  // Start: each cluster's mean diffuse estimate, no specular.
-  // A data-parallel fit: sums over the ranks' points, and every decision taken together (any rank's spent
-  // budget or stop request, the slowest rank's clock).
-  const auto& comm = options.parallel().communicator;
-  const bool parallel = comm.distributed();
-  auto spent = [&](double reserve) {
-    return parallel ? comm.max(budget.spent(reserve) ? 1.0 : 0.0) > 0 : budget.spent(reserve);
-  };
-  auto kd_sums = torch::zeros({n_c, C}, kF64).index_add_(0, labels, init.diffuse.to(torch::kFloat64));
-  auto counts = torch::bincount(labels, {}, n_c).to(torch::kFloat64);
-  comm.sum(kd_sums);
-  comm.sum(counts);
-  p.kd = kd_sums / counts.clamp_min(1.0).unsqueeze(1);
+  CookTorranceClusters p = start_clusters(init, labels, n_c, C, options.f0(), comm);
+  DscPasses passes(d, options, budget, n_c);
 
   auto record = [&](double mse) { return TracePoint{elapsed(), mse}; };
   const double errors_start = elapsed();
   std::vector<TracePoint> trace{record(dsc_training_mse(d, point_errors(d, p), labels, comm))};
-  const double errors_pass_s = 1.2 * comm.max(elapsed() - errors_start);  // what the refits leave
+  passes.errors_pass_s = 1.2 * comm.max(elapsed() - errors_start);  // what the refits leave
   if (options.on_iteration()) options.on_iteration()(trace.back());
 
   std::string stop_reason = "converged";
   int64_t iterations = 0;
   double previous = trace.back().mse;
-  std::vector<double> refit_s(static_cast<size_t>(n_c), 0.0);  // each cluster's last refit, seconds
-  double refit_total_s = 0, refit_points = 0;                     // every refit so far: seconds, points
   CookTorranceClusters best_p = p;
   torch::Tensor best_labels = labels;
   while (true) {
-    if (spent(errors_pass_s)) {  // not even one refit and its errors fit in what is left
+    if (passes.spent(passes.errors_pass_s)) {  // not even one refit and its errors fit in what is left
       stop_reason = "seconds";
       break;
     }
-    CookTorranceClusters q = p;
-    q.kd = p.kd.clone();
-    q.ks = p.ks.clone();
-    q.alpha = p.alpha.clone();
-    q.f0 = p.f0.clone();
     bool cut_short = false;
-    auto members = torch::bincount(labels, {}, n_c);  // each cluster's points over every rank
-    comm.sum(members);
-    // The first pass refits the smallest clusters first: the first refit of all, which has no estimate, is then
-    // the cheapest, and the larger ones are estimated from it (each refit is its own least squares, so the order
-    // changes nothing but which clusters a spent budget leaves as they were).
-    const auto order = iterations == 0 ? std::get<1>(torch::sort(members, /*stable=*/true, 0, false))
-                                       : torch::arange(n_c, torch::kInt64);
-    for (int64_t k = 0; k < n_c; ++k) {
-      const int64_t c = order[k].item<int64_t>();
-      // Out of time: the clusters not refitted keep their BRDF. A refit is expected to take as long as the same
-      // cluster's last one; in the first pass, the refits so far per point times its points.
-      const double expected = refit_s[c] > 0 ? refit_s[c]
-                              : refit_points > 0 ? refit_total_s / refit_points * members[c].item<double>() : 0.0;
-      if ((k > 0 || iterations > 0) && spent(errors_pass_s + expected)) {
-        cut_short = true;
-        break;
-      }
-      auto points = (labels == c).nonzero().squeeze(1);
-      if (members[c].item<int64_t>() == 0) continue;  // emptied by reassignment: keep its BRDF, it may win points back
-      const double refit_start = elapsed();
-      auto fit = fit_cluster(gather_cluster(d, points, comm), options.f0(), C);
-      refit_s[c] = comm.max(elapsed() - refit_start);
-      refit_total_s += refit_s[c];
-      refit_points += members[c].item<double>();
-      q.kd[c].copy_(fit.kd);
-      q.ks[c].copy_(fit.ks);
-      q.alpha[c] = fit.alpha;
-      q.f0[c] = fit.f0;
-    }
+    CookTorranceClusters q = passes.refit(p, labels, iterations == 0, cut_short);
     auto E = point_errors(d, q);
     const double mse = dsc_training_mse(d, E, labels, comm);
     ++iterations;
@@ -399,7 +428,7 @@ std::unique_ptr<FittedSvbrdf> fit_dsc(const PreparedObservations& train, const B
     }
     if (!improved || std::abs(previous - mse) <= options.tolerance() * std::max(previous, 1e-300)) break;
     const char* why = budget_spent(options, iterations, comm.max(elapsed()));
-    if (parallel && comm.max(stop_requested() ? 1.0 : 0.0) > 0) why = "stop request";  // any rank's
+    if (comm.distributed() && comm.max(stop_requested() ? 1.0 : 0.0) > 0) why = "stop request";  // any rank's
     if (why) {
       stop_reason = why;
       break;

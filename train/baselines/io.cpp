@@ -8,6 +8,7 @@
 #include <den/train/tabulated_fit.h>
 
 #include <chrono>
+#include <functional>
 
 namespace den {
 namespace {
@@ -172,12 +173,12 @@ std::unique_ptr<FittedSvbrdf> fit_io_from(const PreparedObservations& train, con
 }
 
 namespace {
-std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Tensor& B0, const torch::Tensor& z0,
-                                     const BaselineOptions& o, const IoOptions& io, const Budget& budget) {
+/// The problem of the alternation from float64 prepared observations and the start (B0, z0), checked with the
+/// options.
+IoProblem make_problem(PreparedObservations prep, const torch::Tensor& B0, const torch::Tensor& z0,
+                       const BaselineOptions& o, const IoOptions& io) {
   TORCH_CHECK(io.smoothness() >= 0, "fit_io: smoothness must be >= 0, got ", io.smoothness());
   TORCH_CHECK(io.update_z() || io.update_tables(), "fit_io: update_z and update_tables are both false: nothing to fit");
-  // The clock is the budget's: from the start of the fit, its k-means start included, as DEN's is.
-  auto elapsed = [&] { return budget.elapsed(); };
   IoProblem pb;
   pb.prep = std::move(prep);
   pb.brdf = pb.prep.terms.options;
@@ -191,12 +192,39 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
   pb.f0 = torch::full({pb.n_c}, o.f0(), torch::kFloat64);
   pb.comm = o.parallel().communicator;
   pb.n_values = std::max(1.0, pb.comm.sum(static_cast<double>(pb.prep.n_values())));
+  return pb;
+}
+
+/// The table step's backtracking from B towards the solution X: the solution assumes S and F of the current
+/// tables; halve the step towards it until the true loss (S recomputed) does not rise. B + t (X - B) stays
+/// non-negative. A solve the budget ended (X undefined) leaves B (and its loss) as it is, as does a budget with no
+/// time left for a shorter step's loss pass.
+void backtrack(const IoProblem& pb, const torch::Tensor& X, const torch::Tensor& z, double loss_pass_s,
+               const std::function<bool(double)>& spent, torch::Tensor& B, double& loss) {
+  double t = 1.0;
+  for (int k = 0; k < 8 && X.defined(); ++k, t *= 0.5) {
+    if (k > 0 && spent(loss_pass_s)) break;
+    auto B_try = B + t * (X - B);
+    const double l = loss_of(pb, B_try, z);
+    if (l <= loss) {
+      B = B_try;
+      loss = l;
+      break;
+    }
+  }
+}
+
+std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Tensor& B0, const torch::Tensor& z0,
+                                     const BaselineOptions& o, const IoOptions& io, const Budget& budget) {
+  // The clock is the budget's: from the start of the fit, its k-means start included, as DEN's is.
+  auto elapsed = [&] { return budget.elapsed(); };
+  IoProblem pb = make_problem(std::move(prep), B0, z0, o, io);
   // A data-parallel fit: the ranks decide together (any rank's spent budget or stop request) and their z and
   // table steps run whole (a step cut on one rank only would leave the ranks with different tables).
   const bool parallel = pb.comm.distributed();
   const Budget unlimited(0.0);
   const Budget& step_budget = parallel ? unlimited : budget;
-  auto spent = [&](double reserve) {
+  const std::function<bool(double)> spent = [&](double reserve) {
     return parallel ? pb.comm.max(budget.spent(reserve) ? 1.0 : 0.0) > 0 : budget.spent(reserve);
   };
   auto B = B0.to(torch::kFloat64);
@@ -238,28 +266,16 @@ std::unique_ptr<FittedSvbrdf> run_io(PreparedObservations prep, const torch::Ten
     }
     if (!io.update_tables()) break;  // (stop stays "iterations": the one z step asked for is done)
     // The table step's sums leave time for its solve (the last one's time with a margin of a fifth; before the
-    // first, a loss pass: at n_c 9 the solves took 0.4-1.0 s, the passes 0.4-1.1 s) and the loss pass after it.
+    // first, a loss pass, which takes about as long as a solve) and the loss pass after it.
     const double sums_reserve = loss_pass_s + (solve_s >= 0 ? 1.2 * solve_s : loss_pass_s);
     if (spent(sums_reserve)) {
       stop = "seconds";
       break;
     }
-    // Table step with backtracking: the solution assumes S and F of the current tables; halve the step
-    // towards it until the true loss (S recomputed) does not rise. B + t (X - B) stays non-negative. A solve
-    // the budget ended (X undefined) leaves B as it is.
+    // Table step: the tables' solution, then backtracking towards it.
     auto X = table_solution(pb, B, z, io.smoothness(), step_budget, sums_reserve, loss_pass_s, gen, &solve_s);
     solve_s = pb.comm.max(solve_s);
-    double t = 1.0;
-    for (int k = 0; k < 8 && X.defined(); ++k, t *= 0.5) {
-      if (k > 0 && spent(loss_pass_s)) break;  // no time for a shorter step's loss pass: B stays
-      auto B_try = B + t * (X - B);
-      const double l = loss_of(pb, B_try, z);
-      if (l <= loss) {
-        B = B_try;
-        loss = l;
-        break;
-      }
-    }
+    backtrack(pb, X, z, loss_pass_s, spent, B, loss);
     record(loss);
     if (spent(0.0)) {  // (a step the budget cut short says nothing about convergence)
       stop = "seconds";
