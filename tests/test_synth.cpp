@@ -367,7 +367,7 @@ TEST(SynthRender, FlatQuadPixelMatchesTheClosedForm) {
   for (auto type : {den::LightType::Colocated, den::LightType::Point}) {
     const std::array<double, 3> lp = {0.5, -0.3, 1.5};
     auto view = top_view(2.0, 16, 8.0, type, lp);
-    auto image = den::render_view(scene, view, den::RenderOptions().samples_per_pixel(1));
+    auto image = den::render_view(scene.surface(), view.camera, view.light, den::RenderOptions().samples_per_pixel(1));
     for (auto [row, col] : {std::pair<int64_t, int64_t>{5, 9}, {8, 8}, {4, 11}}) {
       const auto d = pixel_ray(view.camera, row, col);
       const double t = 2.0 / -d[2];
@@ -395,7 +395,7 @@ TEST(SynthRender, OccludedPartRendersZeroAndBackFacesRenderZero) {
   const auto mesh = write_quads(dir, {{-1, 1, -1, 1, 0}, {-0.1, 0.1, -0.1, 0.1, 0.5}, {1.1, 1.4, -0.5, 0.5, 0, false}});
   auto scene = single_material_scene(mesh, den::SynthMaterial::parse("white-matte"));
   auto view = top_view(3.0, 64, 64.0, den::LightType::Point, {0.5, 0, 1});
-  auto image = den::render_view(scene, view, den::RenderOptions().samples_per_pixel(4));
+  auto image = den::render_view(scene.surface(), view.camera, view.light, den::RenderOptions().samples_per_pixel(4));
   auto at = [&](double wx, double wy) {  // the pixel that sees floor point (wx, wy, 0)
     const int64_t col = static_cast<int64_t>(std::floor(64.0 * wx / 3.0 + 32.0));
     const int64_t row = static_cast<int64_t>(std::floor(64.0 * -wy / 3.0 + 32.0));

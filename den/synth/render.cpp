@@ -43,13 +43,4 @@ MeshSurface SynthScene::surface() const {
   return s;
 }
 
-ViewImage render_view(const SynthScene& scene, const RigView& view, const RenderOptions& options) {
-  return render_view(scene.surface(), view.camera, view.light, options);
-}
-
-torch::Tensor shade_rays(const SynthScene& scene, const torch::Tensor& origins, const torch::Tensor& directions,
-                         const SceneLight& light, double shadow_offset, torch::Tensor* front) {
-  return shade_rays(scene.surface(), origins, directions, light, shadow_offset, front);
-}
-
 }  // namespace den

@@ -1,6 +1,6 @@
 #pragma once
-// The renderer of den synth: direct lighting from the view's one light (den/render/mesh_render.h) on a mesh whose
-// SVBRDF is the layout's blend of the materials (DESIGN.md 3, 9):
+// The scene of den synth: a mesh whose SVBRDF is the layout's blend of the materials (docs/design.md 3, 9),
+// rendered by den/render/mesh_render.h (the renderer den relight uses too):
 //   f(x; i, o) = sum_k w_k(uv) f_k(i, o),
 // the weights w_k(uv) the material texture's bilinear lookup (den/synth/material_texture.h), each f_k evaluated in
 // the shading normal's local frame.
@@ -9,7 +9,6 @@
 #include <den/scene/ray_scene.h>
 #include <den/synth/material_texture.h>
 #include <den/synth/materials.h>
-#include <den/synth/rig.h>
 
 #include <torch/torch.h>
 
@@ -27,7 +26,9 @@ class SynthScene {
   const RayScene& rays() const { return rays_; }
   const std::vector<SynthMaterial>& materials() const { return materials_; }
   const MaterialTexture& texture() const { return texture_; }
-  /// The scene as the renderer reads it (valid while the scene lives).
+  /// The scene as den/render/mesh_render.h's render_view and shade_rays read it (valid while the scene lives).
+  /// The BRDFs are evaluated batched per material, only where that material's weight is above 1e-9 (a smaller
+  /// weight changes the value by less than float32's resolution of 1e-7 relative).
   MeshSurface surface() const;
 
  private:
@@ -36,14 +37,5 @@ class SynthScene {
   std::vector<SynthMaterial> materials_;
   MaterialTexture texture_;
 };
-
-/// Render one view (camera and light as in RigView; any LightType): render_view of surface(). The BRDFs are
-/// evaluated batched per material, only where that material's weight is above 1e-9 (a smaller weight changes the
-/// value by less than float32's resolution of 1e-7 relative).
-ViewImage render_view(const SynthScene& scene, const RigView& view, const RenderOptions& options = {});
-
-/// shade_rays of surface().
-torch::Tensor shade_rays(const SynthScene& scene, const torch::Tensor& origins, const torch::Tensor& directions,
-                         const SceneLight& light, double shadow_offset = 1e-4, torch::Tensor* front = nullptr);
 
 }  // namespace den

@@ -5,8 +5,8 @@
 // Pipeline: parse and check everything (options, materials, the mesh and its UVs) -> rasterise the UV atlas
 // (texture_size^2) -> lay the materials out over the surface (den/synth/layout.h) and bake them into the texture
 // (den/synth/material_texture.h) -> place the cameras and lights (den/synth/rig.h) -> render every view at unit
-// light intensity (den/synth/render.h), reading the texture -> one intensity for all
-// views, so that the brightest pixel of the whole capture is `peak` -> sensor noise -> write.
+// light intensity (den/render/mesh_render.h, over den/synth/render.h's scene), reading the texture -> one
+// intensity for all views, so that the brightest pixel of the whole capture is `peak` -> sensor noise -> write.
 //
 // Noise, on the linear value v in units of the sensor's full scale (1):
 //   v' = clip(v + sqrt(v / full_well) N(0, 1) + read_noise N(0, 1), 0, 1)
@@ -44,7 +44,7 @@ struct SynthOptions {
   TORCH_ARG(uint64_t, seed) = 0;
   TORCH_ARG(int64_t, image_size) = 512;    ///< pixels, square images, >= 8
   TORCH_ARG(int64_t, texture_size) = 512;  ///< ground-truth map size, in [8, 8192]
-  /// Rays per pixel, a perfect square (render.h): 4 = a 2 x 2 stratified grid.
+  /// Rays per pixel, a perfect square (den/render/mesh_render.h): 4 = a 2 x 2 stratified grid.
   TORCH_ARG(int64_t, samples_per_pixel) = 4;
   /// Camera and light distance from the bounding sphere's centre, in bounding radii (> 1).
   TORCH_ARG(double, distance) = 3.0;
