@@ -140,6 +140,9 @@ if(DEN_BUILD_TESTS)
            COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR} -P
                    ${PROJECT_SOURCE_DIR}/cmake/test_consumer.cmake)
   set_tests_properties(ConsumerFindPackage PROPERTIES TIMEOUT 900 COST 1000)
+  # The style rule that a function has at most 80 lines, over the library's and the program's sources.
+  add_test(NAME FunctionLengths COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check_function_length.py
+                                        ${PROJECT_SOURCE_DIR} den modules train examples/cli)
   # Every loader fuzzed for a short smoke time (tests/fuzz; clang with ASan and UBSan, its own build folder).
   add_test(NAME FuzzSmoke COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DBIN=${PROJECT_BINARY_DIR}
                                   -DSECONDS=10 -P ${PROJECT_SOURCE_DIR}/cmake/test_fuzz.cmake)
