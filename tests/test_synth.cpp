@@ -115,6 +115,14 @@ den::RigView top_view(double height, int64_t size, double focal, den::LightType 
   return view;
 }
 
+// The uv of each covered texel's centre: [n_p, 2] float64, ((col + 0.5) / S, (row + 0.5) / S).
+torch::Tensor texel_centre_uv(const den::TextureAtlas& atlas) {
+  const int64_t s = atlas.size;
+  auto texel = atlas.texel.to(torch::kInt64);
+  auto col = torch::remainder(texel, s).to(torch::kFloat64), row = torch::div(texel, s, "floor").to(torch::kFloat64);
+  return torch::stack({(col + 0.5) / static_cast<double>(s), (row + 0.5) / static_cast<double>(s)}, 1);
+}
+
 // The world direction through pixel (row, col)'s centre.
 std::array<double, 3> pixel_ray(const den::PinholeCamera& cam, int64_t row, int64_t col) {
   const double d[3] = {(col + 0.5 - cam.cx) / cam.fx, (row + 0.5 - cam.cy) / cam.fy, 1.0};
@@ -188,7 +196,7 @@ TEST(SynthTexture, TexelCentresReadTheLayoutAtTheirSurfacePoints) {
   auto expected = layout.weights(atlas.position);
   auto map = texture.texel_weights().view({-1, 3}).index_select(0, atlas.texel).to(torch::kFloat64);
   EXPECT_LT((map - expected).abs().max().item<double>(), 1e-6);
-  auto centres = den::atlas_texel_uv(atlas);
+  auto centres = texel_centre_uv(atlas);
   auto read = texture.weights(centres, torch::zeros({centres.size(0), 3}, kF64));
   EXPECT_LT((read - expected).abs().max().item<double>(), 1e-12);
   // Uncovered texels stay 0 in the map.
@@ -359,7 +367,7 @@ TEST(SynthRender, FlatQuadPixelMatchesTheClosedForm) {
   for (auto type : {den::LightType::Colocated, den::LightType::Point}) {
     const std::array<double, 3> lp = {0.5, -0.3, 1.5};
     auto view = top_view(2.0, 16, 8.0, type, lp);
-    auto image = den::render_view(scene, view, den::RenderOptions().samples_per_pixel(1));
+    auto image = den::render_view(scene.surface(), view.camera, view.light, den::RenderOptions().samples_per_pixel(1));
     for (auto [row, col] : {std::pair<int64_t, int64_t>{5, 9}, {8, 8}, {4, 11}}) {
       const auto d = pixel_ray(view.camera, row, col);
       const double t = 2.0 / -d[2];
@@ -387,7 +395,7 @@ TEST(SynthRender, OccludedPartRendersZeroAndBackFacesRenderZero) {
   const auto mesh = write_quads(dir, {{-1, 1, -1, 1, 0}, {-0.1, 0.1, -0.1, 0.1, 0.5}, {1.1, 1.4, -0.5, 0.5, 0, false}});
   auto scene = single_material_scene(mesh, den::SynthMaterial::parse("white-matte"));
   auto view = top_view(3.0, 64, 64.0, den::LightType::Point, {0.5, 0, 1});
-  auto image = den::render_view(scene, view, den::RenderOptions().samples_per_pixel(4));
+  auto image = den::render_view(scene.surface(), view.camera, view.light, den::RenderOptions().samples_per_pixel(4));
   auto at = [&](double wx, double wy) {  // the pixel that sees floor point (wx, wy, 0)
     const int64_t col = static_cast<int64_t>(std::floor(64.0 * wx / 3.0 + 32.0));
     const int64_t row = static_cast<int64_t>(std::floor(64.0 * -wy / 3.0 + 32.0));
