@@ -1,8 +1,8 @@
 // `den bench ...`: performance measurements. Each measurement is a sub-subcommand of `bench`, added by its own
-// add_*_bench function: `backward` here; `convergence`, `trade` and `normal-noise` in their own files.
+// add_*_bench function: `backward` here, the others in their own files (bench_*.cpp).
 //
 // `den bench backward`: forward + backward of the RP and DM layers, explicit backward (the custom autograd
-// Functions) against autograd through the plain-tensor reference of the same forward (DESIGN.md 4), on the same
+// Functions) against autograd through the plain-tensor reference of the same forward (docs/design.md 4), on the same
 // inputs with the same threads. Time is the median of --repeats runs after one warm-up; memory is the peak of live
 // tensor storage above the level before the run (den::MemoryTracker; storage only, see den/util/memory.h).
 #include "commands.h"
@@ -200,87 +200,79 @@ void print_row(const Comparison& c) {
                c.manual_peak_mb, c.autograd_peak_mb, c.manual_peak_mb / c.autograd_peak_mb, c.grad_rel_err);
 }
 
-void run_backward_bench(const BackwardBenchOptions& opt, const GlobalOptions& global) {
-  apply_threads(global);
+void check_backward_options(const BackwardBenchOptions& opt) {
   TORCH_CHECK(!opt.batches.empty(), "--batches: expected at least one batch size");
   for (auto b : opt.batches) TORCH_CHECK(b > 0, "--batches: batch sizes must be positive, got ", b);
   TORCH_CHECK(opt.images > 0, "--images must be positive, got ", opt.images);
   TORCH_CHECK(opt.n_c > 0, "--nc must be positive, got ", opt.n_c);
   TORCH_CHECK(opt.repeats > 0, "--repeats must be positive, got ", opt.repeats);
-  const auto dtype = opt.dtype == "float64" ? torch::kFloat64 : torch::kFloat32;
-  // float32 sums over n_p m terms in a different order on the two paths; float64 agrees to rounding.
-  const double tolerance = dtype == torch::kFloat64 ? 1e-9 : 1e-3;
-  const int threads = at::get_num_threads();
-  const int64_t largest = *std::max_element(opt.batches.begin(), opt.batches.end());
+}
 
-  MemoryTracker tracker;
-  std::vector<Comparison> rows;
-  std::fprintf(stderr,
-               "bench backward: %d threads, %s, m = %lld images, n_c = %lld, C = 3, n_s = %lld; median of %d runs "
-               "after a warm-up; peak = tensor storage above the level before the run (1 MB = 2^20 bytes)\n",
-               threads, opt.dtype.c_str(), static_cast<long long>(opt.images), static_cast<long long>(opt.n_c),
-               static_cast<long long>(BrdfOptions().n_s()), opt.repeats);
-  std::fprintf(stderr, "  %6s  %-17s %10s  %12s  %8s  %11s  %13s  %9s  %12s\n", "n_p", "layer", "manual[s]",
-               "autograd[s]", "speedup", "manual[MB]", "autograd[MB]", "mem ratio", "grad rel err");
-  for (auto n_p : opt.batches) {
-    auto in = make_inputs(n_p, opt.images, opt.n_c, dtype, 1000 + static_cast<uint64_t>(n_p));
-    const auto& p = in.prep;
-    Step rp_manual = [&] {
-      auto out = reprojection(in.z, in.model, p);
-      auto loss = (out - p.target).pow(2).mean();
-      return torch::autograd::grad({loss}, {in.z, in.B});
-    };
-    Step rp_autograd = [&] {
-      auto out = render(in.z, eval_bases(in.model, p.terms, ShadowMode::Held), p.radiance);
-      auto loss = (out - p.target).pow(2).mean();
-      return torch::autograd::grad({loss}, {in.z, in.B});
-    };
-    Step dm_manual = [&] {
-      auto d = distance_measure_layer(in.model, p);
-      return torch::autograd::grad({(d * in.probe).sum()}, {in.B});
-    };
-    Step dm_autograd = [&] {
-      auto d = distance_measure(eval_bases(in.model, p.terms, ShadowMode::Held), p.rho_obs, p.dm_weight);
-      return torch::autograd::grad({(d * in.probe).sum()}, {in.B});
-    };
-    rows.push_back(compare("reprojection", n_p, rp_manual, rp_autograd, opt.repeats, tracker));
-    print_row(rows.back());
-    rows.push_back(compare("distance_measure", n_p, dm_manual, dm_autograd, opt.repeats, tracker));
-    print_row(rows.back());
-  }
+/// RP and DM at one batch size, explicit backward against autograd, each row printed as it is measured.
+void compare_layers(const BackwardBenchOptions& opt, int64_t n_p, torch::ScalarType dtype, MemoryTracker& tracker,
+                    std::vector<Comparison>& rows) {
+  auto in = make_inputs(n_p, opt.images, opt.n_c, dtype, 1000 + static_cast<uint64_t>(n_p));
+  const auto& p = in.prep;
+  Step rp_manual = [&] {
+    auto out = reprojection(in.z, in.model, p);
+    auto loss = (out - p.target).pow(2).mean();
+    return torch::autograd::grad({loss}, {in.z, in.B});
+  };
+  Step rp_autograd = [&] {
+    auto out = render(in.z, eval_bases(in.model, p.terms, ShadowMode::Held), p.radiance);
+    auto loss = (out - p.target).pow(2).mean();
+    return torch::autograd::grad({loss}, {in.z, in.B});
+  };
+  Step dm_manual = [&] {
+    auto d = distance_measure_layer(in.model, p);
+    return torch::autograd::grad({(d * in.probe).sum()}, {in.B});
+  };
+  Step dm_autograd = [&] {
+    auto d = distance_measure(eval_bases(in.model, p.terms, ShadowMode::Held), p.rho_obs, p.dm_weight);
+    return torch::autograd::grad({(d * in.probe).sum()}, {in.B});
+  };
+  rows.push_back(compare("reprojection", n_p, rp_manual, rp_autograd, opt.repeats, tracker));
+  print_row(rows.back());
+  rows.push_back(compare("distance_measure", n_p, dm_manual, dm_autograd, opt.repeats, tracker));
+  print_row(rows.back());
+}
 
+/// The largest batch's figures: RP + DM times summed, peaks the larger of the two layers'.
+struct BackwardTotals {
   const Comparison* rp = nullptr;
   const Comparison* dm = nullptr;
+  double manual_s = 0, autograd_s = 0, manual_mb = 0, autograd_mb = 0, worst_err = 0;
+};
+
+BackwardTotals totals_at(const std::vector<Comparison>& rows, int64_t largest) {
+  BackwardTotals t;
   for (const auto& r : rows) {
     if (r.n_p != largest) continue;
-    (r.layer == "reprojection" ? rp : dm) = &r;
+    (r.layer == "reprojection" ? t.rp : t.dm) = &r;
   }
-  const double manual_s = rp->manual_s + dm->manual_s, autograd_s = rp->autograd_s + dm->autograd_s;
-  const double manual_mb = std::max(rp->manual_peak_mb, dm->manual_peak_mb);
-  const double autograd_mb = std::max(rp->autograd_peak_mb, dm->autograd_peak_mb);
-  double worst_err = 0;
-  for (const auto& r : rows) worst_err = std::max(worst_err, r.grad_rel_err);
-  std::fprintf(stderr, "  %6lld  %-17s %10.4f  %12.4f  %7.2fx  %11.1f  %13.1f  %9.3f  %12.2e\n",
-               static_cast<long long>(largest), "RP + DM", manual_s, autograd_s, autograd_s / manual_s, manual_mb,
-               autograd_mb, manual_mb / autograd_mb, std::max(rp->grad_rel_err, dm->grad_rel_err));
-  const bool agree = worst_err <= tolerance;
-  std::fprintf(stderr, "gradients: manual vs autograd max relative error %.3e (tolerance %.0e): %s\n", worst_err,
-               tolerance, agree ? "agree" : "DISAGREE");
+  t.manual_s = t.rp->manual_s + t.dm->manual_s, t.autograd_s = t.rp->autograd_s + t.dm->autograd_s;
+  t.manual_mb = std::max(t.rp->manual_peak_mb, t.dm->manual_peak_mb);
+  t.autograd_mb = std::max(t.rp->autograd_peak_mb, t.dm->autograd_peak_mb);
+  for (const auto& r : rows) t.worst_err = std::max(t.worst_err, r.grad_rel_err);
+  return t;
+}
 
-  if (!opt.json) return;
-  nlohmann::json j = five_keys(manual_s, autograd_s, manual_mb, autograd_mb);
-  j["threads"] = threads;
+nlohmann::json backward_json(const BackwardBenchOptions& opt, const std::vector<Comparison>& rows,
+                             const BackwardTotals& t, int64_t largest, bool agree) {
+  nlohmann::json j = five_keys(t.manual_s, t.autograd_s, t.manual_mb, t.autograd_mb);
+  j["threads"] = at::get_num_threads();
   j["dtype"] = opt.dtype;
   j["n_images"] = opt.images;
   j["n_c"] = opt.n_c;
   j["n_s"] = BrdfOptions().n_s();
   j["repeats"] = opt.repeats;
   j["largest_batch"] = largest;
-  j["grad_rel_err"] = worst_err;
+  j["grad_rel_err"] = t.worst_err;
   j["grads_agree"] = agree;
-  j["layers"] = {
-      {"reprojection", five_keys(rp->manual_s, rp->autograd_s, rp->manual_peak_mb, rp->autograd_peak_mb)},
-      {"distance_measure", five_keys(dm->manual_s, dm->autograd_s, dm->manual_peak_mb, dm->autograd_peak_mb)}};
+  const auto& rp = *t.rp;
+  const auto& dm = *t.dm;
+  j["layers"] = {{"reprojection", five_keys(rp.manual_s, rp.autograd_s, rp.manual_peak_mb, rp.autograd_peak_mb)},
+                 {"distance_measure", five_keys(dm.manual_s, dm.autograd_s, dm.manual_peak_mb, dm.autograd_peak_mb)}};
   auto batches = nlohmann::json::array();
   for (const auto& r : rows) {
     auto b = five_keys(r.manual_s, r.autograd_s, r.manual_peak_mb, r.autograd_peak_mb);
@@ -290,7 +282,37 @@ void run_backward_bench(const BackwardBenchOptions& opt, const GlobalOptions& gl
     batches.push_back(b);
   }
   j["batches"] = batches;
-  std::cout << j.dump() << std::endl;
+  return j;
+}
+
+void run_backward_bench(const BackwardBenchOptions& opt, const GlobalOptions& global) {
+  apply_threads(global);
+  check_backward_options(opt);
+  const auto dtype = opt.dtype == "float64" ? torch::kFloat64 : torch::kFloat32;
+  // float32 sums over n_p m terms in a different order on the two paths; float64 agrees to rounding.
+  const double tolerance = dtype == torch::kFloat64 ? 1e-9 : 1e-3;
+  const int64_t largest = *std::max_element(opt.batches.begin(), opt.batches.end());
+
+  MemoryTracker tracker;
+  std::vector<Comparison> rows;
+  std::fprintf(stderr,
+               "bench backward: %d threads, %s, m = %lld images, n_c = %lld, C = 3, n_s = %lld; median of %d runs "
+               "after a warm-up; peak = tensor storage above the level before the run (1 MB = 2^20 bytes)\n",
+               at::get_num_threads(), opt.dtype.c_str(), static_cast<long long>(opt.images),
+               static_cast<long long>(opt.n_c), static_cast<long long>(BrdfOptions().n_s()), opt.repeats);
+  std::fprintf(stderr, "  %6s  %-17s %10s  %12s  %8s  %11s  %13s  %9s  %12s\n", "n_p", "layer", "manual[s]",
+               "autograd[s]", "speedup", "manual[MB]", "autograd[MB]", "mem ratio", "grad rel err");
+  for (auto n_p : opt.batches) compare_layers(opt, n_p, dtype, tracker, rows);
+
+  const auto t = totals_at(rows, largest);
+  std::fprintf(stderr, "  %6lld  %-17s %10.4f  %12.4f  %7.2fx  %11.1f  %13.1f  %9.3f  %12.2e\n",
+               static_cast<long long>(largest), "RP + DM", t.manual_s, t.autograd_s, t.autograd_s / t.manual_s,
+               t.manual_mb, t.autograd_mb, t.manual_mb / t.autograd_mb,
+               std::max(t.rp->grad_rel_err, t.dm->grad_rel_err));
+  const bool agree = t.worst_err <= tolerance;
+  std::fprintf(stderr, "gradients: manual vs autograd max relative error %.3e (tolerance %.0e): %s\n", t.worst_err,
+               tolerance, agree ? "agree" : "DISAGREE");
+  if (opt.json) std::cout << backward_json(opt, rows, t, largest, agree).dump() << std::endl;
 }
 
 void add_backward_bench(CLI::App& bench, const GlobalOptions& global) {
@@ -298,17 +320,12 @@ void add_backward_bench(CLI::App& bench, const GlobalOptions& global) {
   auto* cmd = bench.add_subcommand(
       "backward", "Forward + backward of the RP and DM layers: explicit backward against autograd through the "
                   "plain-tensor reference (time and peak tensor memory)");
-  cmd->add_flag("--json", opt->json, "Print one JSON object with the results on stdout");
-  cmd->add_option("--batches", opt->batches, "Batch sizes n_p (surface points), comma-separated")
-      ->delimiter(',')
-      ->capture_default_str();
-  cmd->add_option("--images", opt->images, "Images m per point")->capture_default_str();
-  cmd->add_option("--nc", opt->n_c, "Number of basis BRDFs n_c")->capture_default_str();
-  cmd->add_option("--repeats", opt->repeats, "Timed runs after one warm-up (the median is reported)")
-      ->capture_default_str();
-  cmd->add_option("--dtype", opt->dtype, "float32 or float64")
-      ->check(CLI::IsMember({"float32", "float64"}))
-      ->capture_default_str();
+  add_json_flag(*cmd, opt->json);
+  cmd->add_option("--batches", opt->batches, "batch sizes n_p (surface points), comma-separated")->delimiter(',');
+  cmd->add_option("--images", opt->images, "images m per point");
+  cmd->add_option("--nc", opt->n_c, "number of basis BRDFs n_c");
+  cmd->add_option("--repeats", opt->repeats, "timed runs after one warm-up (the median is reported)");
+  cmd->add_option("--dtype", opt->dtype, "float32 or float64")->check(CLI::IsMember({"float32", "float64"}));
   cmd->callback([opt, &global] { run_backward_bench(*opt, global); });
 }
 
@@ -327,6 +344,11 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   add_shadows_bench(*bench, global);
   add_frontier_bench(*bench, global);
   add_epoch_bench(*bench, global);
+  // Both print their JSON result already; --json is accepted on them as on every bench.
+  for (const char* name : {"frontier", "epoch"}) {
+    auto* sub = bench->get_subcommand(name);
+    if (sub->get_option_no_throw("--json") == nullptr) add_json_flag(*sub);
+  }
   add_scale_bench(*bench, global);
 }
 

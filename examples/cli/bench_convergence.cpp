@@ -36,6 +36,32 @@ nlohmann::json time_to(const nlohmann::json& trace, double rmse) {
   return nullptr;
 }
 
+/// DEN with den's closing exact step (train/refine_weights.h), whose weights exist only at the end of a fit: one
+/// fit per budget up to a third of the bench's, each a point (its wall time, its training RMSE). Adds
+/// out["den_refined"] and, where it reached IO's final RMSE, out["den_refined_time_ratio"].
+void add_den_refined(const ConvergenceArgs& a, double io_final, nlohmann::json& out) {
+  const auto pc = load_prepared_capture(RunOptions().data(a.data).n_c(a.n_c).trainer(TrainerOptions().seed(a.seed)));
+  nlohmann::json refined = nlohmann::json::array();
+  nlohmann::json refined_time = nullptr;
+  for (const double budget : budgets_up_to(a.seconds / 3)) {
+    std::cerr << "convergence: den with the refined weights for " << budget << " s ...\n";
+    auto j = run_fit(RunOptions()
+                         .data(a.data)
+                         .n_c(a.n_c)
+                         .io_start(0)  // DEN's optimisation and the closing step, without IO's tables
+                         .trainer(TrainerOptions().epochs(1000000).seconds(budget).seed(a.seed).light_holdout(0))
+                         .progress(false),
+                     pc);
+    const double rmse = j.at("rmse").get<double>(), seconds = j.at("seconds").get<double>();
+    refined.push_back({{"budget_s", budget}, {"seconds", seconds}, {"rmse", rmse}, {"epochs", j.at("epochs")},
+                       {"refine_weights", j.value("refine_weights", nlohmann::json())}});
+    if (refined_time.is_null() && rmse <= io_final) refined_time = seconds;
+  }
+  out["den_refined"] = {{"fits", refined}, {"time_to_io_final_s", refined_time}};
+  if (!refined_time.is_null() && out["io"]["seconds"].get<double>() > 0)
+    out["den_refined_time_ratio"] = refined_time.get<double>() / out["io"]["seconds"].get<double>();
+}
+
 void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
   apply_threads(global);
   fs::create_directories(a.out);
@@ -91,28 +117,7 @@ void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
   const auto& den_t = out["den"]["time_to_io_final_s"];
   if (!den_t.is_null() && out["io"]["seconds"].get<double>() > 0)
     out["den_time_ratio"] = den_t.get<double>() / out["io"]["seconds"].get<double>();
-  // DEN with den's closing exact step (train/refine_weights.h), whose weights exist only at the end of a fit:
-  // one fit per budget up to a third of the bench's, each a point (its wall time, its training RMSE).
-  const auto pc = load_prepared_capture(RunOptions().data(a.data).n_c(a.n_c).trainer(TrainerOptions().seed(a.seed)));
-  nlohmann::json refined = nlohmann::json::array();
-  nlohmann::json refined_time = nullptr;
-  for (const double budget : budgets_up_to(a.seconds / 3)) {
-    std::cerr << "convergence: den with the refined weights for " << budget << " s ...\n";
-    auto j = run_fit(RunOptions()
-                         .data(a.data)
-                         .n_c(a.n_c)
-                         .io_start(0)  // DEN's optimisation and the closing step, without IO's tables
-                         .trainer(TrainerOptions().epochs(1000000).seconds(budget).seed(a.seed).light_holdout(0))
-                         .progress(false),
-                     pc);
-    const double rmse = j.at("rmse").get<double>(), seconds = j.at("seconds").get<double>();
-    refined.push_back({{"budget_s", budget}, {"seconds", seconds}, {"rmse", rmse}, {"epochs", j.at("epochs")},
-                       {"refine_weights", j.value("refine_weights", nlohmann::json())}});
-    if (refined_time.is_null() && rmse <= io_final) refined_time = seconds;
-  }
-  out["den_refined"] = {{"fits", refined}, {"time_to_io_final_s", refined_time}};
-  if (!refined_time.is_null() && out["io"]["seconds"].get<double>() > 0)
-    out["den_refined_time_ratio"] = refined_time.get<double>() / out["io"]["seconds"].get<double>();
+  add_den_refined(a, io_final, out);
   out["data"] = runs["den"].at("data");
   out["threads"] = at::get_num_threads();
   out["budget_s"] = a.seconds;
@@ -125,10 +130,11 @@ void add_convergence_bench(CLI::App& bench, const GlobalOptions& global) {
   auto a = std::make_shared<ConvergenceArgs>();
   auto* cmd = bench.add_subcommand("convergence", "Training RMSE against time of DEN, RDEN and IO (paper Fig. 4)");
   cmd->add_option("--data", a->data, "DiLiGenT folder (default: the built-in synthetic capture)");
-  cmd->add_option("--seconds", a->seconds, "time budget of each method")->check(CLI::PositiveNumber)->capture_default_str();
-  cmd->add_option("--out", a->out, "folder for convergence.csv and convergence.png")->capture_default_str();
+  cmd->add_option("--seconds", a->seconds, "time budget of each method")->check(CLI::PositiveNumber);
+  cmd->add_option("--out", a->out, "folder for convergence.csv and convergence.png");
   cmd->add_option("--nc", a->n_c, "number of bases (default: as den fit)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", a->seed, "seed");
+  add_json_flag(*cmd);
   cmd->callback([a, &global] { run_convergence(*a, global); });
 }
 

@@ -1,8 +1,8 @@
 // `den bench envmap`: how the environment-lighting estimator (den/render/environment_shading.h) converges with
-// samples per pixel. A grey Lambertian (albedo 0.8) at --points random normals, viewed along its normals, under
-// the map; each estimate is held against the quadrature reference (environment_reference, exact for the
-// piecewise-constant map up to the midpoint rule inside each pixel). Prints, per spp, the relative RMS error over
-// the points and the seconds; writes envmap_convergence.csv and .png (log-log, with the 1 / sqrt(spp) line
+// environment samples per pixel (spp). A grey Lambertian (albedo 0.8) at --points random normals, viewed along its
+// normals, under the map; each estimate is held against the quadrature reference (environment_reference, exact for
+// the piecewise-constant map up to the midpoint rule inside each pixel). Prints, per spp, the relative RMS error
+// over the points and the seconds; writes envmap_convergence.csv and .png (log-log, with the 1 / sqrt(spp) line
 // through the first point) to --out.
 #include "commands.h"
 
@@ -24,7 +24,7 @@ namespace {
 struct EnvmapArgs {
   std::string envmap, out = ".";
   int64_t points = 200;
-  std::vector<int64_t> spp{4, 16, 64, 256, 1024, 4096};
+  std::vector<int64_t> env_samples{4, 16, 64, 256, 1024, 4096};
 };
 
 void run_envmap_bench(const EnvmapArgs& a, const GlobalOptions& global) {
@@ -42,7 +42,7 @@ void run_envmap_bench(const EnvmapArgs& a, const GlobalOptions& global) {
   table << "spp,rel_rms_error,sqrt_reference,seconds\n";
   nlohmann::json rows = nlohmann::json::array();
   double first = 0;
-  for (int64_t spp : a.spp) {
+  for (int64_t spp : a.env_samples) {
     t0 = std::chrono::steady_clock::now();
     auto L = shade_environment(map, lambertian_brdf({0.8, 0.8, 0.8}), n, n, EnvironmentShadingOptions().spp(spp).seed(7));
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -72,11 +72,14 @@ void run_envmap_bench(const EnvmapArgs& a, const GlobalOptions& global) {
 
 void add_envmap_bench(CLI::App& bench, const GlobalOptions& global) {
   auto args = std::make_shared<EnvmapArgs>();
-  auto* cmd = bench.add_subcommand("envmap", "Convergence of environment lighting with spp (error, seconds, plot)");
+  auto* cmd = bench.add_subcommand(
+      "envmap", "Convergence of environment lighting with its samples per pixel (error, seconds, plot)");
   cmd->add_option("--envmap", args->envmap, "lat-long map (.exr or .hdr)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--out", args->out, "folder for envmap_convergence.csv and .png");
   cmd->add_option("--points", args->points, "random normals estimated")->check(CLI::PositiveNumber);
-  cmd->add_option("--spp", args->spp, "samples per pixel, each even");
+  cmd->add_option("--env-samples", args->env_samples, "environment samples per pixel to run, each even");
+  refuse_renamed(*cmd, "--spp", "--env-samples");
+  add_json_flag(*cmd);
   cmd->callback([args, &global] { run_envmap_bench(*args, global); });
 }
 

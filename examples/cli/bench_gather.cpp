@@ -84,8 +84,9 @@ void add_gather_bench(CLI::App& bench, const GlobalOptions& global) {
   auto a = std::make_shared<GatherArgs>();
   auto* cmd = bench.add_subcommand("gather", "Time gathering a scene.json capture into texture space (rays/s, memory)");
   cmd->add_option("--data", a->data, "scene.json (e.g. written by den synth)")->required();
-  cmd->add_option("--texture-size", a->texture_size, "texels per side of the atlas")->capture_default_str();
-  cmd->add_option("--repeats", a->repeats, "runs per thread count (the fastest is reported)")->capture_default_str();
+  cmd->add_option("--texture-size", a->texture_size, "texels per side of the atlas");
+  cmd->add_option("--repeats", a->repeats, "runs per thread count (the fastest is reported)");
+  add_json_flag(*cmd);
   cmd->callback([a, &global] { run_gather_bench(*a, global); });
 }
 

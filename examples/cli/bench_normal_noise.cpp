@@ -62,12 +62,13 @@ void add_normal_noise_bench(CLI::App& bench, const GlobalOptions& global) {
   auto a = std::make_shared<NoiseArgs>();
   auto* cmd = bench.add_subcommand("normal-noise", "RMSE of DEN fits with perturbed normals (paper Sec. 5.5)");
   cmd->add_option("--data", a->data, "DiLiGenT folder (default: the built-in synthetic capture)");
-  cmd->add_option("--seconds", a->seconds, "time budget of each fit")->check(CLI::PositiveNumber)->capture_default_str();
-  cmd->add_option("--levels", a->levels, "noise levels, evenly from 0 to --max-deg")->capture_default_str();
-  cmd->add_option("--max-deg", a->max_deg, "largest noise amplitude (degrees)")->capture_default_str();
-  cmd->add_option("--out", a->out, "folder for normal_noise.csv and normal_noise.png")->capture_default_str();
+  cmd->add_option("--seconds", a->seconds, "time budget of each fit")->check(CLI::PositiveNumber);
+  cmd->add_option("--levels", a->levels, "noise levels, evenly from 0 to --max-deg");
+  cmd->add_option("--max-deg", a->max_deg, "largest noise amplitude (degrees)");
+  cmd->add_option("--out", a->out, "folder for normal_noise.csv and normal_noise.png");
   cmd->add_option("--nc", a->n_c, "number of bases (default: as den fit)");
   cmd->add_option("--seed", a->seed, "seed of the noise and the fits");
+  add_json_flag(*cmd);
   cmd->callback([a, &global] { run_normal_noise(*a, global); });
 }
 

@@ -43,7 +43,8 @@ struct ScaleArgs {
   bool stream = false;      // each rank writes its shard to an observation file and trains from it
   std::string access = "read";  // --stream: how the file is read (ObservationFile::Access)
   bool half = false;        // I, P and their terms stored in half precision
-  // Projection assumptions (README, "Scale"): one rank per machine, the network's latency and bandwidth.
+  bool json = false;        // the summary on one line
+  // Projection assumptions: one rank per machine, the network's latency and bandwidth.
   double latency_us = 50, bandwidth_gb_s = 1.25;
 };
 
@@ -163,7 +164,7 @@ std::vector<nlohmann::json> run_world(const ScaleArgs& a, int world) {
                                   std::to_string(a.images), "--epochs", std::to_string(a.epochs), "--nc",
                                   std::to_string(a.n_c), "--rank-result", results.back()};
     if (a.stream) args.insert(args.end(), {"--stream", "--access", a.access});
-    if (a.half) args.push_back("--half");
+    if (a.half) args.push_back("--half-observations");
     std::vector<std::string> env{"MASTER_ADDR=127.0.0.1", "MASTER_PORT=" + std::to_string(port),
                                  "WORLD_SIZE=" + std::to_string(world), "RANK=" + std::to_string(r),
                                  "LOCAL_RANK=" + std::to_string(r), "LOCAL_WORLD_SIZE=" + std::to_string(world)};
@@ -281,7 +282,7 @@ void run_scale(const ScaleArgs& a, const GlobalOptions& global) {
                                  return r;
                                }()},
                                {"projection", projection}})
-                   .dump(1)
+                   .dump(a.json ? -1 : 1)
             << std::endl;
 }
 }  // namespace
@@ -289,7 +290,6 @@ void run_scale(const ScaleArgs& a, const GlobalOptions& global) {
 void add_scale_bench(CLI::App& bench, const GlobalOptions& global) {
   auto a = std::make_shared<ScaleArgs>();
   auto* cmd = bench.add_subcommand("scale", "A data-parallel fit of a large synthetic capture in 1 and 2 processes");
-  cmd->option_defaults()->always_capture_default();
   cmd->add_option("--points", a->points, "points of the capture")->check(CLI::PositiveNumber);
   cmd->add_option("--images", a->images, "images (lights)")->check(CLI::Range(1, 100000));
   cmd->add_option("--epochs", a->epochs, "epochs of each fit (the last one is timed)")->check(CLI::PositiveNumber);
@@ -302,7 +302,10 @@ void add_scale_bench(CLI::App& bench, const GlobalOptions& global) {
                 "each rank writes its shard to an observation file (in --out) and trains from it");
   cmd->add_option("--access", a->access, "--stream: read the file's records with pread, or map it")
       ->check(CLI::IsMember({"read", "map"}));
-  cmd->add_flag("--half", a->half, "store I, P and their terms in half precision (in memory or in the file)");
+  cmd->add_flag("--half-observations", a->half,
+                "store I, P and their terms in half precision (in memory or in the file)");
+  refuse_renamed(*cmd, "--half", "--half-observations", false);
+  add_json_flag(*cmd, a->json);
   cmd->add_option("--rank-result", a->rank_result, "internal: run as one rank and write its figures here")
       ->group("");
   cmd->callback([a, &global] { run_scale(*a, global); });

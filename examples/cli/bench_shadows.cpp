@@ -1,5 +1,5 @@
-// `den bench shadows`: what cast shadows from geometry are worth on a normal-map capture (issue 11). The same fit
-// runs with and without visibility (den/scene/normal_map_shadows.h), side by side; the JSON gives both fits'
+// `den bench shadows`: what cast shadows from geometry are worth on a normal-map capture. The same fit runs
+// with and without visibility (den/scene/normal_map_shadows.h), side by side; the JSON gives both fits'
 // training and held-out PSNR, and the PSNR over the observations the height field puts in shadow; shadows.png
 // shows the held-out image with the most shadowed pixels: photo, render without visibility, its error, render
 // with visibility, its error (errors at images/display.json's gain).
@@ -92,12 +92,14 @@ void run_shadows(const ShadowArgs& a, const GlobalOptions& global) {
 
 void add_shadows_bench(CLI::App& bench, const GlobalOptions& global) {
   auto a = std::make_shared<ShadowArgs>();
-  auto* cmd = bench.add_subcommand("shadows", "a fit with and without cast shadows from the normals' height field, side by side");
+  auto* cmd = bench.add_subcommand("shadows",
+                                   "A fit with and without cast shadows from the normals' height field, side by side");
   cmd->add_option("--data", a->data, "DiLiGenT folder")->required();
-  cmd->add_option("--out", a->out, "folder for both fits, shadows.json and shadows.png")->capture_default_str();
-  cmd->add_option("--method", a->method, "den, rden, io, dsc or acls")->check(CLI::IsMember(fit_methods()))->capture_default_str();
-  cmd->add_option("--seconds", a->seconds, "time budget of each fit")->check(CLI::NonNegativeNumber)->capture_default_str();
-  cmd->add_option("--epochs", a->epochs, "epoch cap of each fit")->check(CLI::NonNegativeNumber)->capture_default_str();
+  cmd->add_option("--out", a->out, "folder for both fits, shadows.json and shadows.png");
+  cmd->add_option("--method", a->method, "den, rden, io, dsc or acls")->check(CLI::IsMember(fit_methods()));
+  cmd->add_option("--seconds", a->seconds, "time budget of each fit")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--epochs", a->epochs, "epoch cap of each fit")->check(CLI::NonNegativeNumber);
+  add_json_flag(*cmd);
   cmd->callback([a, &global] { run_shadows(*a, global); });
 }
 

@@ -5,6 +5,8 @@
 // built-in co-located synthetic capture, with and without the simplification.
 #include "commands.h"
 
+#include <den/train/app/run.h>
+
 #include <nlohmann/json.hpp>
 
 #include <sys/resource.h>
@@ -77,10 +79,22 @@ std::string fixed(double v, int digits) {
   return os.str();
 }
 
+/// The first row's name: den fit's defaults (the library's RunOptions) that the other rows change.
+std::string default_row_name() {
+  const RunOptions run;
+  const auto& brdf = run.brdf();
+  std::ostringstream os;
+  os << "default: " << (run.exact_shadowing() ? "exact" : "Eq. 11") << " backward, "
+     << (run.dtype() == torch::kFloat64 ? "float64" : "float32") << ", n_s " << brdf.n_s() << ", S and F "
+     << (brdf.shadowing() && brdf.fresnel() ? "on" : "not both on") << ", batch " << run.trainer().batch_size()
+     << ", light hold-out " << run.trainer().light_holdout();
+  return os.str();
+}
+
 void run_trade(const TradeArgs& a, const GlobalOptions& global) {
   const std::string threads = std::to_string(global.threads > 0 ? global.threads : 0);
   std::vector<Row> rows{
-      {"default: Eq. 11 backward, float32, n_s 90, S and F on, batch 1024, light hold-out 0.5", a.data, {}},
+      {default_row_name(), a.data, {}},
       {"light hold-out off (the paper's loss)", a.data, {"--light-holdout", "0"}},
       {"exact gradient (autograd through S)", a.data, {"--exact-shadowing"}},
       {"float64", a.data, {"--dtype", "float64"}},
@@ -145,9 +159,9 @@ void add_trade_bench(CLI::App& bench, const GlobalOptions& global) {
   auto a = std::make_shared<TradeArgs>();
   auto* cmd = bench.add_subcommand("trade", "The speed/accuracy trade table: one den fit per setting");
   cmd->add_option("--data", a->data, "DiLiGenT folder (default: the built-in synthetic capture)");
-  cmd->add_option("--seconds", a->seconds, "time budget of each row")->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--seconds", a->seconds, "time budget of each row")->check(CLI::PositiveNumber);
   cmd->add_option("--out", a->out, "folder for trade.md and trade.json");
-  cmd->add_flag("--json", a->json, "print JSON on stdout (default: the Markdown table)");
+  add_json_flag(*cmd, a->json);
   cmd->callback([a, &global] {
     apply_threads(global);
     run_trade(*a, global);

@@ -2,6 +2,7 @@
 // The den program's subcommands: each file adds one to the CLI11 app.
 #include <CLI/CLI.hpp>
 
+#include <string>
 #include <vector>
 
 namespace den::cli {
@@ -30,6 +31,16 @@ void add_shadows_bench(CLI::App& bench, const GlobalOptions& global);
 void add_frontier_bench(CLI::App& bench, const GlobalOptions& global);
 void add_epoch_bench(CLI::App& bench, const GlobalOptions& global);
 void add_scale_bench(CLI::App& bench, const GlobalOptions& global);
+
+/// The command as typed: "den fit", "den bench relight".
+std::string command_path(const CLI::App& cmd);
+/// Refuse a flag's old spelling on `cmd`: hidden from --help, and using it ends the parse with exit status 2 and
+/// "den <command>: <old_name> was renamed <new_name>". `takes_value`: the old spelling took a value.
+void refuse_renamed(CLI::App& cmd, const std::string& old_name, const std::string& new_name, bool takes_value = true);
+/// --json on a command whose result is JSON already: accepted, the output stays the same.
+void add_json_flag(CLI::App& cmd);
+/// --json: print the result as one JSON line on stdout instead of the command's own output.
+void add_json_flag(CLI::App& cmd, bool& json);
 
 /// Apply --threads (at::set_num_threads; LibTorch here starts at 1 thread unless told).
 void apply_threads(const GlobalOptions& global);

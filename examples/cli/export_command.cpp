@@ -13,6 +13,7 @@ void add_export_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--model", o->model(), "output folder of den fit --out")->required();
   cmd->add_option("--data", o->data(), "the capture (default: the one the model was fitted to)");
   cmd->add_option("--gltf", o->gltf(), "the .glb file to write")->required();
+  add_json_flag(*cmd);
   cmd->callback([o, &global] {
     apply_threads(global);
     std::cout << run_export(*o).dump() << std::endl;

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <iostream>
+#include <sstream>
 #include <string>
 
 namespace den::cli {
@@ -33,7 +34,7 @@ struct FitArgs {
   bool no_shadow_horizons = !kRun.shadow_horizons(), no_refine_weights = !kRun.refine_weights();
   std::string io_start = kRun.io_start() == kIoStartAuto ? "auto" : std::to_string(kRun.io_start());
   bool keep_faulty = kRun.keep_faulty_images(), half_observations = kTrain.half_observations();
-  std::string model = kRun.auto_terms() ? "auto" : "given", test_split = kRun.test_split();
+  std::string terms = kRun.auto_terms() ? "auto" : "given", test_split = kRun.test_split();
   double checkpoint_seconds = kTrain.checkpoint_seconds();
   double dist_timeout = CommunicatorOptions().timeout_seconds();
 };
@@ -89,7 +90,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
                      .test_stride(a->test_stride)
                      .test_split(a->test_split)
                      .keep_faulty_images(a->keep_faulty)
-                     .auto_terms(a->model == "auto")
+                     .auto_terms(a->terms == "auto")
                      .drop_first(a->drop_first)
                      .brdf(BrdfOptions(kBrdf).n_s(a->n_s).shadowing(!a->no_shadowing).fresnel(!a->no_fresnel))
                      .exact_shadowing(a->exact_shadowing)
@@ -119,6 +120,94 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
   j.erase("per_image");  // in metrics.json: one entry per image is too long for a line
   std::cout << (a->json ? j.dump() : j.dump(2)) << std::endl;
 }
+
+/// How the capture is read and split: held-out images, faulty images, the model's terms chosen or given.
+void add_capture_options(CLI::App& cmd, FitArgs& a) {
+  cmd.add_option("--test-images", a.test_stride,
+                 "hold out one image in N for evaluation, spread as --test-split says (0: none)")
+      ->check(CLI::NonNegativeNumber);
+  cmd.add_option("--test-split", a.test_split,
+                 "how the held-out images spread: rotated (one per row of a light grid, the column rotating) or "
+                 "stride (every N-th image)")
+      ->check(CLI::IsMember({"rotated", "stride"}));
+  cmd.add_option("--terms", a.terms,
+                 "auto: choose visibility, S, F, the co-located form, n_s and n_c for this capture by short fits "
+                 "scored on a validation split of the training images; given: as the other options say")
+      ->check(CLI::IsMember({"auto", "given"}));
+  refuse_renamed(cmd, "--model", "--terms");
+  cmd.add_flag("--keep-faulty-images", a.keep_faulty,
+               "keep images that no model term explains (default: found after a first short fit, reported and "
+               "left out of training and scoring)");
+  cmd.add_option("--drop-first", a.drop_first, "drop the first N images (DiLiGenT's bear: its first 20)")
+      ->check(CLI::NonNegativeNumber);
+}
+
+/// DEN's optimiser: batches, learning rates and their decay, the light hold-out, the smoothness prior.
+void add_training_options(CLI::App& cmd, FitArgs& a) {
+  cmd.add_option("--batch-size", a.batch_size, "points per mini-batch")->check(CLI::PositiveNumber);
+  cmd.add_option("--lr", a.lr, "Adam learning rate of the encoder")->check(CLI::PositiveNumber);
+  cmd.add_option("--lr-basis", a.lr_basis, "Adam learning rate of B*, relative to its mean NDF value")
+      ->check(CLI::PositiveNumber);
+  cmd.add_option("--lr-decay", a.lr_decay,
+                 "fraction of the run (by epochs or budget) over which both rates fall along a half cosine to a "
+                 "small fraction of their value (0: constant)")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd.add_option("--light-holdout", a.light_holdout,
+                 "DEN: hide each observation from the encoder with this probability per batch and score only the "
+                 "hidden ones, so the weights must predict lights they did not see (0: the paper's loss)")
+      ->check(CLI::Range(0.0, 0.95));
+  cmd.add_flag("--half-observations", a.half_observations,
+               "DEN: train from the observations stored in half precision (half the bytes per epoch; the metrics "
+               "use them as given)");
+  cmd.add_option("--smoothness", a.smoothness, "weight of the NDF smoothness prior (0: off)")
+      ->check(CLI::NonNegativeNumber);
+}
+
+/// The model's terms and precision, and what den adds to DEN's fit: cast shadows, the IO start, refined weights.
+void add_model_options(CLI::App& cmd, FitArgs& a) {
+  cmd.add_option("--n-s", a.n_s, "NDF samples per basis table")->check(CLI::Range(2, 100000));
+  cmd.add_flag("--no-shadowing", a.no_shadowing, "drop the shadowing term S (docs/design.md 6)");
+  cmd.add_flag("--no-fresnel", a.no_fresnel, "drop the Fresnel term F");
+  cmd.add_flag("--exact-shadowing", a.exact_shadowing, "differentiate through S (slower) instead of Eq. 11");
+  cmd.add_flag("--general-model", a.general_model,
+               "fit a co-located capture with the general model (measures the co-located simplification)");
+  cmd.add_option("--dtype", a.dtype, "float32 or float64")->check(CLI::IsMember({"float32", "float64"}));
+  cmd.add_option("--normal-noise", a.normal_noise,
+                 "perturb the normals' polar angles by uniform noise of this amplitude (degrees) before fitting")
+      ->check(CLI::Range(0.0, 89.0));
+  cmd.add_option("--texture-size", a.texture_size, "scene.json captures: texels per side of the UV atlas")
+      ->check(CLI::Range(1, 16384));
+  cmd.add_flag("--no-visibility", a.no_visibility,
+               "no cast shadows: scene.json captures without Embree visibility, normal maps without the "
+               "height field's shadow rays (measures what they are worth)");
+  cmd.add_flag("--no-shadow-horizons", a.no_shadow_horizons,
+               "normal maps: the height field's shadows only, without the horizon maps fitted to the training "
+               "photographs' shadows (adopted by default where a validation split shows they predict shadows)");
+  cmd.add_option("--io-start", a.io_start,
+                 "DEN: start from IO's tables after the k-means start, IO within half the budget. auto: IO "
+                 "validated by every 4th training image, its best-scoring tables kept only if they score better "
+                 "than the k-means tables (den with a budget, one process; up to " +
+                     std::to_string(kIoStartAutoAlternations) +
+                     " alternations); N: N alternations, unvalidated; 0: the k-means tables")
+      ->check([](const std::string& v) { return v == "auto" || is_count(v) ? "" : "a count >= 0 or auto"; });
+  cmd.add_flag("--no-refine-weights", a.no_refine_weights,
+               "den, rden: keep the encoder's blend weights, without the closing exact solve of each point's "
+               "weights under the learnt bases (adopted by default where a validation split of the training "
+               "images shows it predicts them better)");
+}
+
+/// What the fit writes and prints, its checkpoints, and the data-parallel run's patience.
+void add_output_options(CLI::App& cmd, FitArgs& a) {
+  cmd.add_flag("--all-images", a.all_images, "images/: every image's photo, rendering and error (default: three)");
+  cmd.add_option("--checkpoint-epochs", a.checkpoint_epochs, "checkpoint every N epochs (0: not by count)");
+  cmd.add_option("--checkpoint-seconds", a.checkpoint_seconds, "checkpoint every S seconds (0: not by time)");
+  cmd.add_flag("--resume", a.resume, "continue from the checkpoint in --out");
+  cmd.add_option("--dist-timeout", a.dist_timeout,
+                 "under torchrun: seconds a rank waits for the others before the fit fails (a dead or hung rank)")
+      ->check(CLI::PositiveNumber);
+  add_json_flag(cmd, a.json);
+  cmd.add_flag("--no-progress", a.no_progress, "no progress output");
+}
 }  // namespace
 
 void add_fit_command(CLI::App& app, const GlobalOptions& global) {
@@ -132,84 +221,24 @@ void add_fit_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--out", a->out, "output folder: metrics.json, checkpoint, basis tables, weight map, images");
   cmd->add_option("--nc", a->n_c,
                   "number of basis BRDFs, or auto: sweep n_c on the held-out images and keep the smallest within "
-                  "--nc-tolerance of the best (default: 9; the built-in capture's 3; ACLS 3)");
+                  "--nc-tolerance of the best (default: ACLS's fixed count; else the capture's own number of "
+                  "materials where it has one, as the built-in sphere; else den's standard count)");
   cmd->add_option("--nc-tolerance", a->nc_tolerance, "--nc auto: relative held-out RMSE tolerance")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--epochs", a->epochs, "training epochs (total, a resumed run included); a baseline's iteration cap")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--seconds", a->seconds, "time budget of the whole fit in seconds, k-means start and final encoding included (0: none)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--plateau", a->plateau, "stop when PSNR gained < 0.01 dB over this many epochs (0: never)");
+  cmd->add_option("--seconds", a->seconds,
+                  "time budget of the whole fit in seconds, k-means start and final encoding included (0: none)")
+      ->check(CLI::NonNegativeNumber);
+  std::ostringstream plateau;
+  plateau << "stop when PSNR gained < " << kTrain.plateau_min_db() << " dB over this many epochs (0: never)";
+  cmd->add_option("--plateau", a->plateau, plateau.str());
   cmd->add_option("--init", a->init, "kmeans (DEN) or random (RDEN)")->check(CLI::IsMember({"kmeans", "random"}));
   cmd->add_option("--seed", a->seed, "seed of the initialisation, the batches and synthetic noise");
-  cmd->add_option("--test-images", a->test_stride, "hold out one image in N for evaluation, spread as --test-split says (0: none)")
-      ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--test-split", a->test_split,
-                  "how the held-out images spread: rotated (one per row of a light grid, the column rotating) or "
-                  "stride (every N-th image, den's split before 2026-12-16)")
-      ->check(CLI::IsMember({"rotated", "stride"}));
-  cmd->add_option("--model", a->model,
-                  "auto: choose visibility, S, F, the co-located form, n_s and n_c for this capture by short fits "
-                  "scored on a validation split of the training images; given: as the other options say")
-      ->check(CLI::IsMember({"auto", "given"}));
-  cmd->add_flag("--keep-faulty-images", a->keep_faulty,
-                "keep images that no model term explains (default: found after a first short fit, reported and "
-                "left out of training and scoring)");
-  cmd->add_option("--drop-first", a->drop_first, "drop the first N images (bear: 20)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--batch-size", a->batch_size, "points per mini-batch")->check(CLI::PositiveNumber);
-  cmd->add_option("--lr", a->lr, "Adam learning rate of the encoder")->check(CLI::PositiveNumber);
-  cmd->add_option("--lr-basis", a->lr_basis, "Adam learning rate of B*, relative to its mean NDF value")
-      ->check(CLI::PositiveNumber);
-  cmd->add_option("--lr-decay", a->lr_decay,
-                  "fraction of the run (by epochs or budget) over which both rates decay to 2 % (0: constant)")
-      ->check(CLI::Range(0.0, 1.0))
-      ->capture_default_str();
-  cmd->add_option("--light-holdout", a->light_holdout,
-                  "DEN: hide each observation from the encoder with this probability per batch and score only the "
-                  "hidden ones, so the weights must predict lights they did not see (0: the paper's loss)")
-      ->check(CLI::Range(0.0, 0.95));
-  cmd->add_flag("--half-observations", a->half_observations,
-                "DEN: train from the observations stored in half precision (half the bytes per epoch; the metrics "
-                "use them as given)");
-  cmd->add_option("--smoothness", a->smoothness, "weight of the NDF smoothness prior (0: off)")
-      ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--n-s", a->n_s, "NDF samples per basis table")->check(CLI::Range(2, 100000));
-  cmd->add_flag("--no-shadowing", a->no_shadowing, "drop the shadowing term S (DESIGN.md 6)");
-  cmd->add_flag("--no-fresnel", a->no_fresnel, "drop the Fresnel term F");
-  cmd->add_flag("--exact-shadowing", a->exact_shadowing, "differentiate through S (slower) instead of Eq. 11");
-  cmd->add_flag("--general-model", a->general_model,
-                "fit a co-located capture with the general model (measures the co-located simplification)");
-  cmd->add_option("--dtype", a->dtype, "float32 or float64")->check(CLI::IsMember({"float32", "float64"}));
-  cmd->add_option("--normal-noise", a->normal_noise,
-                  "perturb the normals' polar angles by uniform noise of this amplitude (degrees) before fitting")
-      ->check(CLI::Range(0.0, 89.0));
-  cmd->add_option("--texture-size", a->texture_size, "scene.json captures: texels per side of the UV atlas")
-      ->check(CLI::Range(1, 16384));
-  cmd->add_flag("--no-visibility", a->no_visibility,
-                "no cast shadows: scene.json captures without Embree visibility, normal maps without the "
-                "height field's shadow rays (measures what they are worth)");
-  cmd->add_flag("--no-shadow-horizons", a->no_shadow_horizons,
-                "normal maps: the height field's shadows only, without the horizon maps fitted to the training "
-                "photographs' shadows (adopted by default where a validation split shows they predict shadows)");
-  cmd->add_option("--io-start", a->io_start,
-                  "DEN: start from IO's tables after the k-means start, IO within half the budget. auto: IO "
-                  "validated by every 4th training image, its best-scoring tables kept only if they score better "
-                  "than the k-means tables (den with a budget, one process; up to " +
-                      std::to_string(kIoStartAutoAlternations) +
-                      " alternations); N: N alternations, unvalidated; 0: the k-means tables")
-      ->check([](const std::string& v) { return v == "auto" || is_count(v) ? "" : "a count >= 0 or auto"; });
-  cmd->add_flag("--no-refine-weights", a->no_refine_weights,
-                "den, rden: keep the encoder's blend weights, without the closing exact solve of each point's "
-                "weights under the learnt bases (adopted by default where a validation split of the training "
-                "images shows it predicts them better)");
-  cmd->add_flag("--all-images", a->all_images, "images/: every image's photo, rendering and error (default: three)");
-  cmd->add_option("--checkpoint-epochs", a->checkpoint_epochs, "checkpoint every N epochs (0: not by count)");
-  cmd->add_option("--checkpoint-seconds", a->checkpoint_seconds, "checkpoint every S seconds (0: not by time)");
-  cmd->add_flag("--resume", a->resume, "continue from the checkpoint in --out");
-  cmd->add_option("--dist-timeout", a->dist_timeout,
-                  "under torchrun: seconds a rank waits for the others before the fit fails (a dead or hung rank)")
-      ->check(CLI::PositiveNumber);
-  cmd->add_flag("--json", a->json, "print the metrics as one JSON line");
-  cmd->add_flag("--no-progress", a->no_progress, "no progress output");
+  add_capture_options(*cmd, *a);
+  add_training_options(*cmd, *a);
+  add_model_options(*cmd, *a);
+  add_output_options(*cmd, *a);
   cmd->callback([a, &global] { run_fit_command(*a, global); });
 }
 

@@ -33,9 +33,9 @@ nlohmann::json layer_json(const LayerReport& l) {
 
 void add_gradcheck_command(CLI::App& app, const GlobalOptions& global) {
   auto json = std::make_shared<bool>(false);
-  auto seed = std::make_shared<uint64_t>(1);
+  auto seed = std::make_shared<uint64_t>(GradcheckOptions().seed());
   auto* cmd = app.add_subcommand("gradcheck", "Check the layers' explicit gradients (float64)");
-  cmd->add_flag("--json", *json, "print one JSON object on stdout");
+  add_json_flag(*cmd, *json);
   cmd->add_option("--seed", *seed, "seed of the random cases");
   cmd->callback([json, seed, &global] {
     apply_threads(global);

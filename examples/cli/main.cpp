@@ -27,8 +27,10 @@ void apply_threads(const GlobalOptions& global) {
 int main(int argc, char** argv) {
   den::tune_allocator();      // large tensor temporaries reuse heap pages (den/util/allocator.h)
   den::limit_blas_threads();  // OpenBLAS's spinning workers would take the cores from torch's (den/util/blas.h)
-  CLI::App app{"den: spatially-varying BRDFs from photographs with the Deep Embedding Network (Kim & Lee 2022)"};
+  // Named: help and usage say "den" whichever path started the program (den-core behind the launcher).
+  CLI::App app{"den: spatially-varying BRDFs from photographs with the Deep Embedding Network (Kim & Lee 2022)", "den"};
   app.require_subcommand(1);
+  app.option_defaults()->always_capture_default();  // every command's --help shows its defaults
   den::cli::GlobalOptions global;
   app.add_option("--threads", global.threads, "CPU threads (0: all cores)")->check(CLI::NonNegativeNumber);
   den::cli::add_fit_command(app, global);

@@ -18,12 +18,12 @@ struct SynthArgs {
   std::string mesh = kSynth.mesh(), out = kSynth.out(), materials;
   std::string lights = rig_lights_name(kSynth.lights()), rig = rig_layout_name(kSynth.rig());
   int64_t views = kSynth.views(), image_size = kSynth.image_size(), texture_size = kSynth.texture_size();
-  int64_t spp = kSynth.samples_per_pixel();
+  int64_t samples_per_pixel = kSynth.samples_per_pixel();
   uint64_t seed = kSynth.seed();
   double border_width = kSynth.border_width();
   double full_well = kSynth.full_well(), read_noise = kSynth.read_noise(), distance = kSynth.distance();
   double light_angle = kSynth.light_angle_deg(), peak = kSynth.peak();
-  bool png = kSynth.scene_png(), half = kSynth.exr_pixel_type() == ExrPixelType::Half;
+  bool png = kSynth.scene_png(), half = kSynth.exr_pixel_type() == ExrPixelType::Half, json = false;
   SynthArgs() {
     for (const auto& m : kSynth.materials()) materials += (materials.empty() ? "" : ",") + m;
   }
@@ -49,7 +49,7 @@ void run_synth(const SynthArgs& a, const GlobalOptions& global) {
                      .seed(a.seed)
                      .image_size(a.image_size)
                      .texture_size(a.texture_size)
-                     .samples_per_pixel(a.spp)
+                     .samples_per_pixel(a.samples_per_pixel)
                      .distance(a.distance)
                      .light_angle_deg(a.light_angle)
                      .peak(a.peak)
@@ -59,7 +59,8 @@ void run_synth(const SynthArgs& a, const GlobalOptions& global) {
                      .exr_pixel_type(a.half ? ExrPixelType::Half : ExrPixelType::Float)
                      .scene_png(a.png)
                      .out(a.out);
-  std::cout << synthesise(options).summary.dump(2) << std::endl;
+  const auto summary = synthesise(options).summary;
+  std::cout << (a.json ? summary.dump() : summary.dump(2)) << std::endl;
 }
 
 }  // namespace
@@ -72,30 +73,28 @@ void add_synth_command(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--mesh", args->mesh, ".gltf or .glb with TEXCOORD_0")->required();
   cmd->add_option("--materials", args->materials,
                   "comma-separated material specs: a .bsdf file, a preset (" + presets +
-                      ") or ggx:alpha=A:kd=R/G/B:ks=S:f0=F")
-      ->capture_default_str();
-  cmd->add_option("--views", args->views, "number of views")->capture_default_str();
+                      ") or ggx:alpha=A:kd=R/G/B:ks=S:f0=F");
+  cmd->add_option("--views", args->views, "number of views");
   cmd->add_option("--lights", args->lights, "colocated (flash) or point (off the camera)")
-      ->check(CLI::IsMember({"colocated", "point"}))
-      ->capture_default_str();
+      ->check(CLI::IsMember({"colocated", "point"}));
   cmd->add_option("--rig", args->rig, "view layout: sphere (Fibonacci) or turntable (rings)")
-      ->check(CLI::IsMember({"sphere", "turntable"}))
-      ->capture_default_str();
-  cmd->add_option("--seed", args->seed, "seeds the layout, the point lights and the noise")->capture_default_str();
-  cmd->add_option("--image-size", args->image_size, "square image size, pixels")->capture_default_str();
-  cmd->add_option("--texture-size", args->texture_size, "ground-truth map size, texels")->capture_default_str();
-  cmd->add_option("--spp", args->spp, "rays per pixel, a perfect square (stratified grid)")->capture_default_str();
-  cmd->add_option("--distance", args->distance, "camera distance, in bounding-sphere radii")->capture_default_str();
-  cmd->add_option("--light-angle", args->light_angle, "point lights: degrees off the camera direction")
-      ->capture_default_str();
-  cmd->add_option("--peak", args->peak, "brightest noiseless pixel of the capture")->capture_default_str();
-  cmd->add_option("--border-width", args->border_width, "width of the soft blend between materials, in bounding radii")
-      ->capture_default_str();
-  cmd->add_option("--full-well", args->full_well, "electrons at full scale (0: no shot noise)")->capture_default_str();
-  cmd->add_option("--read-noise", args->read_noise, "read noise sigma, fraction of full scale")->capture_default_str();
+      ->check(CLI::IsMember({"sphere", "turntable"}));
+  cmd->add_option("--seed", args->seed, "seeds the layout, the point lights and the noise");
+  cmd->add_option("--image-size", args->image_size, "square image size, pixels");
+  cmd->add_option("--texture-size", args->texture_size, "ground-truth map size, texels");
+  cmd->add_option("--samples-per-pixel", args->samples_per_pixel,
+                  "primary rays per pixel, a perfect square (stratified grid)");
+  refuse_renamed(*cmd, "--spp", "--samples-per-pixel");
+  cmd->add_option("--distance", args->distance, "camera distance, in bounding-sphere radii");
+  cmd->add_option("--light-angle", args->light_angle, "point lights: degrees off the camera direction");
+  cmd->add_option("--peak", args->peak, "brightest noiseless pixel of the capture");
+  cmd->add_option("--border-width", args->border_width, "width of the soft blend between materials, in bounding radii");
+  cmd->add_option("--full-well", args->full_well, "electrons at full scale (0: no shot noise)");
+  cmd->add_option("--read-noise", args->read_noise, "read noise sigma, fraction of full scale");
   cmd->add_flag("--png", args->png, "scene.json references the 16-bit PNGs instead of the EXRs");
   cmd->add_flag("--half", args->half, "store the EXR images as half floats");
   cmd->add_option("--out", args->out, "output folder")->required();
+  add_json_flag(*cmd, args->json);
   cmd->callback([args, &global] { run_synth(*args, global); });
 }
 

@@ -87,7 +87,7 @@ TermChoice select_terms(const Capture& capture, const RunOptions& options, const
          ? score.validation_images
          : score.fit_images)
         .push_back(train[k]);
-  TORCH_CHECK(!score.validation_images.empty() && !score.fit_images.empty(), "den fit --model auto: ",
+  TORCH_CHECK(!score.validation_images.empty() && !score.fit_images.empty(), "den fit --terms auto: ",
               capture.source, " has too few training images (", train.size(), ") to hold one in ",
               select.validation_stride(), " out for validation");
   auto gen = at::detail::createCPUGenerator(seed);
