@@ -150,6 +150,10 @@ if(DEN_BUILD_TESTS)
   if(DEN_BUILD_CLI)
     add_test(NAME CliGradcheckJson COMMAND den_cli gradcheck --json)
     set_tests_properties(CliGradcheckJson PROPERTIES PASS_REGULAR_EXPRESSION "\"passed\":true")
+    # docs/cli.md is the program's --help, regenerated here and compared (scripts/make_cli_doc.sh writes it).
+    add_test(NAME CliDocMatchesHelp COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/make_cli_doc.sh --check
+                                            $<TARGET_FILE:den_cli> ${PROJECT_SOURCE_DIR}/docs/cli.md
+                                            ${PROJECT_BINARY_DIR}/cli.md)
     # bench epoch on the built-in capture: its loops ran on every thread (OpenMP) and the bound counts the
     # kernels' divisions (a measured division rate, not zero).
     add_test(NAME CliBenchEpochCountsTheDivisions COMMAND den_cli --threads 2 bench epoch --epochs 2)
