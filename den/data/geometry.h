@@ -1,5 +1,5 @@
 #pragma once
-// From directions to the cosine tensor P of DESIGN.md 2; shared by every loader and generator.
+// From directions to the cosine tensor P of docs/design.md 2; shared by every loader and generator.
 #include <torch/torch.h>
 
 namespace den {

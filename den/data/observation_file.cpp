@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <functional>
 
 namespace den {
 namespace {
@@ -201,6 +202,62 @@ void write_observation_file(const std::string& path, const PreparedObservations&
 // ---------------------------------------------------------------------------------------------------------------
 // Reading
 
+namespace {
+
+using Fail = std::function<void(const std::string&)>;
+
+// The header's JSON text after the magic and its length (the file's first 4096-byte block).
+std::string header_text(int fd, int64_t size, const Fail& fail) {
+  char magic[8] = {};
+  uint64_t length = 0;
+  if (size < 16 || ::pread(fd, magic, 8, 0) != 8 || std::memcmp(magic, kMagic, 8) != 0)
+    fail("not a den observation file (expected the magic DENOBS02 at its start)");
+  if (::pread(fd, &length, 8, 8) != 8 || length > static_cast<uint64_t>(std::min<int64_t>(size - 16, kAlign - 16)))
+    fail("the header length " + std::to_string(length) + " exceeds the file or its 4096-byte block");
+  std::string text(length, '\0');
+  if (::pread(fd, text.data(), length, 16) != static_cast<ssize_t>(length)) fail("the header cannot be read");
+  return text;
+}
+
+// One entry of the header's "fields", checked against the file's m, channels and record size.
+ObservationFile::Field header_field(const nlohmann::json& j, int64_t m, int64_t channels, int64_t record_bytes,
+                                    const Fail& fail) {
+  ObservationFile::Field x;
+  x.name = j.at("name");
+  if (!known_observation_field(x.name)) fail("unknown field '" + x.name + "'");
+  const std::string t = j.at("dtype");
+  if (t != "Float" && t != "Double" && t != "Half" && t != "Int" && t != "Bool")
+    fail("field " + x.name + ": unknown dtype " + t);
+  x.dtype = t == "Float" ? torch::kFloat32 : t == "Double" ? torch::kFloat64 : t == "Half" ? torch::kHalf
+            : t == "Int" ? torch::kInt32 : torch::kBool;
+  if (is_lookup_index(x.name) != (x.dtype == torch::kInt32) || (x.name == "mask") != (x.dtype == torch::kBool))
+    fail("field " + x.name + ": dtype " + t + " is not its kind's (lookup indices Int, the mask Bool, values "
+         "Float, Double or Half)");
+  x.row_shape = j.at("row_shape").get<std::vector<int64_t>>();
+  x.offset = j.at("offset");
+  if (x.row_shape.empty() || x.row_shape.size() > 3 || x.row_shape[0] != m)
+    fail("field " + x.name + ": rows must be [m] to [m, a, b] with m = " + std::to_string(m));
+  int64_t elements = 1;  // kept below the record's size, so the product cannot overflow
+  for (int64_t d : x.row_shape) {
+    if (d < 1 || d > record_bytes || elements > record_bytes / d)
+      fail("field " + x.name + ": a row of " + std::to_string(d) + " along one axis does not fit the " +
+           std::to_string(record_bytes) + "-byte record");
+    elements *= d;
+  }
+  const bool per_value = x.name == "target" || x.name == "radiance" || x.name == "rho_obs";
+  const bool per_point = x.name == "dm_weight" || x.name == "mask";
+  if ((per_value && x.row_shape != std::vector<int64_t>{m, channels}) ||
+      (per_point && x.row_shape.size() != 1))
+    fail("field " + x.name + ": rows of shape " + c10::Join(", ", x.row_shape) + ", expected [m" +
+         (per_value ? ", channels]" : "]"));
+  if (x.offset < 0 || x.offset % 8 != 0 || row_bytes(x) > record_bytes - x.offset)
+    fail("field " + x.name + ": its row at offset " + std::to_string(x.offset) + " lies outside the " +
+         std::to_string(record_bytes) + "-byte record");
+  return x;
+}
+
+}  // namespace
+
 std::shared_ptr<ObservationFile> ObservationFile::open(const std::string& path, Access access,
                                                        bool release_pages) {
   std::shared_ptr<ObservationFile> f(new ObservationFile());
@@ -214,16 +271,8 @@ std::shared_ptr<ObservationFile> ObservationFile::open(const std::string& path, 
   ::fstat(fd, &st);
   const int64_t size = st.st_size;
   auto fail = [&](const std::string& why) { TORCH_CHECK(false, "observation file ", path, ": ", why); };
-  char magic[8] = {};
-  uint64_t length = 0;
-  if (size < 16 || ::pread(fd, magic, 8, 0) != 8 || std::memcmp(magic, kMagic, 8) != 0)
-    fail("not a den observation file (expected the magic DENOBS02 at its start)");
-  if (::pread(fd, &length, 8, 8) != 8 || length > static_cast<uint64_t>(std::min<int64_t>(size - 16, kAlign - 16)))
-    fail("the header length " + std::to_string(length) + " exceeds the file or its 4096-byte block");
-  std::string text(length, '\0');
-  if (::pread(fd, text.data(), length, 16) != static_cast<ssize_t>(length)) fail("the header cannot be read");
   try {
-    const auto h = nlohmann::json::parse(text);
+    const auto h = nlohmann::json::parse(header_text(fd, size, fail));
     f->n_p_ = h.at("n_p");
     f->m_ = h.at("m");
     f->channels_ = h.at("channels");
@@ -250,39 +299,8 @@ std::shared_ptr<ObservationFile> ObservationFile::open(const std::string& path, 
       fail("max_valid " + std::to_string(f->max_valid_) + " and n_values " + std::to_string(f->n_values_) +
            " must lie within [0, m] and [0, n_p x max_valid x channels]");
     for (const auto& j : h.at("fields")) {
-      Field x;
-      x.name = j.at("name");
-      if (!known_observation_field(x.name)) fail("unknown field '" + x.name + "'");
-      const std::string t = j.at("dtype");
-      if (t != "Float" && t != "Double" && t != "Half" && t != "Int" && t != "Bool")
-        fail("field " + x.name + ": unknown dtype " + t);
-      x.dtype = t == "Float" ? torch::kFloat32 : t == "Double" ? torch::kFloat64 : t == "Half" ? torch::kHalf
-                : t == "Int" ? torch::kInt32 : torch::kBool;
-      if (is_lookup_index(x.name) != (x.dtype == torch::kInt32) || (x.name == "mask") != (x.dtype == torch::kBool))
-        fail("field " + x.name + ": dtype " + t + " is not its kind's (lookup indices Int, the mask Bool, values "
-             "Float, Double or Half)");
-      if (x.dtype == torch::kHalf) f->half_values_ = true;
-      x.row_shape = j.at("row_shape").get<std::vector<int64_t>>();
-      x.offset = j.at("offset");
-      if (x.row_shape.empty() || x.row_shape.size() > 3 || x.row_shape[0] != f->m_)
-        fail("field " + x.name + ": rows must be [m] to [m, a, b] with m = " + std::to_string(f->m_));
-      int64_t elements = 1;  // kept below the record's size, so the product cannot overflow
-      for (int64_t d : x.row_shape) {
-        if (d < 1 || d > f->record_bytes_ || elements > f->record_bytes_ / d)
-          fail("field " + x.name + ": a row of " + std::to_string(d) + " along one axis does not fit the " +
-               std::to_string(f->record_bytes_) + "-byte record");
-        elements *= d;
-      }
-      const bool per_value = x.name == "target" || x.name == "radiance" || x.name == "rho_obs";
-      const bool per_point = x.name == "dm_weight" || x.name == "mask";
-      if ((per_value && x.row_shape != std::vector<int64_t>{f->m_, f->channels_}) ||
-          (per_point && x.row_shape.size() != 1))
-        fail("field " + x.name + ": rows of shape " + c10::Join(", ", x.row_shape) + ", expected [m" +
-             (per_value ? ", channels]" : "]"));
-      if (x.offset < 0 || x.offset % 8 != 0 || row_bytes(x) > f->record_bytes_ - x.offset)
-        fail("field " + x.name + ": its row at offset " + std::to_string(x.offset) + " lies outside the " +
-             std::to_string(f->record_bytes_) + "-byte record");
-      f->fields_.push_back(x);
+      f->fields_.push_back(header_field(j, f->m_, f->channels_, f->record_bytes_, fail));
+      if (f->fields_.back().dtype == torch::kHalf) f->half_values_ = true;
     }
   } catch (const nlohmann::json::exception& e) {
     fail(std::string("the header is malformed: ") + e.what());

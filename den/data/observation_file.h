@@ -6,13 +6,13 @@
 // - Read (default): one pread per point;
 // - Map: the file memory-mapped (MADV_RANDOM: no read-ahead), each record copied out of the mapping. The pages a
 //   mapping touches count in the process's resident set, and a fault maps more than the record: the whole
-//   page-cache folio around it (measured on this machine's kernel 6.18: 40 touches 256 KiB apart mapped 9.4 MB).
-//   So after every batch (every rows() or range() call) the mapping's pages are released from the process
-//   (MADV_DONTNEED; the page cache keeps them, the next touch is a minor fault): resident memory stays within
-//   one batch's folios (at most 2 MiB per record) whatever the file's size. Releasing after every record
-//   instead (the 2 MiB-aligned blocks around it) held 1.3 GB at 1 M points but took twice as long (README). A file truncated while mapped ends the process with
-//   SIGBUS, where Read reports it: map only files nothing else changes.
-// Both give the same rows, bit for bit; their speed and peak memory: README, "Scale".
+//   page-cache folio around it (up to 2 MiB). So after every batch (every rows() or range() call) the mapping's
+//   pages are released from the process (MADV_DONTNEED; the page cache keeps them, the next touch is a minor
+//   fault): resident memory stays within one batch's folios (at most 2 MiB per record) whatever the file's
+//   size. Releasing after every record instead keeps less resident but is slower (docs/performance.md). A file
+//   truncated while mapped ends the process with SIGBUS, where Read reports it: map only files nothing else
+//   changes.
+// Both give the same rows, bit for bit; their speed and peak memory are in docs/performance.md.
 //
 // Layout (little-endian): "DENOBS02", a uint64 header length, the header (JSON: n_p, m, channels, dtype, the
 // model options, n_values, the hash, record_bytes, the fields with their dtype, row shape and offset within the
@@ -34,7 +34,7 @@ class ObservationFileWriter {
   /// `n_p` points in all; `layout` (any PreparedObservations of the same m, channels, dtype and options: e.g.
   /// the first chunk) fixes the fields. `half_values`: the floating fields (I, P and what is made from them) are
   /// stored in half precision, half the bytes of float32, and read back in the layout's dtype (what a fit loses
-  /// by it: README's trade table); a chunk with a value beyond half's range is refused, naming the field.
+  /// by it: docs/performance.md); a chunk with a value beyond half's range is refused, naming the field.
   ObservationFileWriter(const std::string& path, int64_t n_p, const PreparedObservations& layout,
                         bool half_values = false);
   ~ObservationFileWriter();

@@ -55,7 +55,7 @@ class InMemoryObservations : public ObservationSource {
 /// dm_weight, cosines and the terms' weights, Fresnel and cosine factors; masks and lookup indices unchanged),
 /// each batch converted back to `data`'s dtype as it is read. Half the memory of float32 storage; each value is
 /// rounded to half's 11-bit significand (a relative error of at most 2^-11 = 4.9e-4). What a fit loses by it is
-/// measured in the README's trade table. Throws, naming the field, when a value exceeds half's range (65504).
+/// in docs/performance.md. Throws, naming the field, when a value exceeds half's range (65504).
 class HalfObservations : public ObservationSource {
  public:
   explicit HalfObservations(const PreparedObservations& data);  ///< a copy of `data` in half precision

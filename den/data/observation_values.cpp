@@ -103,7 +103,7 @@ ObservationValueFaults value_pass(const ValueInputs<scalar_t>& in, const ValueOu
         f.I_not_finite |= !finite(i);
         f.L_not_finite |= !finite(l);
         f.L_negative |= l < zero;
-        if (in.V) l = l * v;  // a shadowed light is a dimmer light (DESIGN.md 9)
+        if (in.V) l = l * v;  // a shadowed light is a dimmer light (docs/design.md 9)
         Lcos[c] = l * cos_i;
         lit = lit && Lcos[c] > zero;
         if (kWrite) {

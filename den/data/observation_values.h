@@ -1,9 +1,8 @@
 #pragma once
 // One pass over the observations for validate() and prepare() (den/data/observations.h): the value checks and
 // the per-observation tensors that prepare derives, formed together, point by point, instead of as a dozen tensor
-// expressions that each stream [n_p, m, C] through memory (pot1: 57721 x 96 observations, 0.17 s to check and
-// 0.15 s more to prepare that way). The values are bit-identical to those expressions': the same float
-// operations in the same order (written out in observation_values.cpp).
+// expressions that each stream [n_p, m, C] through memory. The values are bit-identical to those expressions':
+// the same float operations in the same order (written out in observation_values.cpp).
 #include <den/data/observations.h>
 
 namespace den {

@@ -1,5 +1,5 @@
 #pragma once
-// The one interface between capture loaders and the model (DESIGN.md 2): the observation tensors I, P, L, M.
+// The one interface between capture loaders and the model (docs/design.md 2): the observation tensors I, P, L, M.
 // A loader (DiLiGenT, the synthetic generator, a multi-view mesh capture) fills an Observations; the model
 // only ever sees a PreparedObservations built from it.
 #include <den/brdf/observation_terms.h>
@@ -14,7 +14,7 @@ struct Observations {
   torch::Tensor P;  ///< [n_p, m, 4] cosines (i.n, o.n, h.n, i.h), or [n_p, m, 1] (i.n) when co-located
   torch::Tensor L;  ///< [n_p, m, C] irradiance (broadcastable to I's shape)
   torch::Tensor M;  ///< [n_p, m] bool: observation valid
-  /// [n_p, m] the light's visibility from the point, in [0, 1], same dtype as I (DESIGN.md 9: I^ = V rho L (i.n));
+  /// [n_p, m] the light's visibility from the point, in [0, 1], same dtype as I (docs/design.md 9: I^ = V rho L (i.n));
   /// undefined: 1 everywhere (no geometry to cast shadows). A factor of the radiance, never trained.
   torch::Tensor V;
 

@@ -1,5 +1,5 @@
 #pragma once
-// The factor from reflectance to pixel (DESIGN.md 9: I^ = V rho L (i.n)), the one formula prepare() and every
+// The factor from reflectance to pixel (docs/design.md 9: I^ = V rho L (i.n)), the one formula prepare() and every
 // caller that needs it under other visibility use.
 #include <den/data/observations.h>
 
