@@ -2,19 +2,17 @@
 
 namespace den {
 
-DenImpl::DenImpl(const DenOptions& options_) : options(options_) { reset(); }
+DenImpl::DenImpl(const TabulatedSvbrdf& model, const DenOptions& options_) : options(options_) { build(model); }
 
-void DenImpl::reset() {
+void DenImpl::reset() { build(rp->svbrdf()); }
+
+void DenImpl::build(const TabulatedSvbrdf& model) {
+  TORCH_CHECK(model.defined(), "Den: the model is undefined; expected e.g. TabulatedSvbrdf::neutral");
   const auto& o = options;
-  dm = register_module("dm", DistanceMeasure(DistanceMeasureOptions(o.n_c(), o.channels())
-                                                  .brdf(o.brdf())
-                                                  .f0(o.f0())));
+  dm = register_module("dm", DistanceMeasure(model));
   encoder = register_module(
-      "encoder", Encoder(EncoderOptions(o.n_c()).input(o.encoder_input()).input_scale(o.encoder_input_scale())));
-  rp = register_module("rp", ReProjection(ReProjectionOptions(o.n_c(), o.channels())
-                                              .brdf(o.brdf())
-                                              .f0(o.f0())
-                                              .exact_shadowing(o.exact_shadowing())));
+      "encoder", Encoder(EncoderOptions(model.n_c()).input(o.encoder_input()).input_scale(o.encoder_input_scale())));
+  rp = register_module("rp", ReProjection(model, o.reprojection()));
   sync_dm();
 }
 

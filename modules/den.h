@@ -8,17 +8,13 @@
 namespace den {
 
 struct DenOptions {
-  DenOptions(int64_t n_c, int64_t channels = 3) : n_c_(n_c), channels_(channels) {}
-  TORCH_ARG(int64_t, n_c);
-  TORCH_ARG(int64_t, channels);
-  TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
-  TORCH_ARG(double, f0) = 0.04;
+  DenOptions() = default;
   TORCH_ARG(EncoderInput, encoder_input) = EncoderInput::LogCentered;
   TORCH_ARG(double, encoder_input_scale) = 1e3;
   /// The measured variant where DM's B* is trained through DM's backward as well (default: a refreshed copy).
   TORCH_ARG(bool, trainable_dm) = false;
-  /// Exact gradients through S by autograd in RP instead of the Eq. 11 backward.
-  TORCH_ARG(bool, exact_shadowing) = false;
+  /// RP's options (exact_shadowing: exact gradients through S by autograd instead of the Eq. 11 backward).
+  TORCH_ARG(ReProjectionOptions, reprojection) = ReProjectionOptions();
 };
 
 struct DenOutput {
@@ -29,7 +25,10 @@ struct DenOutput {
 
 class DenImpl : public torch::nn::Cloneable<DenImpl> {
  public:
-  explicit DenImpl(const DenOptions& options);
+  /// DM and RP over copies of `model`'s B* (n_c bases of C colours), with its F0 and options; the encoder for its
+  /// n_c. E.g. TabulatedSvbrdf::neutral(n_c, channels, brdf, f0), then set_basis with an initialisation.
+  explicit DenImpl(const TabulatedSvbrdf& model, const DenOptions& options = {});
+  /// Rebuilds the layers from RP's model (what clone() needs; the encoder starts anew).
   void reset() override;
 
   DenOutput forward(const PreparedObservations& obs);
@@ -51,11 +50,16 @@ class DenImpl : public torch::nn::Cloneable<DenImpl> {
   void project();
   /// The fitted model: RP's B* (the trained parameter, shared), F0 and the options.
   const TabulatedSvbrdf& svbrdf() const { return rp->svbrdf(); }
+  int64_t n_c() const { return svbrdf().n_c(); }
+  int64_t channels() const { return svbrdf().channels(); }
 
   DenOptions options;
   DistanceMeasure dm{nullptr};
   Encoder encoder{nullptr};
   ReProjection rp{nullptr};
+
+ private:
+  void build(const TabulatedSvbrdf& model);
 };
 TORCH_MODULE(Den);
 

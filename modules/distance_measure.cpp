@@ -5,19 +5,15 @@
 
 namespace den {
 
-DistanceMeasureImpl::DistanceMeasureImpl(const DistanceMeasureOptions& options_) : options(options_) { reset(); }
+DistanceMeasureImpl::DistanceMeasureImpl(const TabulatedSvbrdf& model) : svbrdf_(model) {
+  TORCH_CHECK(model.defined(), "DistanceMeasure: the model is undefined; expected e.g. TabulatedSvbrdf::neutral");
+  reset();
+}
 
 void DistanceMeasureImpl::reset() {
-  const auto& o = options;
-  TORCH_CHECK(o.n_c() >= 1, "DistanceMeasure: n_c must be >= 1, got ", o.n_c());
-  TORCH_CHECK(o.channels() == 1 || o.channels() == 3, "DistanceMeasure: channels must be 1 or 3, got ",
-              o.channels());
-  check_table_size(o.brdf().n_s(), "n_s");
-  auto init = torch::zeros({o.brdf().n_s() + 1, o.n_c(), o.channels()});
-  init[o.brdf().n_s()].fill_(0.5);
-  B = register_buffer("B", init);
-  f0 = register_buffer("f0", torch::full({o.n_c()}, o.f0()));
-  svbrdf_ = TabulatedSvbrdf(B, f0, o.brdf(), "B");
+  B = register_buffer("B", svbrdf_.basis().detach().clone());
+  f0 = register_buffer("f0", svbrdf_.f0().detach().clone());
+  svbrdf_ = TabulatedSvbrdf(B, f0, svbrdf_.options(), "B", svbrdf_.given_f0());
 }
 
 torch::Tensor DistanceMeasureImpl::forward(const PreparedObservations& obs) {

@@ -9,17 +9,11 @@
 
 namespace den {
 
-struct DistanceMeasureOptions {
-  DistanceMeasureOptions(int64_t n_c, int64_t channels = 3) : n_c_(n_c), channels_(channels) {}
-  TORCH_ARG(int64_t, n_c);
-  TORCH_ARG(int64_t, channels);
-  TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
-  TORCH_ARG(double, f0) = 0.04;
-};
-
 class DistanceMeasureImpl : public torch::nn::Cloneable<DistanceMeasureImpl> {
  public:
-  explicit DistanceMeasureImpl(const DistanceMeasureOptions& options);
+  /// The layer over a copy of `model`'s B* (its buffer, in the model's dtype), with the model's F0 and options.
+  explicit DistanceMeasureImpl(const TabulatedSvbrdf& model);
+  /// Rebuilds the buffers from the layer's model (what clone() needs).
   void reset() override;
 
   /// d [n_p, n_c] for the observations `obs`.
@@ -29,10 +23,9 @@ class DistanceMeasureImpl : public torch::nn::Cloneable<DistanceMeasureImpl> {
   torch::Tensor forward(const PreparedObservations& obs, const torch::Tensor& B);
   /// The layer's model over its copy of B*.
   const TabulatedSvbrdf& svbrdf() const { return svbrdf_; }
-  /// Copy B* [n_s + 1, n_c, C] in (the weight sharing with RP, DESIGN.md 4).
+  /// Copy B* [n_s + 1, n_c, C] in (the weight sharing with RP, docs/design.md 4).
   void copy_from(const torch::Tensor& B);
 
-  DistanceMeasureOptions options;
   torch::Tensor B;   ///< buffer [n_s + 1, n_c, C]
   torch::Tensor f0;  ///< buffer [n_c]
 

@@ -10,13 +10,7 @@
 namespace den {
 
 struct ReProjectionOptions {
-  ReProjectionOptions(int64_t n_c, int64_t channels = 3) : n_c_(n_c), channels_(channels) {}
-  TORCH_ARG(int64_t, n_c);
-  TORCH_ARG(int64_t, channels);
-  /// Which terms the scene needs (n_s, n_t, shadowing, Fresnel, co-located): the options of the layer's model.
-  TORCH_ARG(BrdfOptions, brdf) = BrdfOptions();
-  /// Schlick F0 of every basis (fixed, not trained).
-  TORCH_ARG(double, f0) = 0.04;
+  ReProjectionOptions() = default;
   /// false: the explicit Eq. 11 backward with S fixed within a step (fast, the paper's);
   /// true: autograd through the reference forward including S (exact gradient, slower, more memory).
   TORCH_ARG(bool, exact_shadowing) = false;
@@ -24,7 +18,11 @@ struct ReProjectionOptions {
 
 class ReProjectionImpl : public torch::nn::Cloneable<ReProjectionImpl> {
  public:
-  explicit ReProjectionImpl(const ReProjectionOptions& options);
+  /// The layer over a copy of `model`'s B* (its parameter, in the model's dtype), with the model's F0 (a buffer)
+  /// and options: which terms the scene needs (n_s, n_t, shadowing, Fresnel, co-located). E.g.
+  /// TabulatedSvbrdf::neutral(n_c, channels, brdf, f0), then set_basis.
+  explicit ReProjectionImpl(const TabulatedSvbrdf& model, const ReProjectionOptions& options = {});
+  /// Rebuilds the parameter and buffer from the layer's model (what clone() needs).
   void reset() override;
 
   /// I^ [n_p, m, C] from z [n_p, n_c] for the observations `obs` (their n_p must match z's).
@@ -37,9 +35,9 @@ class ReProjectionImpl : public torch::nn::Cloneable<ReProjectionImpl> {
 
   /// Replace B* [n_s + 1, n_c, C] (e.g. by an initialisation); keeps the parameter's dtype.
   void set_basis(const torch::Tensor& B);
-  /// Project onto the constraints after an optimiser step: D >= 0 and k_d >= 0 (DESIGN.md 3).
+  /// Project onto the constraints after an optimiser step: D >= 0 and k_d >= 0 (docs/design.md 3).
   void project();
-  /// The layer's model: B* (this layer's parameter, shared), F0 and the options.
+  /// The layer's model: B* (this layer's parameter, shared), F0 (its buffer) and the options.
   const TabulatedSvbrdf& svbrdf() const { return svbrdf_; }
 
   ReProjectionOptions options;

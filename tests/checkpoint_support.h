@@ -15,7 +15,7 @@ namespace den::test {
 
 /// The parameters and buffers of the DEN (3 bases, RGB) in `out`/checkpoint.pt.
 inline std::vector<torch::Tensor> checkpoint_tensors(const std::filesystem::path& out) {
-  auto model = den::Den(den::DenOptions(3, 3));
+  auto model = den::Den(den::TabulatedSvbrdf::neutral(3, 3));
   den::load_model_state((out / "checkpoint.pt").string(), model);
   std::vector<torch::Tensor> t;
   for (const auto& p : model->named_parameters()) t.push_back(p.value().clone());

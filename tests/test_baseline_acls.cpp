@@ -40,7 +40,7 @@ double psnr(const torch::Tensor& rendered, const den::Observations& obs) {
 }
 
 // A small noise-free capture: the 3 default materials on a 20 x 20 normal map (~300 points), 32 lights.
-den::SyntheticCapture capture(den::SyntheticLayout layout) {
+den::Capture capture(den::SyntheticLayout layout) {
   return den::make_synthetic_capture(
       den::SyntheticOptions().resolution(20).m(32).n_c(3).layout(layout).dtype(torch::kFloat64));
 }
@@ -51,7 +51,7 @@ den::AclsOptions small_grid() { return den::AclsOptions().n_theta_h(16).n_theta_
 den::BaselineOptions options() { return den::BaselineOptions().n_c(3).seed(1).max_iterations(8); }
 
 struct Fitted {
-  den::SyntheticCapture cap;
+  den::Capture cap;
   den::Observations train, held;
   std::unique_ptr<den::FittedSvbrdf> fit;
 };

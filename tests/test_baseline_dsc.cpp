@@ -13,19 +13,20 @@
 namespace {
 
 using den::kF64;
-using Mat = den::SyntheticMaterial;
+using Mat = den::SynthMaterial;
+using Ndf = den::AnalyticLobe::Ndf;
 
 // Three Beckmann materials on the Regions layout (pie slices), distinct albedos so the diffuse k-means separates
 // them; k_s chosen so the highlights peak near 0.5-0.9 with F0 = 0.04.
-std::vector<Mat> beckmann_materials() {
-  return {{Mat::Lobe::Beckmann, 0.15, 5.0, {{0.40, 0.06, 0.05}}},
-          {Mat::Lobe::Beckmann, 0.30, 8.0, {{0.12, 0.50, 0.14}}},
-          {Mat::Lobe::Beckmann, 0.50, 12.0, {{0.50, 0.58, 0.80}}}};
+std::vector<Mat> beckmann_materials(double f0 = 0.04) {
+  return {den::synthetic_material(Ndf::Beckmann, 0.15, 5.0, {{0.40, 0.06, 0.05}}, f0),
+          den::synthetic_material(Ndf::Beckmann, 0.30, 8.0, {{0.12, 0.50, 0.14}}, f0),
+          den::synthetic_material(Ndf::Beckmann, 0.50, 12.0, {{0.50, 0.58, 0.80}}, f0)};
 }
 
 // Built once (0.25 s) and shared by the tests.
-const den::SyntheticCapture& beckmann_capture() {
-  static const den::SyntheticCapture cap = den::make_synthetic_capture(den::SyntheticOptions()
+const den::Capture& beckmann_capture() {
+  static const den::Capture cap = den::make_synthetic_capture(den::SyntheticOptions()
                                          .n_c(3)
                                          .materials(beckmann_materials())
                                          .layout(den::SyntheticLayout::Regions)
@@ -74,16 +75,16 @@ TEST(DscFit, RecoversBeckmannRoughnessPerCluster) {
     // Noise-free Regions capture: the diffuse clusters are the materials exactly.
     EXPECT_EQ((members == k).sum().item<int64_t>(), members.numel());
     const double alpha = state.at("alpha")[k].item<double>();
-    const double rel = std::abs(alpha / mats[c].alpha - 1.0);
-    const auto kd_true = torch::tensor({mats[c].k_d[0], mats[c].k_d[1], mats[c].k_d[2]}, kF64);
+    const double rel = std::abs(alpha / mats[c].lobe().alpha - 1.0);
+    const auto kd_true = torch::tensor({mats[c].lobe().k_d[0], mats[c].lobe().k_d[1], mats[c].lobe().k_d[2]}, kF64);
     const double kd_err = (state.at("kd")[k] - kd_true).abs().max().item<double>();
     // Lights within 55 degrees of the view: (1 - i.h)^5 < 3e-3, so F varies by < 8 % over the capture and the
     // data pin down k_s F0 (the specular scale) far better than k_s and F0 apart.
     const double f0 = state.at("f0")[k].item<double>();
-    const double ks_rel = (state.at("ks")[k] * f0 / (mats[c].k_s * 0.04) - 1.0).abs().max().item<double>();
+    const double ks_rel = (state.at("ks")[k] * f0 / (mats[c].lobe().k_s[0] * 0.04) - 1.0).abs().max().item<double>();
     std::printf("  material %lld: alpha %.4f (true %.2f, rel err %.2e), k_d err %.2e, F0 %.4f (true 0.04), "
                 "k_s F0 rel err %.2e\n",
-                static_cast<long long>(c), alpha, mats[c].alpha, rel, kd_err, f0, ks_rel);
+                static_cast<long long>(c), alpha, mats[c].lobe().alpha, rel, kd_err, f0, ks_rel);
     // Measured (seed 0): alpha rel err 7.5e-4 / 2.7e-4 / 3.6e-6, k_d err <= 2.3e-4, k_s rel err <= 6.8e-4 (the
     // capture's table interpolant and Ashikhmin quadrature differ from the analytic lobe and Smith G1 by about
     // that much). The brief's bound is 10 % on alpha; these are 5-10 times the measured errors.
@@ -145,7 +146,7 @@ TEST(DscFit, NoisyQuantisedCaptureStaysClose) {
   auto mats = beckmann_materials();
   for (int64_t c = 0; c < 3; ++c) {
     const int64_t k = std::get<0>(torch::mode(labels.masked_select(truth == c))).item<int64_t>();
-    const double rel = std::abs(fit->state().at("alpha")[k].item<double>() / mats[c].alpha - 1.0);
+    const double rel = std::abs(fit->state().at("alpha")[k].item<double>() / mats[c].lobe().alpha - 1.0);
     std::printf("  noisy material %lld: alpha rel err %.2e\n", static_cast<long long>(c), rel);
     EXPECT_LT(rel, 0.10);
     EXPECT_LT(rel, 0.01);  // measured <= 1.7e-3
@@ -162,8 +163,8 @@ TEST(DscFit, NoisyQuantisedCaptureStaysClose) {
 TEST(DscFit, ReassignmentSeparatesEqualAlbedos) {
   // Two materials of the same colour that differ only in their lobe: k-means on the diffuse estimate cannot
   // tell them apart, the BRDF-error reassignment (Lensch et al.) has to.
-  std::vector<Mat> mats = {{Mat::Lobe::Beckmann, 0.12, 4.0, {{0.3, 0.3, 0.3}}},
-                           {Mat::Lobe::Beckmann, 0.40, 4.0, {{0.3, 0.3, 0.3}}}};
+  std::vector<Mat> mats = {den::synthetic_material(Ndf::Beckmann, 0.12, 4.0, {{0.3, 0.3, 0.3}}),
+                           den::synthetic_material(Ndf::Beckmann, 0.40, 4.0, {{0.3, 0.3, 0.3}})};
   auto cap = den::make_synthetic_capture(
       den::SyntheticOptions().n_c(2).materials(mats).resolution(32).m(40).dtype(torch::kFloat64));
   auto fit = den::fit_dsc(den::test::prepared(cap.obs), den::BaselineOptions().n_c(2).seed(0));
@@ -206,7 +207,7 @@ TEST(DscFit, GreyColocatedCaptureFits) {
   EXPECT_GT(db, 85.0);  // measured 94.1 dB
   auto alpha = std::get<0>(fit->state().at("alpha").sort());
   auto mats = beckmann_materials();
-  for (int64_t c = 0; c < 3; ++c) EXPECT_NEAR(alpha[c].item<double>(), mats[c].alpha, 0.1 * mats[c].alpha);
+  for (int64_t c = 0; c < 3; ++c) EXPECT_NEAR(alpha[c].item<double>(), mats[c].lobe().alpha, 0.1 * mats[c].lobe().alpha);
   // i.h = 1 hides F0 in k_s: it is held at the option's value, not fitted to rounding noise.
   EXPECT_TRUE(torch::equal(fit->state().at("f0"), torch::full({3}, 0.04, kF64)));
 }
@@ -376,11 +377,10 @@ TEST(DscFit, FitsFresnelWhereTheRigShowsIt) {
   for (double f0 : {0.04, 0.2}) {
     auto cap = den::make_synthetic_capture(den::SyntheticOptions()
                                                .n_c(3)
-                                               .materials(beckmann_materials())
+                                               .materials(beckmann_materials(f0))
                                                .layout(den::SyntheticLayout::Regions)
                                                .resolution(40)
                                                .m(40)
-                                               .f0(f0)
                                                .max_light_angle(88.0)
                                                .dtype(torch::kFloat64));
     // Start F0 far from the truth: the fit has to move it.

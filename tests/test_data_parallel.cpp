@@ -103,7 +103,7 @@ den::Den new_model(const Problem& p, const torch::Tensor& B) {
   static std::mutex global_generator;  // the ranks are threads here: one at a time seeds and draws
   std::lock_guard<std::mutex> lock(global_generator);
   torch::manual_seed(7);  // the encoder's Glorot initialisation: the same on every rank
-  den::Den model(den::DenOptions(p.n_c, p.data.channels()).brdf(p.data.terms.options).f0(p.f0));
+  den::Den model(den::TabulatedSvbrdf::neutral(p.n_c, p.data.channels(), p.data.terms.options, p.f0));
   model->to(torch::kFloat64);
   model->set_basis(B);
   return model;
@@ -356,7 +356,7 @@ using den::test::Child;
 
 /// The float64 DEN (3 bases, RGB) in `out`/checkpoint.pt: its parameters, flattened into one tensor.
 torch::Tensor checkpoint_parameters(const fs::path& out) {
-  den::Den model(den::DenOptions(3, 3));
+  den::Den model(den::TabulatedSvbrdf::neutral(3, 3));
   model->to(torch::kFloat64);
   den::load_model_state((out / "checkpoint.pt").string(), model);
   std::vector<torch::Tensor> v;

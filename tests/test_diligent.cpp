@@ -143,9 +143,9 @@ TEST(DiligentSynthetic, SixteenBitAndDrops) {
                                 den::DiligentOptions().drop_first(1).drop_images({3, 1}).dtype(torch::kFloat64));
   EXPECT_EQ(cap.bit_depth, 16);
   ASSERT_EQ(cap.obs.m(), 1);
-  EXPECT_EQ(cap.image_indices, (std::vector<int64_t>{2}));
+  EXPECT_EQ(cap.diligent.image_indices, (std::vector<int64_t>{2}));
   EXPECT_EQ(cap.image_names, (std::vector<std::string>{image_name(2)}));
-  EXPECT_TRUE(torch::allclose(cap.light_intensities[0], tiny_intensities()[2], 0, 1e-12));
+  EXPECT_TRUE(torch::allclose(cap.diligent.light_intensities[0], tiny_intensities()[2], 0, 1e-12));
   const int64_t pix = cap.pixel_index[5].item<int64_t>();
   EXPECT_LE((cap.obs.I[5][0] - tiny_image(2)[pix / kW][pix % kW]).abs().max().item<double>(), 0.5 / 65535 + 1e-12);
 }
@@ -289,14 +289,14 @@ double correlation(torch::Tensor a, torch::Tensor b) {
 }
 
 // The point whose pixel is (r, c), or -1.
-int64_t point_at(const den::DiligentCapture& cap, int64_t r, int64_t c) {
+int64_t point_at(const den::Capture& cap, int64_t r, int64_t c) {
   auto hit = (cap.pixel_index == r * cap.width + c).nonzero();
   return hit.size(0) ? hit[0][0].item<int64_t>() : -1;
 }
 
 // Normal orientation on a ball: centre faces the camera, the left edge points left, the top edge up; and
 // Lambertian shading max(0, n.l) correlates with the images.
-void check_ball_geometry(const den::DiligentCapture& cap, const char* label) {
+void check_ball_geometry(const den::Capture& cap, const char* label) {
   auto rows = cap.pixel_index.div(cap.width, "floor").to(torch::kFloat64);
   auto cols = cap.pixel_index.remainder(cap.width).to(torch::kFloat64);
   const int64_t rc = std::lround(rows.mean().item<double>()), cc = std::lround(cols.mean().item<double>());
@@ -360,20 +360,20 @@ void check_ball_geometry(const den::DiligentCapture& cap, const char* label) {
 }
 
 // Load time, n_p, intensity range, saturated fraction, for the report.
-void describe(const den::DiligentCapture& cap, const std::string& folder, double seconds) {
+void describe(const den::Capture& cap, const std::string& folder, double seconds) {
   auto I = cap.obs.I;
   const auto mask = den::read_png(folder + "/mask.png").pixels;
   std::cout << "[ " << cap.name << " ] " << cap.width << " x " << cap.height << ", " << cap.bit_depth
             << "-bit, m = " << cap.obs.m() << ", mask " << (mask > 0).any(2).sum().item<int64_t>()
             << " pixels, n_p = " << cap.obs.n_p() << ", loaded in " << std::setprecision(3)
             << seconds << " s; I in [" << I.min().item<double>() << ", " << I.max().item<double>()
-            << "], mean " << I.mean().item<double>() << "; intensities in [" << cap.light_intensities.min().item<double>()
-            << ", " << cap.light_intensities.max().item<double>() << "]; saturated "
+            << "], mean " << I.mean().item<double>() << "; intensities in [" << cap.diligent.light_intensities.min().item<double>()
+            << ", " << cap.diligent.light_intensities.max().item<double>() << "]; saturated "
             << 100.0 * cap.saturated.to(torch::kFloat64).mean().item<double>() << "%; valid "
             << 100.0 * cap.obs.M.to(torch::kFloat64).mean().item<double>() << "%" << std::endl;
 }
 
-den::DiligentCapture timed_load(const std::string& folder, double* seconds,
+den::Capture timed_load(const std::string& folder, double* seconds,
                                 const den::DiligentOptions& options = {}) {
   const auto t0 = std::chrono::steady_clock::now();
   auto cap = den::load_diligent(folder, options);
@@ -430,7 +430,7 @@ TEST(DiligentReal, Ball8BitCropMatches16Bit) {
   ASSERT_EQ(full.obs.m(), crop.obs.m());
   for (int64_t j = 0; j < full.obs.m(); ++j) ASSERT_EQ(full.image_names[j], crop.image_names[j]);
   EXPECT_TRUE(torch::allclose(full.light_dirs, crop.light_dirs, 0, 1e-4));
-  EXPECT_TRUE(torch::allclose(full.light_intensities, crop.light_intensities, 0, 1e-4));
+  EXPECT_TRUE(torch::allclose(full.diligent.light_intensities, crop.diligent.light_intensities, 0, 1e-4));
 
   // Per-image mean over each capture's own object pixels: the same object, so nearly equal.
   auto mean_full = full.obs.I.mean(torch::IntArrayRef{0, 2});

@@ -168,10 +168,10 @@ TEST(ErrorTableSize, NsBelowTwo) {
   auto o = good_case().obs;
   EXPECT_DEN_ERROR(den::prepare(o, den::BrdfOptions().n_s(1)), "n_s", ">= 2");
   EXPECT_DEN_ERROR(den::prepare(o, den::BrdfOptions().n_t(1)), "n_t", ">= 2");
-  EXPECT_DEN_ERROR(den::ReProjection(den::ReProjectionOptions(3).brdf(den::BrdfOptions().n_s(1))), "n_s", ">= 2");
-  EXPECT_DEN_ERROR(den::DistanceMeasure(den::DistanceMeasureOptions(3).brdf(den::BrdfOptions().n_s(1))), "n_s",
+  EXPECT_DEN_ERROR(den::ReProjection(den::TabulatedSvbrdf::neutral(3, 3, den::BrdfOptions().n_s(1))), "n_s", ">= 2");
+  EXPECT_DEN_ERROR(den::DistanceMeasure(den::TabulatedSvbrdf::neutral(3, 3, den::BrdfOptions().n_s(1))), "n_s",
                    ">= 2");
-  EXPECT_DEN_ERROR(den::Den(den::DenOptions(3).brdf(den::BrdfOptions().n_s(1))), "n_s", ">= 2");
+  EXPECT_DEN_ERROR(den::Den(den::TabulatedSvbrdf::neutral(3, 3, den::BrdfOptions().n_s(1))), "n_s", ">= 2");
 }
 
 // A prepared case for the layer-level checks.
@@ -194,9 +194,9 @@ TEST(ErrorLayers, BWrongFirstDimension) {
   EXPECT_DEN_ERROR(den::reprojection(l.c.z, B, l.model, l.obs), "B", "[n_s + 1, n_c, C]", "17");
   EXPECT_DEN_ERROR(den::distance_measure_layer(B, l.model, l.obs), "B", "[n_s + 1, n_c, C]", "17");
   EXPECT_DEN_ERROR(den::eval_bases(B, l.model, l.obs.terms), "B", "[n_s + 1, n_c, C]", "17");
-  den::ReProjection rp(den::ReProjectionOptions(3).brdf(kSmall));
+  den::ReProjection rp(den::TabulatedSvbrdf::neutral(3, 3, kSmall));
   EXPECT_DEN_ERROR(rp->set_basis(B), "B", "[n_s + 1, n_c, C]");
-  den::DistanceMeasure dm(den::DistanceMeasureOptions(3).brdf(kSmall));
+  den::DistanceMeasure dm(den::TabulatedSvbrdf::neutral(3, 3, kSmall));
   EXPECT_DEN_ERROR(dm->copy_from(B), "B", "[n_s + 1, n_c, C]");
   EXPECT_DEN_ERROR(dm->forward(l.obs, B), "B", "[n_s + 1, n_c, C]");
 }
@@ -205,7 +205,7 @@ TEST(ErrorLayers, BNotFiniteInSetBasis) {
   Layer l;
   auto B = l.c.B.clone();
   B[3][1][0] = std::numeric_limits<double>::quiet_NaN();
-  den::ReProjection rp(den::ReProjectionOptions(3).brdf(kSmall));
+  den::ReProjection rp(den::TabulatedSvbrdf::neutral(3, 3, kSmall));
   EXPECT_DEN_ERROR(rp->set_basis(B), "B", "NaN or Inf");
 }
 
@@ -213,7 +213,7 @@ TEST(ErrorLayers, ZWrongNc) {
   Layer l;
   auto z = l.c.z.narrow(1, 0, 2);
   EXPECT_DEN_ERROR(den::reprojection(z, l.model, l.obs), "z", "[n_p, n_c]", "[6, 2]");
-  den::ReProjection rp(den::ReProjectionOptions(3).brdf(kSmall));
+  den::ReProjection rp(den::TabulatedSvbrdf::neutral(3, 3, kSmall));
   rp->to(torch::kFloat64);
   EXPECT_DEN_ERROR(rp->forward(z, l.obs), "z", "[n_p, n_c]");
   EXPECT_DEN_ERROR(rp->forward(l.c.z.narrow(0, 0, 5), l.obs), "z", "[n_p, n_c]");  // n_p mismatch
@@ -249,7 +249,7 @@ TEST(ErrorLayers, ObservationsPreparedForOtherOptions) {
   EXPECT_DEN_ERROR(den::eval_bases(finer, l.obs.terms), "n_t", "n_t 8", "n_t 16");
   const den::TabulatedSvbrdf unshadowed(l.c.B, l.c.f0, den::BrdfOptions(kSmall).shadowing(false));
   EXPECT_DEN_ERROR(den::reprojection(l.c.z, unshadowed, l.obs), "shadowing", "shadowing on", "shadowing off");
-  den::ReProjection rp(den::ReProjectionOptions(3).brdf(den::BrdfOptions(kSmall).n_t(16)));
+  den::ReProjection rp(den::TabulatedSvbrdf::neutral(3, 3, den::BrdfOptions(kSmall).n_t(16)));
   rp->to(torch::kFloat64);
   EXPECT_DEN_ERROR(rp->forward(l.c.z, l.obs), "n_t", "prepared for");
 }

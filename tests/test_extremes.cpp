@@ -59,7 +59,8 @@ class ExtremeCase : public ::testing::TestWithParam<ExtremeParam> {
 
   den::ReProjection make_rp(bool exact) const {
     const auto& c = GetParam().c;
-    den::ReProjection rp(den::ReProjectionOptions(n_c, channels).brdf(c.brdf).exact_shadowing(exact));
+    den::ReProjection rp(den::TabulatedSvbrdf::neutral(n_c, channels, c.brdf),
+                         den::ReProjectionOptions().exact_shadowing(exact));
     rp->to(GetParam().dtype);
     rp->set_basis(c.B);
     torch::NoGradGuard no_grad;
@@ -69,7 +70,7 @@ class ExtremeCase : public ::testing::TestWithParam<ExtremeParam> {
 
   den::DistanceMeasure make_dm() const {
     const auto& c = GetParam().c;
-    den::DistanceMeasure dm(den::DistanceMeasureOptions(n_c, channels).brdf(c.brdf));
+    den::DistanceMeasure dm(den::TabulatedSvbrdf::neutral(n_c, channels, c.brdf));
     dm->to(GetParam().dtype);
     dm->copy_from(c.B);
     torch::NoGradGuard no_grad;
@@ -145,7 +146,7 @@ TEST_P(ExtremeCase, DenForwardBackwardFinite) {
   for (bool trainable_dm : {false, true}) {
     SCOPED_TRACE(trainable_dm ? "trainable dm" : "dm copy");
     torch::manual_seed(3);
-    den::Den net(den::DenOptions(n_c, channels).brdf(c.brdf).trainable_dm(trainable_dm));
+    den::Den net(den::TabulatedSvbrdf::neutral(n_c, channels, c.brdf), den::DenOptions().trainable_dm(trainable_dm));
     net->to(GetParam().dtype);
     net->set_basis(c.B);
     {

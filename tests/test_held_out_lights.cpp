@@ -25,7 +25,7 @@ TEST(HeldOutLights, TheStepsFusedErrorIsTheScoredErrorOfTheRendering) {
   const auto c = den::random_layer_case(64, 12, 3, 3, den::BrdfOptions(), torch::kFloat64, 5);
   const auto batch = den::prepare(c.obs, c.brdf, "held-out case");
   torch::manual_seed(0);
-  den::Den model(den::DenOptions(3, 3).brdf(c.brdf));
+  den::Den model(den::TabulatedSvbrdf::neutral(3, 3, c.brdf));
   model->to(torch::kFloat64);
   model->set_basis(c.B);
   auto gen = at::detail::createCPUGenerator(9);

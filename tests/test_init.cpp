@@ -75,10 +75,10 @@ TEST(InitKmeans, EnoughDistinctValuesLeavesNoClusterEmpty) {
 TEST(InitBasis, KMeansStartIsCloseToTheTruth) {
   // Shiny materials: the minimum-filter idea (a point's darkest observations are diffuse) holds for them; the
   // default set's rough lobe (alpha 0.5, k_s 12) lifts every observation and biases the estimate up by ~0.2.
-  using Mat = den::SyntheticMaterial;
-  std::vector<Mat> mats = {{Mat::Lobe::Beckmann, 0.12, 3.0, {{0.6, 0.1, 0.1}}},
-                           {Mat::Lobe::GGX, 0.15, 3.0, {{0.1, 0.5, 0.15}}},
-                           {Mat::Lobe::Beckmann, 0.2, 3.0, {{0.2, 0.3, 0.7}}}};
+  using Ndf = den::AnalyticLobe::Ndf;
+  std::vector<den::SynthMaterial> mats = {den::synthetic_material(Ndf::Beckmann, 0.12, 3.0, {{0.6, 0.1, 0.1}}),
+                                          den::synthetic_material(Ndf::GGX, 0.15, 3.0, {{0.1, 0.5, 0.15}}),
+                                          den::synthetic_material(Ndf::Beckmann, 0.2, 3.0, {{0.2, 0.3, 0.7}})};
   auto cap = den::make_synthetic_capture(den::SyntheticOptions().n_c(3).materials(mats));
   auto prep = den::prepare(cap.obs, cap.brdf);
   auto init = den::initialise_basis(prep, 3, 0.04, den::InitOptions());

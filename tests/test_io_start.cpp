@@ -16,6 +16,7 @@ namespace {
 struct Start {
   den::PreparedObservations train;
   den::InitResult init;
+  den::TabulatedSvbrdf model;  ///< the DEN model IO starts (F0 0.04)
 };
 
 Start kmeans_start_of_the_builtin_capture(den::InitMethod method = den::InitMethod::KMeans) {
@@ -23,12 +24,13 @@ Start kmeans_start_of_the_builtin_capture(den::InitMethod method = den::InitMeth
   Start out;
   out.train = den::prepare(s.obs, s.brdf);
   out.init = den::initialise_basis(out.train, 3, 0.04, den::InitOptions().method(method).seed(0));
+  out.model = den::TabulatedSvbrdf::neutral(3, out.train.channels(), out.train.terms.options, 0.04);
   return out;
 }
 
 TEST(IoStart, TablesAreIosAfterItsAlternationsFromTheKmeansStart) {
   const auto s = kmeans_start_of_the_builtin_capture();
-  const auto started = den::io_start(s.train, s.init, den::IoStartOptions(3).f0(0.04));
+  const auto started = den::io_start(s.train, s.init, s.model, den::IoStartOptions(3));
   const auto z0 = torch::one_hot(s.init.labels, 3).to(torch::kFloat64);
   const auto io = den::fit_io_from(s.train, s.init.B, z0, den::BaselineOptions().n_c(3).max_iterations(3).f0(0.04));
   EXPECT_TRUE(torch::equal(started.B, io->state().at("B").to(s.init.B.scalar_type())));
@@ -44,11 +46,12 @@ TEST(IoStart, TablesAreIosAfterItsAlternationsFromTheKmeansStart) {
 TEST(IoStart, RefusesARandomStartAndBadCounts) {
   const auto s = kmeans_start_of_the_builtin_capture();
   using den::test::expect_error_with;
-  expect_error_with([&] { den::io_start(s.train, s.init, den::IoStartOptions(0)); }, {"alternations must be >= 1"});
-  expect_error_with([&] { den::io_start(s.train, s.init, den::IoStartOptions(2).seconds(-1)); },
+  expect_error_with([&] { den::io_start(s.train, s.init, s.model, den::IoStartOptions(0)); },
+                    {"alternations must be >= 1"});
+  expect_error_with([&] { den::io_start(s.train, s.init, s.model, den::IoStartOptions(2).seconds(-1)); },
                     {"seconds must be >= 0"});
   const auto r = kmeans_start_of_the_builtin_capture(den::InitMethod::Random);
-  expect_error_with([&] { den::io_start(r.train, r.init, den::IoStartOptions(2)); }, {"random start"});
+  expect_error_with([&] { den::io_start(r.train, r.init, r.model, den::IoStartOptions(2)); }, {"random start"});
 }
 
 /// The validated start's split, written out here: every 4th training image validates, the others are fitted.
@@ -60,7 +63,7 @@ std::pair<std::vector<int64_t>, std::vector<int64_t>> fit_and_validation_images(
 
 TEST(IoStart, ValidatedScoresTablesOnTheImagesIoDoesNotFitAndKeepsIosOwn) {
   const auto s = kmeans_start_of_the_builtin_capture();
-  const auto started = den::io_start(s.train, s.init, den::IoStartOptions(4).validation_every(4).f0(0.04));
+  const auto started = den::io_start(s.train, s.init, s.model, den::IoStartOptions(4).validation_every(4));
   const auto [fit_images, validation_images] = fit_and_validation_images(s.train.m());
   const auto fit_on = s.train.select_images(fit_images);
   const auto validate = s.train.select_images(validation_images).to(torch::kFloat64);
@@ -94,7 +97,8 @@ TEST(IoStart, ValidatedStopsWhenTheScoreStopsRisingAndKeepsTheBestTablesNotTheLa
   auto capture = den::make_synthetic_capture(den::SyntheticOptions().n_c(3).noise_sigma(0.05).m(16).n_points(300));
   const auto train = den::prepare(capture.obs, capture.brdf);
   const auto init = den::initialise_basis(train, 3, 0.04, den::InitOptions().seed(0));
-  const auto started = den::io_start(train, init, den::IoStartOptions(30).validation_every(4).patience(2).f0(0.04));
+  const auto model = den::TabulatedSvbrdf::neutral(3, 3, train.terms.options);
+  const auto started = den::io_start(train, init, model, den::IoStartOptions(30).validation_every(4).patience(2));
   EXPECT_EQ(started.stop_reason, "validation");
   ASSERT_TRUE(started.adopted);
   // Two scores after the best, neither below it, then the stop.
@@ -118,18 +122,20 @@ TEST(IoStart, ValidatedStopsWhenTheScoreStopsRisingAndKeepsTheBestTablesNotTheLa
 TEST(IoStart, ValidatedKeepsTheKmeansTablesWhereIosScoreNoBetter) {
   const auto s = kmeans_start_of_the_builtin_capture();
   // A gain no tables can show (the score would have to fall to zero): DEN keeps its own start, exactly.
-  const auto kept = den::io_start(s.train, s.init,
-                                  den::IoStartOptions(3).validation_every(4).min_validation_gain(1.0).f0(0.04));
+  const auto kept = den::io_start(s.train, s.init, s.model,
+                                  den::IoStartOptions(3).validation_every(4).min_validation_gain(1.0));
   EXPECT_FALSE(kept.adopted);
   EXPECT_EQ(kept.table_steps, 0);
   EXPECT_TRUE(torch::equal(kept.B, s.init.B));
   EXPECT_FALSE(kept.validation_mse.empty());
   using den::test::expect_error_with;
-  expect_error_with([&] { den::io_start(s.train, s.init, den::IoStartOptions(2).validation_every(1)); },
+  expect_error_with([&] { den::io_start(s.train, s.init, s.model, den::IoStartOptions(2).validation_every(1)); },
                     {"validation_every must be 0 (none) or >= 2"});
-  expect_error_with([&] { den::io_start(s.train, s.init, den::IoStartOptions(2).validation_every(4).patience(0)); },
+  expect_error_with(
+      [&] { den::io_start(s.train, s.init, s.model, den::IoStartOptions(2).validation_every(4).patience(0)); },
                     {"patience must be >= 1"});
-  expect_error_with([&] { den::io_start(s.train, s.init, den::IoStartOptions(2).validation_every(s.train.m())); },
+  expect_error_with(
+      [&] { den::io_start(s.train, s.init, s.model, den::IoStartOptions(2).validation_every(s.train.m())); },
                     {"leaves too few to fit"});
 }
 

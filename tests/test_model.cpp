@@ -39,7 +39,7 @@ TEST(TabulatedSvbrdf, DerivedTablesFollowAnInPlaceChangeOfB) {
 }
 
 TEST(TabulatedSvbrdf, ALayersModelFollowsItsParameterThroughDtypeCopyAndLoad) {
-  den::ReProjection rp(den::ReProjectionOptions(3).brdf(kSmall));
+  den::ReProjection rp(den::TabulatedSvbrdf::neutral(3, 3, kSmall));
   EXPECT_EQ(rp->svbrdf().dtype(), torch::kFloat32);
   EXPECT_EQ(rp->svbrdf().shadow().lambda.scalar_type(), torch::kFloat32);
   rp->to(torch::kFloat64);
@@ -55,7 +55,7 @@ TEST(TabulatedSvbrdf, ALayersModelFollowsItsParameterThroughDtypeCopyAndLoad) {
   rp->save(out);
   std::ostringstream bytes;
   out.save_to(bytes);
-  den::ReProjection loaded(den::ReProjectionOptions(3).brdf(kSmall));
+  den::ReProjection loaded(den::TabulatedSvbrdf::neutral(3, 3, kSmall));
   loaded->to(torch::kFloat64);
   const auto start = loaded->svbrdf().shadow().lambda.clone();  // the neutral start's tables
   torch::serialize::InputArchive in;

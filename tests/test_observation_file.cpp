@@ -154,7 +154,7 @@ TEST(ObservationFile, HalfPrecisionFileTrainsAsTheHalfCopyInMemory) {
   auto run = [&](const den::ObservationSource& source) {
     auto init = den::initialise_basis(source, 3, 0.04, den::InitOptions().seed(1));
     torch::manual_seed(4);
-    den::Den model(den::DenOptions(3, 3).brdf(source.options()));
+    den::Den model(den::TabulatedSvbrdf::neutral(3, 3, source.options()));
     model->set_basis(init.B);
     return den::fit(model, source, den::TrainerOptions().epochs(3).seconds(0).batch_size(128).seed(2));
   };
@@ -190,7 +190,7 @@ TEST(ObservationFile, FitFromTheFileMatchesTheFitInMemory) {
   auto run = [&](const den::ObservationSource& source) {
     auto init = den::initialise_basis(source, 3, 0.04, den::InitOptions().seed(1));
     torch::manual_seed(4);
-    den::Den model(den::DenOptions(3, 3).brdf(source.options()));
+    den::Den model(den::TabulatedSvbrdf::neutral(3, 3, source.options()));
     model->set_basis(init.B);
     auto r = den::fit(model, source, den::TrainerOptions().epochs(4).seconds(0).batch_size(128).seed(2));
     return std::make_pair(r, model->rp->B.detach().clone());

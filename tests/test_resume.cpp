@@ -170,7 +170,7 @@ struct SmallRun {
   den::Den model;
   std::unique_ptr<torch::optim::Adam> optimiser;
   at::Generator generator = at::detail::createCPUGenerator(3);
-  explicit SmallRun(int64_t n_c) : model(den::DenOptions(n_c, 3)) {
+  explicit SmallRun(int64_t n_c) : model(den::TabulatedSvbrdf::neutral(n_c, 3)) {
     optimiser = std::make_unique<torch::optim::Adam>(model->parameters(), torch::optim::AdamOptions(1e-3));
     auto loss = torch::zeros({});
     for (auto& p : model->parameters()) loss = loss + p.square().sum();

@@ -12,9 +12,10 @@
 #include <cstdio>
 
 namespace {
-using den::SyntheticCapture;
+using den::Capture;
 using den::SyntheticLayout;
-using den::SyntheticMaterial;
+using den::SynthMaterial;
+using Ndf = den::AnalyticLobe::Ndf;
 using den::SyntheticOptions;
 using den::SyntheticRig;
 
@@ -30,7 +31,7 @@ void expect_shape(const torch::Tensor& t, std::vector<int64_t> shape, const char
   EXPECT_EQ(t.sizes().vec(), shape) << name;
 }
 
-void expect_identical(const SyntheticCapture& a, const SyntheticCapture& b) {
+void expect_identical(const Capture& a, const Capture& b) {
   EXPECT_TRUE(torch::equal(a.obs.I, b.obs.I));
   EXPECT_TRUE(torch::equal(a.obs.P, b.obs.P));
   EXPECT_TRUE(torch::equal(a.obs.L, b.obs.L));
@@ -56,12 +57,12 @@ std::array<double, 3> normalised(std::array<double, 3> v) {
 }
 
 // The material's analytic lobe at the n_s sample angles, times k_s and the folded F0: the table B_true must hold.
-std::vector<double> material_table(const SyntheticMaterial& mat, int n_s, double fold) {
-  const double alpha = mat.alpha;
+std::vector<double> material_table(const SynthMaterial& mat, int n_s, double fold) {
+  const double alpha = mat.lobe().alpha;
   auto lobe = [&](double theta) {
-    return mat.lobe == SyntheticMaterial::Lobe::GGX ? den_ref::ggx(theta, alpha) : den_ref::beckmann(theta, alpha);
+    return mat.lobe().ndf == Ndf::GGX ? den_ref::ggx(theta, alpha) : den_ref::beckmann(theta, alpha);
   };
-  return den_ref::tabulate(n_s, lobe, fold * mat.k_s);
+  return den_ref::tabulate(n_s, lobe, fold * mat.lobe().k_s[0]);
 }
 
 // k_s of a table by the reference quadrature: Lambda at the normal (DESIGN.md 3, Eq. 3).
@@ -78,11 +79,11 @@ TEST(Synthetic, DirectionalShapesAndConventions) {
   expect_shape(cap.obs.M, {n_p, m}, "M");
   expect_shape(cap.B_true, {n_s + 1, 3, 3}, "B_true");
   expect_shape(cap.z_true, {n_p, 3}, "z_true");
-  expect_shape(cap.f0, {3}, "f0");
+  EXPECT_EQ(cap.f0, static_cast<double>(0.04f));  // the first material's F0, in the capture's dtype
   expect_shape(cap.normals, {n_p, 3}, "normals");
   expect_shape(cap.pixel_index, {n_p}, "pixel_index");
   expect_shape(cap.light_dirs, {m, 3}, "light_dirs");
-  for (const auto* t : {&cap.obs.I, &cap.obs.P, &cap.obs.L, &cap.B_true, &cap.z_true, &cap.f0, &cap.normals,
+  for (const auto* t : {&cap.obs.I, &cap.obs.P, &cap.obs.L, &cap.B_true, &cap.z_true, &cap.normals,
                         &cap.light_dirs})
     EXPECT_EQ(t->scalar_type(), torch::kFloat32);
   EXPECT_EQ(cap.obs.M.scalar_type(), torch::kBool);
@@ -152,21 +153,21 @@ TEST(Synthetic, ColocatedShapesAndConventions) {
   for (int64_t c = 0; c < 3; ++c) {
     auto col = cap.B_true.narrow(0, 0, 90).select(1, c).select(1, 0).to(torch::kFloat64).contiguous();
     const double ks = reference_ks(std::vector<double>(col.data_ptr<double>(), col.data_ptr<double>() + 90));
-    EXPECT_NEAR(ks / (0.04 * cap.materials[c].k_s), 1.0, 1.5e-3) << "basis " << c;
+    EXPECT_NEAR(ks / (0.04 * cap.materials[c].lobe().k_s[0]), 1.0, 1.5e-3) << "basis " << c;
   }
 }
 
 TEST(Synthetic, Float64AndGrey) {
   for (auto rig : {SyntheticRig::Directional, SyntheticRig::Colocated}) {
     auto cap = den::make_synthetic_capture(small(rig).dtype(torch::kFloat64).channels(1).noise_sigma(0.01));
-    for (const auto* t : {&cap.obs.I, &cap.obs.P, &cap.obs.L, &cap.B_true, &cap.z_true, &cap.f0, &cap.normals,
+    for (const auto* t : {&cap.obs.I, &cap.obs.P, &cap.obs.L, &cap.B_true, &cap.z_true, &cap.normals,
                           &cap.light_dirs})
       EXPECT_EQ(t->scalar_type(), torch::kFloat64);
     EXPECT_EQ(cap.obs.channels(), 1);
     EXPECT_EQ(cap.B_true.size(2), 1);
     EXPECT_NO_THROW(den::validate(cap.obs, "float64 grey"));
     for (int64_t c = 0; c < 3; ++c) {
-      const auto& kd = cap.materials[c].k_d;
+      const auto& kd = cap.materials[c].lobe().k_d;
       EXPECT_NEAR(cap.B_true[90][c][0].item<double>(), (kd[0] + kd[1] + kd[2]) / 3.0, 1e-12);
     }
   }
@@ -251,7 +252,7 @@ TEST(Synthetic, PixelsFollowTheLiteralModel) {
     ASSERT_EQ(cap.brdf.n_t(), kNt);
     const int64_t n_c = 3, n_p = cap.obs.n_p(), m = cap.obs.m();
     const auto mats = den::default_synthetic_materials(n_c);
-    const double f0 = 0.04;  // SyntheticOptions' documented default
+    const double f0 = 0.04;  // the default materials' documented F0
     const double fold = colocated ? f0 : 1.0;  // i = o: F = F0, folded into the table
 
     std::vector<std::vector<double>> tables;
@@ -263,7 +264,7 @@ TEST(Synthetic, PixelsFollowTheLiteralModel) {
         for (int k = 0; k < kNs; ++k)
           ASSERT_NEAR(cap.B_true[k][c][ch].item<double>(), tables[c][k], 1e-10 * std::abs(tables[c][k]))
               << "basis " << c << " sample " << k;
-        EXPECT_EQ(cap.B_true[kNs][c][ch].item<double>(), mats[c].k_d[ch]);
+        EXPECT_EQ(cap.B_true[kNs][c][ch].item<double>(), mats[c].lobe().k_d[ch]);
       }
     }
     // The Blend layout: z = softmax_c(4 n . d_c), d_c at the centre of sector c of the azimuth.
@@ -322,7 +323,7 @@ TEST(Synthetic, PixelsFollowTheLiteralModel) {
         for (int64_t c = 0; c < n_c; ++c) {
           const double spec = den_ref::ndf_at(tables[c], theta_h) * shadow[c].S(cos_i) * shadow[c].S(cos_o) * F /
                               (4.0 * cos_i * cos_o);
-          pixel += z[c] * (mats[c].k_d[ch] / M_PI + spec) * L * cos_i;
+          pixel += z[c] * (mats[c].lobe().k_d[ch] / M_PI + spec) * L * cos_i;
           specular += z[c] * spec * L * cos_i;
         }
         const double got = cap.obs.I[p][j][ch].item<double>();
@@ -368,13 +369,12 @@ TEST(Synthetic, QuantisationOnGrid) {
 // Tolerance for alpha >= 0.15: 1.5e-3.
 TEST(Synthetic, TabulatedSpecularScale) {
   constexpr double kTolerance = 1.5e-3;
-  using Lobe = SyntheticMaterial::Lobe;
-  for (auto lobe : {Lobe::Beckmann, Lobe::GGX})
+  for (auto lobe : {Ndf::Beckmann, Ndf::GGX})
     for (double alpha : {0.15, 0.2, 0.3, 0.5, 0.8}) {
-      SyntheticMaterial mat{lobe, alpha, 2.5, {{0.0, 0.0, 0.0}}};
-      auto table = den::tabulate_material(mat, 90).contiguous();
+      const auto mat = den::synthetic_material(lobe, alpha, 2.5, {{0.0, 0.0, 0.0}});
+      auto table = den::tabulate_material(mat, 90).select(1, 0).contiguous();
       const double ks = reference_ks(std::vector<double>(table.data_ptr<double>(), table.data_ptr<double>() + 90));
-      EXPECT_NEAR(ks / mat.k_s, 1.0, kTolerance) << "alpha " << alpha;
+      EXPECT_NEAR(ks / 2.5, 1.0, kTolerance) << "alpha " << alpha;
     }
   // The capture's B_true carries the same tables, in every colour.
   auto cap = den::make_synthetic_capture(small(SyntheticRig::Directional).dtype(torch::kFloat64).n_c(6));
@@ -383,7 +383,7 @@ TEST(Synthetic, TabulatedSpecularScale) {
     auto col = cap.B_true.narrow(0, 0, 90).select(1, c).contiguous();  // [90, 3]
     auto D0 = col.select(1, 0).contiguous();
     const double ks = reference_ks(std::vector<double>(D0.data_ptr<double>(), D0.data_ptr<double>() + 90));
-    if (mat.alpha >= 0.15) EXPECT_NEAR(ks / mat.k_s, 1.0, kTolerance) << "basis " << c;
+    if (mat.lobe().alpha >= 0.15) EXPECT_NEAR(ks / mat.lobe().k_s[0], 1.0, kTolerance) << "basis " << c;
     EXPECT_TRUE(torch::equal(col, D0.unsqueeze(1).expand({90, 3}))) << "basis " << c << ": colours differ";
   }
 }
@@ -391,20 +391,21 @@ TEST(Synthetic, TabulatedSpecularScale) {
 TEST(Synthetic, DefaultMaterials) {
   auto mats = den::default_synthetic_materials(3);
   ASSERT_EQ(mats.size(), 3u);
-  EXPECT_EQ(mats[0].lobe, SyntheticMaterial::Lobe::Beckmann);
-  EXPECT_DOUBLE_EQ(mats[0].alpha, 0.15);
-  EXPECT_EQ(mats[1].lobe, SyntheticMaterial::Lobe::GGX);
-  EXPECT_DOUBLE_EQ(mats[1].alpha, 0.3);
-  EXPECT_DOUBLE_EQ(mats[2].alpha, 0.5);
+  EXPECT_EQ(mats[0].lobe().ndf, Ndf::Beckmann);
+  EXPECT_DOUBLE_EQ(mats[0].lobe().alpha, 0.15);
+  EXPECT_EQ(mats[1].lobe().ndf, Ndf::GGX);
+  EXPECT_DOUBLE_EQ(mats[1].lobe().alpha, 0.3);
+  EXPECT_DOUBLE_EQ(mats[2].lobe().alpha, 0.5);
   auto more = den::default_synthetic_materials(8);
   ASSERT_EQ(more.size(), 8u);
-  for (size_t c = 0; c < 3; ++c) EXPECT_DOUBLE_EQ(more[c].alpha, mats[c].alpha);
+  for (size_t c = 0; c < 3; ++c) EXPECT_DOUBLE_EQ(more[c].lobe().alpha, mats[c].lobe().alpha);
   for (const auto& m : more) {
-    EXPECT_GT(m.alpha, 0.0);
-    EXPECT_GT(m.k_s, 0.0);
+    EXPECT_GT(m.lobe().alpha, 0.0);
+    EXPECT_GT(m.lobe().k_s[0], 0.0);
+    EXPECT_DOUBLE_EQ(m.lobe().f0, 0.04);
   }
   // Given materials are used in order.
-  SyntheticMaterial a{SyntheticMaterial::Lobe::GGX, 0.2, 1.0, {{0.1, 0.2, 0.3}}};
+  const auto a = den::synthetic_material(Ndf::GGX, 0.2, 1.0, {{0.1, 0.2, 0.3}});
   auto cap = den::make_synthetic_capture(small(SyntheticRig::Directional).n_c(1).materials({a}));
   EXPECT_NEAR(cap.B_true[90][0][2].item<double>(), 0.3, 1e-7);
 }
@@ -417,17 +418,17 @@ TEST(Synthetic, RejectsInvalidOptions) {
   bad(SyntheticOptions(d).resolution(3));
   bad(SyntheticOptions(c).n_points(0));
   bad(SyntheticOptions(d).n_c(0));
-  bad(SyntheticOptions(d).n_c(2).materials({SyntheticMaterial{}}));
+  bad(SyntheticOptions(d).n_c(2).materials({SynthMaterial{}}));
   bad(SyntheticOptions(d).bits(12));
   bad(SyntheticOptions(d).channels(2));
   bad(SyntheticOptions(d).dtype(torch::kInt32));
   bad(SyntheticOptions(d).noise_sigma(-0.1));
-  bad(SyntheticOptions(d).f0(1.5));
   bad(SyntheticOptions(d).max_light_angle(90.0));
   bad(SyntheticOptions(c).camera_distance(1.0));
   bad(SyntheticOptions(d).intensity(0.0));
-  bad(SyntheticOptions(d).n_c(1).materials({SyntheticMaterial{SyntheticMaterial::Lobe::GGX, 0.0, 1.0, {}}}));
-  bad(SyntheticOptions(d).n_c(1).materials({SyntheticMaterial{SyntheticMaterial::Lobe::GGX, 0.3, -1.0, {}}}));
+  EXPECT_THROW(den::default_synthetic_materials(3, 1.5), c10::Error);  // F0 outside [0, 1]
+  EXPECT_THROW(den::synthetic_material(Ndf::GGX, 0.0, 1.0, {}), c10::Error);
+  EXPECT_THROW(den::synthetic_material(Ndf::GGX, 0.3, -1.0, {}), c10::Error);
   bad(SyntheticOptions(d).brdf(den::BrdfOptions().n_s(1)));
   // The message names the option.
   try {

@@ -17,7 +17,8 @@ namespace {
 /// that theta_d reaches grazing angles, where F and S show; F0 0.5 makes F's rise a visible part of the lobe.
 den::Capture capture_made_with(bool shadowing, bool fresnel) {
   const auto brdf = den::BrdfOptions().shadowing(shadowing).fresnel(fresnel);
-  auto s = den::make_synthetic_capture(den::SyntheticOptions().n_c(3).m(48).f0(0.5).brdf(brdf));
+  auto s = den::make_synthetic_capture(
+      den::SyntheticOptions().n_c(3).m(48).materials(den::default_synthetic_materials(3, 0.5)).brdf(brdf));
   const int64_t n_p = s.obs.n_p(), m = s.obs.m();
   auto gen = at::detail::createCPUGenerator(7);
   auto direction = [&] {

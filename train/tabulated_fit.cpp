@@ -101,7 +101,7 @@ nlohmann::json tabulated_basis_json(const TabulatedSvbrdf& model) {
   j["n_s"] = n_s;
   j["n_c"] = n_c;
   j["channels"] = C;
-  j["f0"] = f0[0].item<double>();  // one value for every basis in den's fits (DenOptions::f0)
+  j["f0"] = f0[0].item<double>();  // one value for every basis in den's fits (the model's F0)
   j["f0_per_basis"] = std::vector<double>(f0.data_ptr<double>(), f0.data_ptr<double>() + n_c);
   j["theta_h"] = std::vector<double>(theta.data_ptr<double>(), theta.data_ptr<double>() + n_s);
   j["note"] = "ndf[c][channel][k] at theta_h[k] = (pi/2)(k/n_s)^2, linear in sqrt(theta_h/(pi/2)) between samples; "

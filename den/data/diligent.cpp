@@ -94,23 +94,10 @@ void gather_image(const PngImage& img, const std::vector<int64_t>& pixels, int64
   }
 }
 
-}  // namespace
-
-DiligentCapture load_diligent(const std::string& folder, const DiligentOptions& options) {
-  check_options(options);
-  {
-    std::error_code ec;
-    TORCH_CHECK(fs::is_directory(folder, ec), folder, ": not a DiLiGenT folder (no such directory)");
-  }
+// The tables (image names, light directions and intensities, one row per image) and the images kept: fills
+// light_dirs, diligent.light_intensities, diligent.image_indices and image_names.
+void diligent_lights(const std::string& folder, const DiligentOptions& options, Capture& cap) {
   const auto file = [&](const std::string& name) { return (fs::path(folder) / name).string(); };
-  const auto dtype = options.dtype();
-  const auto fopt = torch::TensorOptions().dtype(dtype);
-
-  DiligentCapture cap;
-  cap.name = folder_name(folder);
-  cap.brdf = options.brdf();
-
-  // Tables: image names, light directions and intensities, one row per image.
   const std::string names_path = file("filenames.txt");
   const auto names = read_text_lines(names_path);
   TORCH_CHECK(!names.empty(), names_path, ": the file is empty; expected one image file name per line");
@@ -118,37 +105,35 @@ DiligentCapture load_diligent(const std::string& folder, const DiligentOptions& 
   const auto m_all = static_cast<int64_t>(names.size());
   auto dirs = read_light_table(file("light_directions.txt"), m_all, names_path);
   auto ints = read_light_table(file("light_intensities.txt"), m_all, names_path);
-  {
-    auto norm = dirs.norm(2, 1);
-    // Stated as unit vectors; accept rounding (the files keep 4 decimals) and renormalise, but a vector far
-    // from unit length is a wrong column or file.
-    auto bad = ((norm - 1.0).abs() > 0.05).nonzero();
-    TORCH_CHECK(bad.size(0) == 0, file("light_directions.txt"), ": row ",
-                bad.size(0) ? bad[0][0].item<int64_t>() + 1 : 0, " has length ",
-                bad.size(0) ? norm[bad[0][0]].item<double>() : 0.0, "; expected unit vectors");
-    dirs = dirs / norm.unsqueeze(1);
-    auto nonpos = (ints <= 0).any(1).nonzero();
-    TORCH_CHECK(nonpos.size(0) == 0, file("light_intensities.txt"), ": row ",
-                nonpos.size(0) ? nonpos[0][0].item<int64_t>() + 1 : 0,
-                " has a non-positive intensity; expected RGB intensities > 0");
-  }
+  auto norm = dirs.norm(2, 1);
+  // Stated as unit vectors; accept rounding (the files keep 4 decimals) and renormalise, but a vector far
+  // from unit length is a wrong column or file.
+  auto bad = ((norm - 1.0).abs() > 0.05).nonzero();
+  TORCH_CHECK(bad.size(0) == 0, file("light_directions.txt"), ": row ", bad.size(0) ? bad[0][0].item<int64_t>() + 1 : 0,
+              " has length ", bad.size(0) ? norm[bad[0][0]].item<double>() : 0.0, "; expected unit vectors");
+  dirs = dirs / norm.unsqueeze(1);
+  auto nonpos = (ints <= 0).any(1).nonzero();
+  TORCH_CHECK(nonpos.size(0) == 0, file("light_intensities.txt"), ": row ",
+              nonpos.size(0) ? nonpos[0][0].item<int64_t>() + 1 : 0,
+              " has a non-positive intensity; expected RGB intensities > 0");
   const auto keep = kept_images(m_all, options, names_path);
-  const auto m = static_cast<int64_t>(keep.size());
   auto keep_t = torch::tensor(keep, torch::kInt64);
-  cap.light_dirs = dirs.index_select(0, keep_t).to(dtype);
-  cap.light_intensities = ints.index_select(0, keep_t).to(dtype);
-  cap.image_indices = keep;
+  cap.light_dirs = dirs.index_select(0, keep_t).to(options.dtype());
+  cap.diligent.light_intensities = ints.index_select(0, keep_t).to(options.dtype());
+  cap.diligent.image_indices = keep;
   for (int64_t j : keep) cap.image_names.push_back(names[j].text);
+}
 
-  // Mask and normals fix the image size and the points.
-  const std::string mask_path = file("mask.png");
+// Mask and normals fix the image size and the points: fills height, width, pixel_index and normals.
+void diligent_points(const std::string& folder, const DiligentOptions& options, Capture& cap) {
+  const std::string mask_path = (fs::path(folder) / "mask.png").string();
   auto mask_img = read_png(mask_path, torch::kFloat32);
   cap.height = mask_img.height();
   cap.width = mask_img.width();
   const int64_t H = cap.height, W = cap.width;
   auto mask = (mask_img.pixels > 0).any(2);  // [H, W]
 
-  const std::string normal_path = file("Normal_gt.mat");
+  const std::string normal_path = (fs::path(folder) / "Normal_gt.mat").string();
   auto normal_map = read_mat_array(normal_path, "Normal_gt");
   TORCH_CHECK(normal_map.dim() == 3 && normal_map.size(0) == H && normal_map.size(1) == W && normal_map.size(2) == 3,
               normal_path, ": Normal_gt has size ", shape_string(normal_map), "; expected H x W x 3 = [", H, ", ",
@@ -157,17 +142,22 @@ DiligentCapture load_diligent(const std::string& folder, const DiligentOptions& 
   auto length = torch::where(finite, normal_map.norm(2, 2), torch::zeros({H, W}, torch::kFloat64));
   // Outside the object DiLiGenT stores zero normals; 1e-6 separates those from any real (unit) normal.
   auto points = mask & finite & (length > 1e-6);
-  auto pixel_index = points.flatten().nonzero().squeeze(1).contiguous();
-  const int64_t n_p = pixel_index.size(0);
-  TORCH_CHECK(n_p > 0, folder, ": no valid point: ", mask_path, " marks ", mask.sum().item<int64_t>(),
-              " pixels, none with a finite non-zero normal in ", normal_path);
-  cap.pixel_index = pixel_index;
-  auto flat = normal_map.reshape({H * W, 3}).index_select(0, pixel_index);
-  cap.normals = (flat / flat.norm(2, 1, true)).to(dtype).contiguous();
+  cap.pixel_index = points.flatten().nonzero().squeeze(1).contiguous();
+  TORCH_CHECK(cap.pixel_index.size(0) > 0, folder, ": no valid point: ", mask_path, " marks ",
+              mask.sum().item<int64_t>(), " pixels, none with a finite non-zero normal in ", normal_path);
+  auto flat = normal_map.reshape({H * W, 3}).index_select(0, cap.pixel_index);
+  cap.normals = (flat / flat.norm(2, 1, true)).to(options.dtype()).contiguous();
+}
 
-  // Images: decode in parallel (each PNG is independent; libpng keeps no shared state), gather the points.
-  std::vector<int64_t> pixels(pixel_index.data_ptr<int64_t>(), pixel_index.data_ptr<int64_t>() + n_p);
-  auto I = torch::empty({n_p, m, 3}, fopt);
+// The images, decoded in parallel (each PNG is independent; libpng keeps no shared state) and gathered at the
+// points: fills obs.I, saturated and bit_depth.
+void diligent_images(const std::string& folder, const DiligentOptions& options, Capture& cap) {
+  const auto file = [&](const std::string& name) { return (fs::path(folder) / name).string(); };
+  const auto dtype = options.dtype();
+  const int64_t n_p = cap.pixel_index.size(0), m = static_cast<int64_t>(cap.image_names.size());
+  const int64_t H = cap.height, W = cap.width;
+  std::vector<int64_t> pixels(cap.pixel_index.data_ptr<int64_t>(), cap.pixel_index.data_ptr<int64_t>() + n_p);
+  auto I = torch::empty({n_p, m, 3}, torch::TensorOptions().dtype(dtype));
   auto sat = torch::empty({n_p, m}, torch::kBool);
   std::vector<int> depths(m, 0);
   at::parallel_for(0, m, 1, [&](int64_t begin, int64_t end) {
@@ -175,7 +165,7 @@ DiligentCapture load_diligent(const std::string& folder, const DiligentOptions& 
       const std::string path = file(cap.image_names[j]);
       auto img = read_png(path, dtype);
       TORCH_CHECK(img.height() == H && img.width() == W, path, ": image is ", img.width(), " x ", img.height(),
-                  " (W x H); expected ", W, " x ", H, " like ", mask_path);
+                  " (W x H); expected ", W, " x ", H, " like ", file("mask.png"));
       TORCH_CHECK(img.channels() == 3 || img.channels() == 4, path, ": image has ", img.channels(),
                   " channels; expected RGB (3) or RGBA (4)");
       depths[j] = img.bit_depth;
@@ -189,14 +179,32 @@ DiligentCapture load_diligent(const std::string& folder, const DiligentOptions& 
   for (int64_t j = 1; j < m; ++j)
     TORCH_CHECK(depths[j] == depths[0], file(cap.image_names[j]), ": ", depths[j], "-bit image, but ",
                 file(cap.image_names[0]), " is ", depths[0], "-bit; expected one bit depth for all images");
-
-  // Observations (DESIGN.md 2): o = (0, 0, 1) for the orthographic camera.
-  auto o = torch::tensor({0.0, 0.0, 1.0}, fopt);
   cap.obs.I = I;
-  cap.obs.P = cosines_from_directions(cap.normals.unsqueeze(1), cap.light_dirs.unsqueeze(0), o).contiguous();
-  cap.obs.L = cap.light_intensities.unsqueeze(0).expand({n_p, m, 3});
   cap.saturated = sat;
-  cap.obs.M = (cap.obs.P.select(2, 0) > options.min_cosine()) & (cap.obs.P.select(2, 1) > 0) & ~sat;
+}
+
+}  // namespace
+
+Capture load_diligent(const std::string& folder, const DiligentOptions& options) {
+  check_options(options);
+  {
+    std::error_code ec;
+    TORCH_CHECK(fs::is_directory(folder, ec), folder, ": not a DiLiGenT folder (no such directory)");
+  }
+  Capture cap;
+  cap.name = folder_name(folder);
+  cap.source = folder;
+  cap.brdf = options.brdf();
+  diligent_lights(folder, options, cap);
+  diligent_points(folder, options, cap);
+  diligent_images(folder, options, cap);
+
+  // Observations (docs/design.md 2): o = (0, 0, 1) for the orthographic camera.
+  const int64_t n_p = cap.pixel_index.size(0), m = cap.light_dirs.size(0);
+  auto o = torch::tensor({0.0, 0.0, 1.0}, torch::TensorOptions().dtype(options.dtype()));
+  cap.obs.P = cosines_from_directions(cap.normals.unsqueeze(1), cap.light_dirs.unsqueeze(0), o).contiguous();
+  cap.obs.L = cap.diligent.light_intensities.unsqueeze(0).expand({n_p, m, 3});
+  cap.obs.M = (cap.obs.P.select(2, 0) > options.min_cosine()) & (cap.obs.P.select(2, 1) > 0) & ~cap.saturated;
   validate(cap.obs, folder);
   return cap;
 }

@@ -1,5 +1,5 @@
 #pragma once
-// DiLiGenT photometric-stereo captures (Shi et al. 2016; DESIGN.md 8) as Observations.
+// DiLiGenT photometric-stereo captures (Shi et al. 2016; docs/design.md 8) as Observations.
 //
 // Folder layout (the original release's <object>PNG folders and the cropped copies that PS-FCN distributes):
 //  - filenames.txt         one image file name per non-blank line (m lines), relative to the folder;
@@ -14,7 +14,7 @@
 // Model of the rig: directional lights and an orthographic camera looking down -z, so the direction to the
 // camera is o = (0, 0, 1) at every point. DiLiGenT's image formation is pixel = intensity_rgb * radiance, i.e.
 // the irradiance of image j is its RGB intensity: L_xj = light_intensities[j] for every point x.
-#include <den/data/observations.h>
+#include <den/data/capture.h>
 
 #include <cstdint>
 #include <string>
@@ -42,31 +42,26 @@ struct DiligentOptions {
   TORCH_ARG(BrdfOptions, brdf);
 };
 
-struct DiligentCapture {
-  /// I [n_p, m, 3]: linear pixel values in [0, 1] (8-bit k / 255, 16-bit k / 65535), raw also where masked;
-  /// P [n_p, m, 4] = cosines_from_directions(normal, light, o); L [n_p, m, 3]: the light intensities (an
-  /// expanded view of light_intensities, no copy); M [n_p, m] bool = i.n > min_cosine & o.n > 0 & !saturated.
-  Observations obs;
-  int64_t height = 0;          ///< image size H x W
-  int64_t width = 0;
-  torch::Tensor pixel_index;   ///< [n_p] int64: row * width + col of each point, increasing (row 0 on top)
-  torch::Tensor normals;       ///< [n_p, 3] unit ground-truth normals (x right, y up, z towards the camera)
-  torch::Tensor light_dirs;    ///< [m, 3] unit directions towards the lights (the kept images)
-  torch::Tensor light_intensities;  ///< [m, 3] RGB intensity of each kept image's light
-  torch::Tensor saturated;     ///< [n_p, m] bool: some channel >= saturation (already excluded from M)
-  std::vector<std::string> image_names;  ///< [m] file names of the kept images, as in filenames.txt
-  std::vector<int64_t> image_indices;    ///< [m] their 0-based rows in filenames.txt
-  int bit_depth = 0;           ///< 8 or 16
-  std::string name;            ///< the folder's name without a trailing "PNG" ("ball" for ".../ballPNG")
-  BrdfOptions brdf;            ///< options.brdf(): pass it to den::prepare
-};
-
 /// Load a DiLiGenT folder. Points are the pixels inside mask.png whose ground-truth normal is finite and
 /// non-zero (normals are renormalised to unit length). Images are decoded in parallel (at::parallel_for).
 /// Every missing or malformed file throws c10::Error naming it: a missing file, tables whose row counts
 /// disagree with filenames.txt, a non-numeric value, a zero light direction or a non-positive intensity, an
 /// image or mask of the wrong size, a non-RGB image, mixed bit depths, a MAT-file without Normal_gt or with
 /// dimensions other than H x W x 3, or no valid point at all.
-DiligentCapture load_diligent(const std::string& folder, const DiligentOptions& options = {});
+///
+/// The capture (den/data/capture.h), floating tensors in options.dtype():
+///   obs           I [n_p, m, 3]: linear pixel values in [0, 1] (8-bit k / 255, 16-bit k / 65535), raw also where
+///                 masked; P [n_p, m, 4] = cosines_from_directions(normal, light, o); L [n_p, m, 3]: the light
+///                 intensities (an expanded view of diligent.light_intensities, no copy); M [n_p, m] bool =
+///                 i.n > min_cosine & o.n > 0 & !saturated; V undefined;
+///   height, width the image size H x W; pixel_index [n_p] int64, row * width + col, increasing (row 0 on top);
+///   normals       [n_p, 3] unit ground-truth normals (x right, y up, z towards the camera);
+///   light_dirs    [m, 3] unit directions towards the lights (the kept images);
+///   saturated     [n_p, m] bool: some channel >= saturation (already excluded from M);
+///   image_names   [m] file names of the kept images, as in filenames.txt; bit_depth 8 or 16;
+///   diligent      light_intensities [m, 3] and image_indices [m] (rows in filenames.txt) of the kept images;
+///   name          the folder's name without a trailing "PNG" ("ball" for ".../ballPNG"); source the folder;
+///   brdf          options.brdf(): pass it to den::prepare; f0 the default 0.04.
+Capture load_diligent(const std::string& folder, const DiligentOptions& options = {});
 
 }  // namespace den

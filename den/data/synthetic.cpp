@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 namespace den {
 namespace {
@@ -72,21 +73,23 @@ void check_options(const SyntheticOptions& o) {
               "SyntheticOptions::noise_sigma must be finite and >= 0, got ", o.noise_sigma());
   TORCH_CHECK(o.blend_sharpness() >= 0.0 && std::isfinite(o.blend_sharpness()),
               "SyntheticOptions::blend_sharpness must be finite and >= 0, got ", o.blend_sharpness());
-  TORCH_CHECK(o.f0() >= 0.0 && o.f0() <= 1.0, "SyntheticOptions::f0 must be in [0, 1], got ", o.f0());
   TORCH_CHECK(o.intensity() > 0.0 && std::isfinite(o.intensity()),
               "SyntheticOptions::intensity must be finite and > 0, got ", o.intensity());
   check_table_size(o.brdf().n_s(), "SyntheticOptions::brdf.n_s");
   check_table_size(o.brdf().n_t(), "SyntheticOptions::brdf.n_t");
 }
 
-void check_material(const SyntheticMaterial& mat, int64_t c) {
-  TORCH_CHECK(mat.alpha > 0.0 && std::isfinite(mat.alpha), "SyntheticOptions::materials[", c,
-              "].alpha must be finite and > 0, got ", mat.alpha);
-  TORCH_CHECK(mat.k_s >= 0.0 && std::isfinite(mat.k_s), "SyntheticOptions::materials[", c,
-              "].k_s must be finite and >= 0, got ", mat.k_s);
-  for (double v : mat.k_d)
-    TORCH_CHECK(v >= 0.0 && std::isfinite(v), "SyntheticOptions::materials[", c,
-                "].k_d must be finite and >= 0 in every channel, got ", v);
+void check_material(const SynthMaterial& mat, int64_t c) {
+  TORCH_CHECK(mat.kind() == SynthMaterial::Kind::Analytic, "SyntheticOptions::materials[", c, "] ('", mat.spec(),
+              "') is a measured material; the synthetic sphere tabulates analytic lobes only");
+}
+
+std::string describe_lobe(AnalyticLobe::Ndf ndf, double alpha, double k_s, const std::array<double, 3>& k_d,
+                          double f0) {
+  std::ostringstream os;
+  os << (ndf == AnalyticLobe::Ndf::GGX ? "ggx" : "beckmann") << ":alpha=" << alpha << ":kd=" << k_d[0] << "/"
+     << k_d[1] << "/" << k_d[2] << ":ks=" << k_s << ":f0=" << f0;
+  return os.str();
 }
 
 // The geometry of one rig, in float64: everything that does not depend on the materials.
@@ -161,78 +164,117 @@ torch::Tensor layout_weights(const torch::Tensor& normals, const SyntheticOption
 }
 }  // namespace
 
-std::vector<SyntheticMaterial> default_synthetic_materials(int64_t n_c) {
+SynthMaterial synthetic_material(AnalyticLobe::Ndf ndf, double alpha, double k_s, const std::array<double, 3>& k_d,
+                                 double f0) {
+  AnalyticLobe lobe;
+  lobe.ndf = ndf;
+  lobe.alpha = alpha;
+  lobe.k_d = k_d;
+  lobe.k_s = {{k_s, k_s, k_s}};
+  lobe.f0 = f0;
+  return SynthMaterial::analytic(lobe, ndf == AnalyticLobe::Ndf::GGX ? "ggx" : "beckmann",
+                                 describe_lobe(ndf, alpha, k_s, k_d, f0));
+}
+
+std::vector<SynthMaterial> default_synthetic_materials(int64_t n_c, double f0) {
   TORCH_CHECK(n_c >= 1, "default_synthetic_materials: n_c must be >= 1, got ", n_c);
-  using Lobe = SyntheticMaterial::Lobe;
+  using Ndf = AnalyticLobe::Ndf;
   // k_s is large next to a normalised lobe's 1 because F0 = 0.04 scales the specular term near normal
   // incidence: F0 k_s is the specular albedo. These put the shiny highlight near 0.9 under unit irradiance.
-  std::vector<SyntheticMaterial> mats = {
-      {Lobe::Beckmann, 0.15, 5.0, {{0.40, 0.06, 0.05}}},  // shiny, dark red
-      {Lobe::GGX, 0.30, 10.0, {{0.12, 0.50, 0.14}}},      // medium, green
-      {Lobe::Beckmann, 0.50, 12.0, {{0.50, 0.58, 0.80}}}, // rough, blue-white
+  std::vector<SynthMaterial> mats = {
+      synthetic_material(Ndf::Beckmann, 0.15, 5.0, {{0.40, 0.06, 0.05}}, f0),  // shiny, dark red
+      synthetic_material(Ndf::GGX, 0.30, 10.0, {{0.12, 0.50, 0.14}}, f0),      // medium, green
+      synthetic_material(Ndf::Beckmann, 0.50, 12.0, {{0.50, 0.58, 0.80}}, f0), // rough, blue-white
   };
   for (int64_t c = static_cast<int64_t>(mats.size()); c < n_c; ++c) {
     const double t = static_cast<double>(c) * kGoldenFraction;
-    SyntheticMaterial mat;
-    mat.lobe = (c % 2 == 1) ? Lobe::GGX : Lobe::Beckmann;
-    mat.alpha = 0.1 + 0.5 * (t - std::floor(t));
+    const double alpha = 0.1 + 0.5 * (t - std::floor(t));
     // Peak specular pixel F0 k_s D(0) / 4 ~ 0.35 needs k_s ~ 110 alpha^2; capped so rough lobes stay dim.
-    mat.k_s = std::min(110.0 * mat.alpha * mat.alpha, 12.0);
-    mat.k_d = hsv_to_rgb(t + 0.1, 0.6, 0.6);
-    mats.push_back(mat);
+    mats.push_back(synthetic_material((c % 2 == 1) ? Ndf::GGX : Ndf::Beckmann, alpha,
+                                      std::min(110.0 * alpha * alpha, 12.0), hsv_to_rgb(t + 0.1, 0.6, 0.6), f0));
   }
   mats.resize(static_cast<size_t>(n_c));
   return mats;
 }
 
-torch::Tensor tabulate_material(const SyntheticMaterial& material, int64_t n_s) {
+torch::Tensor tabulate_material(const SynthMaterial& material, int64_t n_s) {
   check_material(material, 0);
-  const double alpha = material.alpha;
-  auto lobe = tabulate_ndf(n_s, [&](const torch::Tensor& theta) {
-    return material.lobe == SyntheticMaterial::Lobe::GGX ? ggx_ndf(theta, alpha) : beckmann_ndf(theta, alpha);
-  });
-  return material.k_s * lobe;
+  auto lobe = tabulate_ndf(n_s, [&](const torch::Tensor& theta) { return material.ndf(theta); });
+  const auto& k_s = material.lobe().k_s;
+  return torch::stack({k_s[0] * lobe, k_s[1] * lobe, k_s[2] * lobe}, 1);
 }
 
-SyntheticCapture make_synthetic_capture(const SyntheticOptions& options) {
+namespace {
+
+// B_true [n_s + 1, n_c, C] float64 of the materials; fold_f0: the co-located rig's Fresnel, F0 times the table.
+torch::Tensor true_tables(const std::vector<SynthMaterial>& materials, int64_t n_s, int64_t C, bool fold_f0) {
+  const auto n_c = static_cast<int64_t>(materials.size());
+  auto B = torch::zeros({n_s + 1, n_c, C}, kF64);
+  for (int64_t c = 0; c < n_c; ++c) {
+    const auto& mat = materials[static_cast<size_t>(c)];
+    check_material(mat, c);
+    const auto& l = mat.lobe();
+    const double fold = fold_f0 ? l.f0 : 1.0;
+    auto table = tabulate_material(mat, n_s);  // [n_s, 3]
+    const bool grey_ks = l.k_s[0] == l.k_s[1] && l.k_s[1] == l.k_s[2];
+    auto spec = C == 3 ? table : (grey_ks ? table.narrow(1, 0, 1) : table.mean(1, true));
+    B.narrow(0, 0, n_s).select(1, c).copy_(fold * spec);
+    if (C == 3) {
+      B[n_s][c].copy_(torch::tensor({l.k_d[0], l.k_d[1], l.k_d[2]}, kF64));
+    } else {
+      B[n_s][c].fill_((l.k_d[0] + l.k_d[1] + l.k_d[2]) / 3.0);
+    }
+  }
+  return B;
+}
+
+// Pixel noise (masked observations kept at 0) and quantisation, as SyntheticOptions asks.
+torch::Tensor sensor_pixels(torch::Tensor I, const torch::Tensor& mask, const SyntheticOptions& options) {
+  if (options.noise_sigma() > 0.0) {
+    auto gen = at::detail::createCPUGenerator(options.seed());
+    I = I + options.noise_sigma() * torch::randn(I.sizes(), gen, torch::TensorOptions().dtype(options.dtype()));
+    I = torch::where(mask, I, torch::zeros_like(I));
+  }
+  if (options.bits() > 0) {
+    const double levels = static_cast<double>((int64_t{1} << options.bits()) - 1);
+    // What a PNG stores: clipped to the sensor's range, rounded to the nearest code.
+    I = (I.clamp(0.0, 1.0) * levels).round() / levels;
+  }
+  return I.contiguous();
+}
+
+}  // namespace
+
+Capture make_synthetic_capture(const SyntheticOptions& options) {
   check_options(options);
   torch::NoGradGuard no_grad;
   const bool colocated = options.rig() == SyntheticRig::Colocated;
   const auto dtype = options.dtype();
   const int64_t n_c = options.n_c(), C = options.channels();
 
-  SyntheticCapture cap;
+  Capture cap;
   cap.brdf = options.brdf();
   cap.brdf.colocated(colocated);
   // Co-located: i.h = 1 so F = F0 everywhere; the model has no Fresnel there and F0 goes into the table.
-  const double fold = (colocated && cap.brdf.fresnel()) ? options.f0() : 1.0;
+  const bool fold_f0 = colocated && cap.brdf.fresnel();
   if (colocated) cap.brdf.fresnel(false);
-  const int64_t n_s = cap.brdf.n_s();
-
   cap.materials = options.materials().empty() ? default_synthetic_materials(n_c) : options.materials();
   cap.materials.resize(static_cast<size_t>(n_c));
-  auto B = torch::zeros({n_s + 1, n_c, C}, kF64);
-  for (int64_t c = 0; c < n_c; ++c) {
-    const auto& mat = cap.materials[static_cast<size_t>(c)];
-    check_material(mat, c);
-    B.narrow(0, 0, n_s).select(1, c).copy_((fold * tabulate_material(mat, n_s)).unsqueeze(1).expand({n_s, C}));
-    if (C == 3) {
-      B[n_s][c].copy_(torch::tensor({mat.k_d[0], mat.k_d[1], mat.k_d[2]}, kF64));
-    } else {
-      B[n_s][c].fill_((mat.k_d[0] + mat.k_d[1] + mat.k_d[2]) / 3.0);
-    }
-  }
+  std::vector<double> f0;
+  for (const auto& mat : cap.materials) f0.push_back(mat.lobe().f0);
+  const auto true_f0 = torch::tensor(f0, torch::TensorOptions().dtype(dtype));
+  cap.f0 = true_f0[0].item<double>();
 
   Geometry g = colocated ? colocated_geometry(options) : directional_geometry(options);
   const int64_t n_p = g.normals.size(0), m = options.m();
   cap.height = g.height;
   cap.width = g.width;
+  cap.bit_depth = static_cast<int>(options.bits());
   cap.pixel_index = g.pixel_index;
   cap.normals = g.normals.to(dtype);
   cap.light_dirs = g.light_dirs.to(dtype);
   cap.z_true = layout_weights(g.normals, options).to(dtype).contiguous();
-  cap.B_true = B.to(dtype);
-  cap.f0 = torch::full({n_c}, options.f0(), torch::TensorOptions().dtype(dtype));
+  cap.B_true = true_tables(cap.materials, cap.brdf.n_s(), C, fold_f0).to(dtype);
 
   auto& obs = cap.obs;
   obs.P = g.P.to(dtype).contiguous();
@@ -243,23 +285,10 @@ SyntheticCapture make_synthetic_capture(const SyntheticOptions& options) {
   // radiance is built as den::prepare builds it: L (i.n) M, with i.n clamped to [0, 1] as the model clamps
   // every cosine (masked observations have i.n <= 0, and M zeroes them anyway).
   auto terms = make_observation_terms(obs.P, cap.brdf);
-  auto rho_c = eval_bases(TabulatedSvbrdf(cap.B_true, cap.f0, cap.brdf, "synthetic B_true"), terms);
+  auto rho_c = eval_bases(TabulatedSvbrdf(cap.B_true, true_f0, cap.brdf, "synthetic B_true"), terms);
   auto mask = obs.M.unsqueeze(-1);
   auto radiance = obs.L * obs.P.select(2, 0).clamp(0.0, 1.0).unsqueeze(-1) * mask.to(dtype);
-  auto I = render(cap.z_true, rho_c, radiance);
-
-  if (options.noise_sigma() > 0.0) {
-    auto gen = at::detail::createCPUGenerator(options.seed());
-    I = I + options.noise_sigma() * torch::randn(I.sizes(), gen, torch::TensorOptions().dtype(dtype));
-    // A masked observation has no pixel: keep it at 0 rather than noise.
-    I = torch::where(mask, I, torch::zeros_like(I));
-  }
-  if (options.bits() > 0) {
-    const double levels = static_cast<double>((int64_t{1} << options.bits()) - 1);
-    // What a PNG stores: clipped to the sensor's range, rounded to the nearest code.
-    I = (I.clamp(0.0, 1.0) * levels).round() / levels;
-  }
-  obs.I = I.contiguous();
+  obs.I = sensor_pixels(render(cap.z_true, rho_c, radiance), mask, options);
   validate(obs, "synthetic capture");
   return cap;
 }

@@ -5,7 +5,7 @@
 namespace den {
 
 TabulatedSvbrdf::TabulatedSvbrdf(torch::Tensor B, torch::Tensor f0, const BrdfOptions& options,
-                                 const std::string& who)
+                                 const std::string& who, c10::optional<double> given_f0)
     : B_(std::move(B)), options_(options) {
   check_table_size(options_.n_s(), "n_s");
   check_table_size(options_.n_t(), "n_t");
@@ -22,12 +22,22 @@ TabulatedSvbrdf::TabulatedSvbrdf(torch::Tensor B, torch::Tensor f0, const BrdfOp
   // A layer's F0 buffer is kept as the tensor itself (not a view), so that a load or a change of dtype of the
   // buffer is seen here too.
   f0_ = f0.dim() == 1 && f0.size(0) == B_.size(1) ? f0 : f0.reshape({1}).expand({B_.size(1)}).clone();
+  given_f0_ = given_f0.has_value() ? *given_f0 : f0_[0].item<double>();
   refresh();
 }
 
 TabulatedSvbrdf::TabulatedSvbrdf(torch::Tensor B, double f0, const BrdfOptions& options, const std::string& who)
     : TabulatedSvbrdf(B, torch::full({B.defined() && B.dim() == 3 ? B.size(1) : 1}, f0, torch::kFloat64), options,
-                      who) {}
+                      who, f0) {}
+
+TabulatedSvbrdf TabulatedSvbrdf::neutral(int64_t n_c, int64_t channels, const BrdfOptions& options, double f0) {
+  check_table_size(options.n_s(), "n_s");
+  TORCH_CHECK(n_c >= 1, "TabulatedSvbrdf::neutral: n_c must be >= 1, got ", n_c);
+  TORCH_CHECK(channels == 1 || channels == 3, "TabulatedSvbrdf::neutral: channels must be 1 or 3, got ", channels);
+  auto B = torch::zeros({options.n_s() + 1, n_c, channels});
+  B[options.n_s()].fill_(0.5);
+  return TabulatedSvbrdf(B, torch::full({n_c}, f0), options, "B", f0);
+}
 
 torch::Tensor TabulatedSvbrdf::f0() const { return f0_.to(B_.scalar_type()); }
 
@@ -60,12 +70,12 @@ const ShadowTables& TabulatedSvbrdf::shadow() const {
 TabulatedSvbrdf TabulatedSvbrdf::with_basis(const torch::Tensor& B) const {
   TORCH_CHECK(B.defined() && B.sizes() == B_.sizes(), "B has shape ", shape_string(B), "; expected ",
               shape_string(B_), " (the model's [n_s + 1, n_c, C])");
-  return TabulatedSvbrdf(B, f0_, options_);
+  return TabulatedSvbrdf(B, f0_, options_, "B", given_f0_);
 }
 
 TabulatedSvbrdf TabulatedSvbrdf::snapshot(c10::optional<torch::ScalarType> dtype) const {
   const auto type = dtype.value_or(B_.scalar_type());
-  return TabulatedSvbrdf(B_.detach().to(type).clone(), f0_.clone(), options_);
+  return TabulatedSvbrdf(B_.detach().to(type).clone(), f0_.clone(), options_, "B", given_f0_);
 }
 
 void TabulatedSvbrdf::check_terms(const ObservationTerms& terms, const std::string& who) const {

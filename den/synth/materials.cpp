@@ -165,6 +165,8 @@ torch::Tensor ggx_specular(const torch::Tensor& wi, const torch::Tensor& wo, dou
 torch::Tensor SynthMaterial::eval(const torch::Tensor& wi, const torch::Tensor& wo) const {
   TORCH_CHECK(wi.dim() == 2 && wi.size(1) == 3 && wo.sizes() == wi.sizes(), "SynthMaterial::eval: wi and wo ",
               "expected [k, 3], got ", wi.sizes(), " and ", wo.sizes());
+  TORCH_CHECK(kind_ == Kind::Rgl || lobe_.ndf == AnalyticLobe::Ndf::GGX, "SynthMaterial::eval: material '", spec_,
+              "' has a Beckmann lobe; only GGX lobes (and RGL materials) are rendered");
   auto i = wi.to(torch::kFloat64).contiguous(), o = wo.to(torch::kFloat64).contiguous();
   // Measured: the camera direction o is the one RglMaterial (like Mitsuba's si.wi) conditions on, and the light
   // direction i the sampled one whose cosine its value carries. That is how Mitsuba renders these files, and it
@@ -179,7 +181,8 @@ torch::Tensor SynthMaterial::eval(const torch::Tensor& wi, const torch::Tensor& 
 
 torch::Tensor SynthMaterial::ndf(const torch::Tensor& theta_h) const {
   auto t = theta_h.to(torch::kFloat64);
-  return kind_ == Kind::Rgl ? rgl_->ndf(t) : ggx_ndf(t, lobe_.alpha);
+  if (kind_ == Kind::Rgl) return rgl_->ndf(t);
+  return lobe_.ndf == AnalyticLobe::Ndf::GGX ? ggx_ndf(t, lobe_.alpha) : beckmann_ndf(t, lobe_.alpha);
 }
 
 }  // namespace den

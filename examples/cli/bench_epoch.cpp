@@ -232,7 +232,7 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
   const auto& to = defaults.trainer();
   const int64_t n_c = pc.capture.z_true.defined() ? pc.capture.z_true.size(1) : 9, C = train.channels();
   torch::manual_seed(to.seed());
-  Den model(DenOptions(n_c, C).brdf(pc.capture.brdf).f0(pc.capture.f0));
+  Den model(TabulatedSvbrdf::neutral(n_c, C, pc.capture.brdf, pc.capture.f0));
   model->set_basis(initialise_basis(pc.split.prep_train, n_c, pc.capture.f0, InitOptions().seed(to.seed())).B);
   const double table_scale = std::max(1e-6, model->svbrdf().ndf().detach().mean().item<double>());
   std::vector<torch::optim::OptimizerParamGroup> groups;

@@ -113,7 +113,7 @@ void run_rank(const ScaleArgs& a) {
   const auto& data = *source;
   const double build_s = seconds_since(t0);
   torch::manual_seed(0);
-  Den model(DenOptions(a.n_c, data.channels()).brdf(data.options()));
+  Den model(TabulatedSvbrdf::neutral(a.n_c, data.channels(), data.options()));
   auto init = initialise_basis(data, a.n_c, 0.04, InitOptions().parallel(par));
   model->set_basis(init.B);
   const double init_s = seconds_since(t0) - build_s;

@@ -15,7 +15,7 @@ int main() {
   const auto data = den::prepare(capture.obs, capture.brdf);
 
   // den's layer, started from tables 30 % off the truth; the weights z = softmax(logits) are the consumer's.
-  den::ReProjection rp(den::ReProjectionOptions(3).brdf(capture.brdf));
+  den::ReProjection rp(den::TabulatedSvbrdf::neutral(3, 3, capture.brdf));
   rp->set_basis(capture.B_true * 1.3);
   auto logits = torch::zeros({data.n_p(), 3}, torch::requires_grad());
 

@@ -14,7 +14,7 @@ struct NormalsToRenderingImpl : torch::nn::Module {
   NormalsToRenderingImpl(int64_t n_c, const den::BrdfOptions& brdf)
       : upstream(register_module("upstream", torch::nn::Sequential(torch::nn::Linear(3, 32), torch::nn::Tanh(),
                                                                    torch::nn::Linear(32, n_c)))),
-        rp(register_module("rp", den::ReProjection(den::ReProjectionOptions(n_c).brdf(brdf)))) {}
+        rp(register_module("rp", den::ReProjection(den::TabulatedSvbrdf::neutral(n_c, 3, brdf)))) {}
 
   /// I^ [n_p, m, C] of the observations `obs` of the points with normals `normals`.
   torch::Tensor forward(const torch::Tensor& normals, const den::PreparedObservations& obs) {

@@ -13,7 +13,7 @@
 namespace {
 
 struct State {
-  den::Den model{den::DenOptions(3, 3)};
+  den::Den model{den::TabulatedSvbrdf::neutral(3, 3)};
   std::unique_ptr<torch::optim::Adam> optimiser;
   at::Generator generator = at::detail::createCPUGenerator(7);
   den::Fingerprint fingerprint{{"data", "0123456789abcdef"}, {"n_c", "3"}};

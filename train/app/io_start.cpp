@@ -36,7 +36,8 @@ nlohmann::json IoStart::report() const {
   return j;
 }
 
-IoStart io_start(const PreparedObservations& train, const InitResult& init, const IoStartOptions& options) {
+IoStart io_start(const PreparedObservations& train, const InitResult& init, const TabulatedSvbrdf& model,
+                 const IoStartOptions& options) {
   TORCH_CHECK(options.alternations() >= 1, "io_start: alternations must be >= 1, got ", options.alternations());
   TORCH_CHECK(options.seconds() >= 0, "io_start: seconds must be >= 0, got ", options.seconds());
   TORCH_CHECK(options.validation_every() == 0 || options.validation_every() >= 2,
@@ -51,6 +52,7 @@ IoStart io_start(const PreparedObservations& train, const InitResult& init, cons
   TORCH_CHECK(every == 0 || train.m() >= 2 * every, "io_start: validating every ", every, "-th of ", train.m(),
               " training images leaves too few to fit (at least ", 2 * every, " images are needed)");
   const int64_t n_c = init.B.size(1);
+  const double f0 = model.given_f0();
   const auto z0 = torch::one_hot(init.labels, n_c).to(torch::kFloat64);
   const auto t0 = std::chrono::steady_clock::now();
   IoStart out;
@@ -68,9 +70,9 @@ IoStart io_start(const PreparedObservations& train, const InitResult& init, cons
   IoOptions io;
   if (every > 0)
     io.after_z_step([&](const torch::Tensor& B, const torch::Tensor& z) {
-      const TabulatedSvbrdf model(B, torch::full({n_c}, options.f0(), torch::kFloat64), validate.terms.options,
-                                  "io_start: B");
-      const double mse = reprojection_squared_error(z, model, validate).sse.item<double>() / n_values;
+      const TabulatedSvbrdf tables(B, torch::full({n_c}, f0, torch::kFloat64), validate.terms.options,
+                                   "io_start: B");
+      const double mse = reprojection_squared_error(z, tables, validate).sse.item<double>() / n_values;
       out.validation_mse.push_back(mse);  // the index is the table steps behind B
       const auto scored = static_cast<int64_t>(out.validation_mse.size());
       const bool go_on = score.add(mse);
@@ -81,7 +83,7 @@ IoStart io_start(const PreparedObservations& train, const InitResult& init, cons
   const int64_t cap = options.alternations() + (every > 0 ? 1 : 0);
   const auto fit = fit_io_from(fit_on, init.B, z0,
                                BaselineOptions().n_c(n_c).seed(options.seed()).seconds(options.seconds())
-                                   .max_iterations(cap).f0(options.f0()),
+                                   .max_iterations(cap).f0(f0),
                                io);
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   out.alternations = fit->iterations;

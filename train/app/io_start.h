@@ -1,7 +1,7 @@
 #pragma once
 // DEN started from IO's tables (RunOptions::io_start, `den fit --io-start N|auto`): IO's exact alternations
 // (train/baselines/io.h) from the same k-means start as DEN's, whose tables B* then start DEN instead of the
-// k-means tables. The encoder starts as before.
+// k-means tables. The encoder starts as it does from the k-means tables.
 //
 // Two forms:
 //   - N alternations on every training image (validation_every 0): what `--io-start N` asks;
@@ -12,9 +12,10 @@
 //     than the k-means start's own tables (the first z step's score) by more than min_validation_gain. Where IO's
 //     tables fit the training lights' noise (the DiLiGenT balls), the score says so and DEN keeps its own start.
 //
-// den fit's default is the validated form (RunOptions::io_start, kIoStartAuto). Measured on DiLiGenT (README, "The
-// IO start, validated").
+// den fit's default is the validated form (RunOptions::io_start, kIoStartAuto); its figures on DiLiGenT are in
+// docs/results.md.
 #include <den/data/observations.h>
+#include <den/model/tabulated_svbrdf.h>
 #include <den/train/init.h>
 
 #include <nlohmann/json.hpp>
@@ -31,7 +32,6 @@ struct IoStartOptions {
   TORCH_ARG(int64_t, alternations) = 1;
   /// At most this long (0: no limit); IO stops after the alternation in progress, keeping what it finished.
   TORCH_ARG(double, seconds) = 0.0;
-  TORCH_ARG(double, f0) = 0.04;
   TORCH_ARG(uint64_t, seed) = 0;
   /// 0: no validation; >= 2: every validation_every-th training image validates (see above).
   TORCH_ARG(int64_t, validation_every) = 0;
@@ -75,8 +75,10 @@ class BestScore {
 };
 
 /// IO from `init` (a k-means start of `train`: its tables and its points' clusters as one-hot weights), its tables
-/// after at most options.alternations() alternations, validated or not. Refuses a start without clusters (a random
+/// after at most options.alternations() alternations, validated or not. `model` is the DEN model IO starts: IO's
+/// fixed Fresnel is its F0 (TabulatedSvbrdf::given_f0). Refuses a start without clusters (a random
 /// start), and a validation split that leaves fewer than validation_every images to fit.
-IoStart io_start(const PreparedObservations& train, const InitResult& init, const IoStartOptions& options);
+IoStart io_start(const PreparedObservations& train, const InitResult& init, const TabulatedSvbrdf& model,
+                 const IoStartOptions& options);
 
 }  // namespace den

@@ -93,7 +93,8 @@ nlohmann::json model_json(const RunOptions& o, const PreparedCapture& pc, const 
 
 Den make_model(int64_t n_c, const Capture& c, uint64_t seed, bool exact_shadowing, torch::ScalarType dtype) {
   torch::manual_seed(seed);  // the encoder's Glorot initialisation
-  Den model(DenOptions(n_c, c.obs.channels()).brdf(c.brdf).f0(c.f0).exact_shadowing(exact_shadowing));
+  Den model(TabulatedSvbrdf::neutral(n_c, c.obs.channels(), c.brdf, c.f0),
+            DenOptions().reprojection(ReProjectionOptions().exact_shadowing(exact_shadowing)));
   model->to(dtype);
   return model;
 }
@@ -178,10 +179,9 @@ void start_from_io(const RunOptions& o, const PreparedCapture& pc, const Prepare
                    const InitResult& init, Den& model, Fitted& f, PhaseClock& clock) {
   const double budget = o.trainer().seconds();
   const bool validated = o.io_start() == kIoStartAuto;
-  const auto s = io_start(train, init,
+  const auto s = io_start(train, init, model->svbrdf(),
                           IoStartOptions(validated ? kIoStartAutoAlternations : o.io_start())
                               .seconds(budget > 0 ? std::max(1e-3, 0.5 * (budget - clock.total())) : 0.0)
-                              .f0(pc.capture.f0)
                               .seed(o.trainer().seed())
                               .validation_every(validated ? kIoValidationEvery : 0));
   model->set_basis(s.B);

@@ -61,7 +61,7 @@ struct Scorer {
     const auto fit_obs = all.select_images(fit_images);
     const auto val = all.select_images(validation_images);
     torch::manual_seed(seed);
-    Den model(DenOptions(t.n_c, c.obs.channels()).brdf(c.brdf).f0(c.f0));
+    Den model(TabulatedSvbrdf::neutral(t.n_c, c.obs.channels(), c.brdf, c.f0));
     model->to(fit_obs.dtype());
     model->set_basis(initialise_basis(fit_obs, t.n_c, c.f0, InitOptions().seed(seed)).B);
     fit(model, fit_obs, trainer);

@@ -1,5 +1,5 @@
 #pragma once
-// What the baselines den compares against DEN share (paper Sec. 5, DESIGN.md 7): IO (Nam et al. 2018), DSC
+// What the baselines den compares against DEN share (paper Sec. 5, docs/design.md 7): IO (Nam et al. 2018), DSC
 // (discrete spatial clustering, Cook-Torrance per cluster) and ACLS (Alldrin et al. 2008). Each fits the
 // prepared observations of a capture's training images and returns a FittedSvbrdf (train/fitted_svbrdf.h).
 #include <den/train/distributed/data_parallel.h>

@@ -4,7 +4,7 @@
 // cluster:
 //   rho(i, o) = k_d / pi + k_s D(theta_h; alpha) G1(i) G1(o) F(i.h; F0) / (4 (i.n)(o.n)),
 // D the normalised Beckmann NDF exp(-tan^2 / alpha^2) / (pi alpha^2 cos^4) (integral of (h.n) D dw = 1, the
-// lobe of den::beckmann_ndf, so alpha and k_s mean what they mean in den::SyntheticMaterial), G1 the exact
+// lobe of den::beckmann_ndf, so alpha and k_s mean what they mean in den::AnalyticLobe), G1 the exact
 // Smith masking of that NDF (the erf form; Smith's G1 = (k.n) / integral max(k.h, 0) D dw is the Ashikhmin
 // shadowing of DESIGN.md 3 for this lobe), F Schlick's. k_d and k_s per channel; alpha and F0 per cluster.
 //
