@@ -8,6 +8,7 @@
 #include <den/util/blas.h>
 
 #include <den/train/checkpoint.h>
+#include <den/train/fingerprint.h>
 #include <den/train/app/run.h>
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -22,6 +23,7 @@
 #include <fstream>
 #include <iostream>
 #include <iterator>
+#include <sstream>
 #include <thread>
 
 extern char** environ;
@@ -231,6 +233,71 @@ TEST(CheckpointLoad, TruncatedCheckpointIsRefusedNamingIt) {
     expect_identical(run.tensors(), before);
   }
   fs::remove_all(dir);
+}
+
+// The checkpoint fingerprint built from the options' JSON (train/fingerprint.h) holds the text checkpoints were
+// always written with: fingerprint_by_hand spells each value out as the trainer wrote it, so that a checkpoint
+// written before resumes.
+std::string fingerprint_text17(double v) {
+  std::ostringstream os;
+  os.precision(17);
+  os << v;
+  return os.str();
+}
+
+/// The fingerprint as the trainer wrote it field by field.
+den::Fingerprint fingerprint_by_hand(const den::Den& model, const std::string& data, const den::TrainerOptions& o) {
+  den::Fingerprint f = o.fingerprint();
+  f["data"] = data;
+  const auto& m = model->options;
+  f["n_c"] = std::to_string(m.n_c());
+  f["channels"] = std::to_string(m.channels());
+  const auto& b = model->svbrdf().options();
+  f["n_s"] = std::to_string(b.n_s());
+  f["n_t"] = std::to_string(b.n_t());
+  f["shadowing"] = std::to_string(b.shadowing());
+  f["fresnel"] = std::to_string(b.fresnel());
+  f["colocated"] = std::to_string(b.colocated());
+  f["f0"] = fingerprint_text17(m.f0());
+  f["trainable_dm"] = std::to_string(m.trainable_dm());
+  f["exact_shadowing"] = std::to_string(m.exact_shadowing());
+  f["dtype"] = c10::toString(model->rp->B.scalar_type());
+  f["batch_size"] = std::to_string(o.batch_size());
+  f["lr"] = fingerprint_text17(o.lr());
+  f["lr_basis"] = fingerprint_text17(o.lr_basis());
+  f["seed"] = std::to_string(o.seed());
+  f["smoothness"] = fingerprint_text17(o.smoothness());
+  if (o.light_holdout() > 0) f["light_holdout"] = fingerprint_text17(o.light_holdout());
+  if (o.lr_decay() > 0) f["lr_decay"] = fingerprint_text17(o.lr_decay());
+  if (o.half_observations()) f["observations"] = "half";
+  return f;
+}
+
+TEST(CheckpointFingerprint, IsTheTextTheTrainerAlwaysWrote) {
+  const auto pc = den::load_prepared_capture(den::RunOptions().progress(false));
+  const den::InMemoryObservations data(pc.split.prep_train);
+  std::vector<std::pair<den::DenOptions, den::TrainerOptions>> cases;
+  cases.emplace_back(den::DenOptions(3, 3), den::TrainerOptions());
+  cases.emplace_back(den::DenOptions(5, 3).f0(0.1).exact_shadowing(true).brdf(den::BrdfOptions().n_s(31).shadowing(false)),
+                     den::TrainerOptions().light_holdout(0).lr_decay(0).lr(3e-3).lr_basis(0.2).seed(12345678901ull)
+                         .batch_size(77).smoothness(1e-4).half_observations(true)
+                         .fingerprint(den::Fingerprint{{"test_split", "rotated"}}));
+  for (const auto& [den_options, trainer] : cases) {
+    den::Den model(den_options);
+    EXPECT_EQ(den::training_fingerprint(model, data, trainer), fingerprint_by_hand(model, data.hash(), trainer));
+    auto parallel = trainer;
+    parallel.parallel().data_hash = "0123456789abcdef";
+    EXPECT_EQ(den::training_fingerprint(model, data, parallel), fingerprint_by_hand(model, "0123456789abcdef", parallel));
+  }
+}
+
+TEST(CheckpointFingerprint, TextOfEachJsonKind) {
+  EXPECT_EQ(den::fingerprint_text(nlohmann::json(true)), "1");
+  EXPECT_EQ(den::fingerprint_text(nlohmann::json(int64_t{-3})), "-3");
+  EXPECT_EQ(den::fingerprint_text(nlohmann::json(uint64_t{18446744073709551615ull})), "18446744073709551615");
+  EXPECT_EQ(den::fingerprint_text(nlohmann::json(0.04)), fingerprint_text17(0.04));
+  EXPECT_EQ(den::fingerprint_text(nlohmann::json("kmeans")), "kmeans");
+  EXPECT_EQ(den::fingerprint_text(nlohmann::json::array({5, 20})), "[5,20]");
 }
 
 }  // namespace

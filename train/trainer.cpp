@@ -1,6 +1,8 @@
 #include <den/train/trainer.h>
 
 #include <den/train/adam_step.h>
+#include <den/train/fingerprint.h>
+#include <den/train/train_step.h>
 #include <den/util/random_mask.h>
 
 #include <ATen/Parallel.h>
@@ -17,42 +19,6 @@
 #include <type_traits>
 
 namespace den {
-namespace {
-std::string str(double v) {
-  std::ostringstream os;
-  os.precision(17);
-  os << v;
-  return os.str();
-}
-
-Fingerprint full_fingerprint(const Den& model, const ObservationSource& data, const TrainerOptions& o) {
-  Fingerprint f = o.fingerprint();
-  f["data"] = !o.parallel().data_hash.empty() ? o.parallel().data_hash : data.hash();
-  const auto& m = model->options;
-  f["n_c"] = std::to_string(m.n_c());
-  f["channels"] = std::to_string(m.channels());
-  const auto& b = model->svbrdf().options();
-  f["n_s"] = std::to_string(b.n_s());
-  f["n_t"] = std::to_string(b.n_t());
-  f["shadowing"] = std::to_string(b.shadowing());
-  f["fresnel"] = std::to_string(b.fresnel());
-  f["colocated"] = std::to_string(b.colocated());
-  f["f0"] = str(m.f0());
-  f["trainable_dm"] = std::to_string(m.trainable_dm());
-  f["exact_shadowing"] = std::to_string(m.exact_shadowing());
-  f["dtype"] = c10::toString(model->rp->B.scalar_type());
-  f["batch_size"] = std::to_string(o.batch_size());
-  f["lr"] = str(o.lr());
-  f["lr_basis"] = str(o.lr_basis());
-  f["seed"] = std::to_string(o.seed());
-  f["smoothness"] = str(o.smoothness());
-  if (o.light_holdout() > 0) f["light_holdout"] = str(o.light_holdout());  // absent: old checkpoints resume
-  if (o.lr_decay() > 0) f["lr_decay"] = str(o.lr_decay());
-  if (o.half_observations()) f["observations"] = "half";
-  return f;
-}
-}  // namespace
-
 std::string hash_observations(const PreparedObservations& data) { return InMemoryObservations(data).hash(); }
 
 double evaluate_mse(Den& model, const PreparedObservations& data, int64_t batch_size,
@@ -90,14 +56,6 @@ void check_options(const TrainerOptions& options) {
   TORCH_CHECK(!options.resume() || !options.checkpoint().empty(), "fit: resume needs a checkpoint path");
 }
 
-/// Adam over the encoder (rate lr) and B* (rate `basis_lr`).
-std::unique_ptr<torch::optim::Adam> make_optimiser(Den& model, const TrainerOptions& options, double basis_lr) {
-  std::vector<torch::optim::OptimizerParamGroup> groups;
-  groups.emplace_back(model->encoder->parameters(), std::make_unique<torch::optim::AdamOptions>(options.lr()));
-  groups.emplace_back(std::vector<torch::Tensor>{model->rp->B}, std::make_unique<torch::optim::AdamOptions>(basis_lr));
-  return std::make_unique<torch::optim::Adam>(groups, torch::optim::AdamOptions(options.lr()));
-}
-
 /// The run so far, from a checkpoint: model, optimiser, generator, history.
 void resume_run(const TrainerOptions& options, Den& model, torch::optim::Adam& optimiser, at::Generator& gen,
                 CheckpointMeta& meta, FitResult& result) {
@@ -113,14 +71,6 @@ void resume_run(const TrainerOptions& options, Den& model, torch::optim::Adam& o
     l.seconds = meta.seconds_history[k];
     result.history.push_back(l);
   }
-}
-
-/// lambda * mean((second difference of D along u)^2) / mean(D^2) (TrainerOptions::smoothness).
-torch::Tensor smoothness_prior(Den& model, double weight) {
-  const int64_t n_s = model->svbrdf().n_s();
-  auto D = model->rp->B.narrow(0, 0, n_s);
-  auto d2 = D.narrow(0, 2, n_s - 2) - 2 * D.narrow(0, 1, n_s - 2) + D.narrow(0, 0, n_s - 2);
-  return weight * d2.pow(2).mean() / D.detach().pow(2).mean().clamp_min(1e-12);
 }
 
 /// The run's clock and stop request as the ranks see them. One process: its own clock and stop_requested().
@@ -161,83 +111,10 @@ struct StepContext {
   double allreduce_seconds = 0;  ///< time in reduce_step
 };
 
-/// The smoothness prior's gradient added to the gradients in place (TrainerOptions::smoothness).
-void add_prior(StepContext& c) {
-  if (c.options.smoothness() > 0) smoothness_prior(c.model, c.options.smoothness()).backward();
-}
-
-}  // namespace
-
-namespace {
-/// The bits of `w` where `hide` is false, +0 where it is true: the select as an AND with an all-ones or all-zeros
-/// mask, with no branch (a branch on the hold-out's random half mispredicts every other entry: the hold-out, its
-/// pattern drawn and these weights, took 0.235 ms per [1024, 84] batch on pot1 with it, 0.079 ms without).
-template <typename scalar_t>
-inline scalar_t zero_if(scalar_t w, bool hide) {
-  using bits_t = std::conditional_t<sizeof(scalar_t) == 4, uint32_t, uint64_t>;  // as wide as the value
-  static_assert(sizeof(scalar_t) == sizeof(bits_t), "float or double");
-  bits_t b;
-  std::memcpy(&b, &w, sizeof b);
-  b &= static_cast<bits_t>(hide) - bits_t(1);  // hide: 0; else all ones
-  std::memcpy(&w, &b, sizeof b);
-  return w;
-}
-
-/// weight where `hidden` is false, 0 where it is true: weight.masked_fill(hidden, 0) to the bit, in one parallel
-/// loop (ATen's masked_fill took 0.155 ms per [1024, 84] batch on pot1, 0.009 s of an epoch's 0.23 s).
-torch::Tensor zero_where_hidden(const torch::Tensor& weight, const torch::Tensor& hidden) {
-  if (!weight.is_contiguous() || !hidden.is_contiguous() || hidden.scalar_type() != torch::kBool ||
-      (weight.scalar_type() != torch::kFloat && weight.scalar_type() != torch::kDouble))
-    return weight.masked_fill(hidden, 0.0);
-  auto out = torch::empty_like(weight);
-  AT_DISPATCH_FLOATING_TYPES(weight.scalar_type(), "zero_where_hidden", [&] {
-    const scalar_t* w = weight.data_ptr<scalar_t>();
-    const bool* h = hidden.data_ptr<bool>();
-    scalar_t* o = out.data_ptr<scalar_t>();
-    at::parallel_for(0, weight.numel(), 1 << 14, [&](int64_t begin, int64_t end) {
-      for (int64_t i = begin; i < end; ++i) o[i] = zero_if(w[i], h[i]);
-    });
-  });
-  return out;
-}
-}  // namespace
-
-HeldOutLights hold_out_lights(const PreparedObservations& batch, const torch::Tensor& hidden) {
-  check_shape(hidden, "hidden", {batch.n_p(), batch.m()}, "bool [n_p, m] like the batch");
-  HeldOutLights h;
-  h.hidden = hidden;
-  h.seen = batch;
-  h.seen.dm_weight = zero_where_hidden(batch.dm_weight, hidden);
-  return h;
-}
-
-HeldOutLights hold_out_lights(const PreparedObservations& batch, double fraction, at::Generator& gen) {
-  return hold_out_lights(batch, random_mask(batch.n_p(), batch.m(), fraction, gen));
-}
-
-namespace {
-/// One optimiser step on `batch`; returns the batch's loss (Eq. 10, over the hidden observations with the
-/// light hold-out) with the count of values it averages (0: nothing to fit, no step taken).
+/// fit()'s step in one process (train_step), counted.
 SquaredError train_batch(StepContext& c, const PreparedObservations& batch) {
-  SquaredError error;
-  if (batch.n_values() == 0) return error;  // nothing to fit in an all-masked batch
-  const auto& options = c.options;
-  if (options.light_holdout() > 0) {
-    // z must predict the observations hidden from DM from the others.
-    const auto h = hold_out_lights(batch, options.light_holdout(), c.gen);
-    error = c.model->squared_error(h.seen, batch, h.hidden);
-  } else {
-    error = c.model->squared_error(batch, batch);
-  }
-  if (error.n_values == 0) return error;
-  auto loss = error.mse();
-  auto objective = options.smoothness() > 0 ? loss + smoothness_prior(c.model, options.smoothness()) : loss;
-  c.optimiser.zero_grad();
-  objective.backward();
-  adam_step(c.optimiser);
-  ++c.steps;
-  c.model->project();  // D >= 0, k_d >= 0, and DM's copy of B* refreshed
-  error.sse = loss.detach();  // from here on: the batch's MSE, as logged
+  auto error = train_step(c.model, c.optimiser, batch, c.options, c.gen);
+  if (error.n_values > 0) ++c.steps;
   return error;
 }
 
@@ -261,9 +138,9 @@ SquaredError train_batch_parallel(StepContext& c, const ObservationSource& data,
   if (batch.n_p() > 0 && batch.n_values() > 0) {
     if (hidden.defined()) {
       const auto h = hold_out_lights(batch, hidden);
-      local = c.model->squared_error(h.seen, batch, h.hidden);
+      local = batch_error(c.model, h.seen, batch, h.hidden);
     } else {
-      local = c.model->squared_error(batch, batch);
+      local = batch_error(c.model, batch, batch, torch::Tensor());
     }
     if (local.n_values > 0) local.sse.backward();
   }
@@ -281,10 +158,10 @@ SquaredError train_batch_parallel(StepContext& c, const ObservationSource& data,
   error.n_values = static_cast<int64_t>(std::llround(sums[1]));
   if (error.n_values == 0) return error;
   for (auto& p : params) p.mutable_grad().div_(sums[1]);  // d(sse / n) over all ranks' points
-  add_prior(c);
-  adam_step(c.optimiser);
+  // The smoothness prior's gradient added to the summed ones (TrainerOptions::smoothness).
+  if (c.options.smoothness() > 0) smoothness_prior(c.model, c.options.smoothness()).backward();
+  optimiser_update(c.model, c.optimiser);
   ++c.steps;
-  c.model->project();
   error.sse = torch::tensor(sums[0] / sums[1], torch::kFloat64);
   return error;
 }
@@ -391,6 +268,114 @@ FitResult fit(Den& model, const PreparedObservations& data_in, const TrainerOpti
   return fit(model, InMemoryObservations(data), options, on_epoch);
 }
 
+namespace {
+/// The start of a run: B*'s rate, the optimiser and the fingerprint (checked to agree over the ranks, as the
+/// models are), then, when resuming, the run so far from the checkpoint.
+CheckpointMeta start_run(Den& model, const ObservationSource& data, const TrainerOptions& options,
+                         std::unique_ptr<torch::optim::Adam>& optimiser, at::Generator& gen, FitResult& result) {
+  const auto& par = options.parallel();
+  const auto& comm = par.communicator;
+  CheckpointMeta meta;
+  meta.basis_lr = basis_learning_rate(model, options);
+  optimiser = make_optimiser(model, options, meta.basis_lr);
+  meta.fingerprint = training_fingerprint(model, data, options);
+  if (comm.distributed() && par.data_hash.empty()) {
+    // Without a hash of all the data, the shards' hashes in rank order (a resumed run then needs the same ranks).
+    auto hashes = comm.all_gather_rows(torch::full({1}, hash_prefix(meta.fingerprint["data"]), torch::kInt64));
+    meta.fingerprint["data"] = hash_tensors({hashes});
+  }
+  comm.check_same(hash_prefix(fingerprint_hash(meta.fingerprint)), "the fit's fingerprint (options and data)");
+  check_ranks_agree(model, comm, "at the start");
+  if (options.resume() && std::ifstream(options.checkpoint()).good())
+    resume_run(options, model, *optimiser, gen, meta, result);
+  return meta;
+}
+
+/// The rates of the schedule (TrainerOptions::lr_decay) at `within_epoch` (in [0, 1]) of `epoch`: the run's
+/// progress in [0, 1] by epochs or by the budget, whichever is further on; full rates before the last lr_decay
+/// of it, then a half cosine to 2 %.
+void set_rates(StepContext& c, double basis_lr, int64_t epoch, double within_epoch) {
+  const auto& options = c.options;
+  if (options.lr_decay() <= 0) return;
+  const double base_rates[2] = {options.lr(), basis_lr};
+  double progress = (static_cast<double>(epoch - 1) + within_epoch) / static_cast<double>(std::max<int64_t>(1, options.epochs()));
+  if (options.seconds() > 0) progress = std::max(progress, c.clock.elapsed() / options.seconds());
+  const double start = 1.0 - options.lr_decay(), x = std::clamp((progress - start) / options.lr_decay(), 0.0, 1.0);
+  const double factor = progress <= start ? 1.0 : 0.02 + 0.98 * 0.5 * (1.0 + std::cos(M_PI * x));
+  for (int g = 0; g < 2; ++g)
+    static_cast<torch::optim::AdamOptions&>(c.optimiser.param_groups()[g].options()).lr(base_rates[g] * factor);
+}
+
+/// The run's checkpoints: written (by rank 0) when due and at the end, and on a stop request before
+/// den::Interrupted says how to go on.
+struct RunCheckpoints {
+  StepContext& c;
+  CheckpointMeta& meta;
+  double last_time;
+
+  void write() {
+    const auto& options = c.options;
+    if (options.checkpoint().empty()) return;
+    meta.seconds = c.clock.elapsed();
+    if (options.parallel().communicator.is_root()) save_checkpoint(options.checkpoint(), c.model, c.optimiser, c.gen, meta);
+    last_time = meta.seconds;
+  }
+  /// After `log`'s epoch: every checkpoint_epochs epochs, or checkpoint_seconds after the last.
+  void after_epoch(const EpochLog& log) {
+    const auto& options = c.options;
+    const bool by_count = options.checkpoint_epochs() > 0 && log.epoch % options.checkpoint_epochs() == 0;
+    const bool by_time = options.checkpoint_seconds() > 0 && log.seconds - last_time >= options.checkpoint_seconds();
+    if (by_count || by_time) write();
+  }
+  [[noreturn]] void stop(int64_t epoch) {
+    write();
+    std::ostringstream m;
+    m << "fit: stopped by " << stop_reason_name() << " in epoch " << epoch;
+    if (meta.cursor.active()) m << " after " << meta.cursor.next << " of " << meta.cursor.order.numel() << " points";
+    if (c.options.checkpoint().empty())
+      m << "; no checkpoint was asked for, so the run cannot be resumed";
+    else
+      m << "; " << c.options.checkpoint() << " holds the run, and resuming it (den fit --resume) continues exactly";
+    throw Interrupted(m.str(), stop_signal());
+  }
+};
+
+/// The epochs from the one after `meta`'s up to options.epochs(), into `result` and `meta`; returns the stop
+/// reason ("epochs", "seconds" or "plateau").
+std::string run_epochs(StepContext& c, const ObservationSource& data, CheckpointMeta& meta, RunCheckpoints& checkpoints,
+                       FitResult& result, const std::function<void(const EpochLog&)>& on_epoch) {
+  const auto& options = c.options;
+  const auto& comm = options.parallel().communicator;
+  auto out_of_time = [&] { return options.seconds() > 0 && c.clock.elapsed() >= options.seconds(); };
+  for (int64_t epoch = meta.epoch + 1; epoch <= options.epochs(); ++epoch) {
+    if (c.clock.stop()) checkpoints.stop(epoch);
+    if (out_of_time()) return "seconds";
+    EpochLog log;
+    log.epoch = epoch;
+    // The epoch's loss: the batches' losses as they were trained on (a full pass afterwards would cost another
+    // forward over all points; the final metrics are evaluated separately).
+    EpochEnd end = EpochEnd::Completed;
+    const auto rates = [&](double within_epoch) { set_rates(c, meta.basis_lr, epoch, within_epoch); };
+    log.loss = train_epoch(c, data, rates, meta.cursor, &end);
+    if (end == EpochEnd::StopRequest) checkpoints.stop(epoch);
+    TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
+                "; the last checkpoint (if any) is left as it was");
+    log.psnr_db = psnr_from_mse(log.loss);
+    log.seconds = c.clock.elapsed();
+    check_ranks_agree(c.model, comm, "after epoch " + std::to_string(epoch));
+    result.history.push_back(log);
+    meta.epoch = epoch;
+    meta.loss_history.push_back(log.loss);
+    meta.seconds_history.push_back(log.seconds);
+    if (on_epoch) on_epoch(log);
+    checkpoints.after_epoch(log);
+    if (end != EpochEnd::Completed) return "seconds";  // the budget ended this epoch part-way: it counts
+    if (on_plateau(result, options)) return "plateau";
+  }
+  return "epochs";
+}
+}  // namespace
+
 FitResult fit(Den& model, const ObservationSource& data, const TrainerOptions& options,
               const std::function<void(const EpochLog&)>& on_epoch) {
   check_options(options);
@@ -402,101 +387,16 @@ FitResult fit(Den& model, const ObservationSource& data, const TrainerOptions& o
   // The hold-out pattern's width: the widest rank's layout (each rank's columns are a prefix of it).
   auto width = torch::full({1}, data.m(), torch::kInt64);
   comm.max(width);
-  const int64_t m_all = width.item<int64_t>();
   auto gen = at::detail::createCPUGenerator(options.seed());
-  const double table_scale = std::max(1e-6, model->svbrdf().ndf().detach().mean().item<double>());
-  CheckpointMeta meta;
-  meta.basis_lr = options.lr_basis() * table_scale;
-  auto optimiser = make_optimiser(model, options, meta.basis_lr);
-  meta.fingerprint = full_fingerprint(model, data, options);
-  if (comm.distributed() && par.data_hash.empty()) {
-    // Without a hash of all the data, the shards' hashes in rank order (a resumed run then needs the same ranks).
-    auto hashes = comm.all_gather_rows(torch::full({1}, hash_prefix(meta.fingerprint["data"]), torch::kInt64));
-    meta.fingerprint["data"] = hash_tensors({hashes});
-  }
-  comm.check_same(hash_prefix(fingerprint_hash(meta.fingerprint)), "the fit's fingerprint (options and data)");
-  check_ranks_agree(model, comm, "at the start");
+  std::unique_ptr<torch::optim::Adam> optimiser;
   FitResult result;
-  if (options.resume() && std::ifstream(options.checkpoint()).good())
-    resume_run(options, model, *optimiser, gen, meta, result);
-
+  auto meta = start_run(model, data, options, optimiser, gen, result);
   RunClock clock(meta.seconds, comm.distributed());
-  StepContext step{model, *optimiser, gen, options, clock, m_all};
-  auto elapsed = [&] { return clock.elapsed(); };
-  double last_checkpoint_time = elapsed();
-  auto write_checkpoint = [&] {
-    if (options.checkpoint().empty()) return;
-    meta.seconds = elapsed();
-    if (comm.is_root()) save_checkpoint(options.checkpoint(), model, *optimiser, gen, meta);
-    last_checkpoint_time = meta.seconds;
-  };
-
-  auto out_of_time = [&] { return options.seconds() > 0 && elapsed() >= options.seconds(); };
-  // The rates of the schedule (TrainerOptions::lr_decay): the run's progress in [0, 1] by epochs or by the
-  // budget, whichever is further on; full rates before the last lr_decay of it, then a half cosine to 2 %.
-  const double base_rates[2] = {options.lr(), meta.basis_lr};
-  int64_t current_epoch = meta.epoch + 1;
-  auto set_rates = [&](double within_epoch) {
-    if (options.lr_decay() <= 0) return;
-    double progress = (static_cast<double>(current_epoch - 1) + within_epoch) / static_cast<double>(std::max<int64_t>(1, options.epochs()));
-    if (options.seconds() > 0) progress = std::max(progress, elapsed() / options.seconds());
-    const double start = 1.0 - options.lr_decay(), x = std::clamp((progress - start) / options.lr_decay(), 0.0, 1.0);
-    const double factor = progress <= start ? 1.0 : 0.02 + 0.98 * 0.5 * (1.0 + std::cos(M_PI * x));
-    for (int g = 0; g < 2; ++g)
-      static_cast<torch::optim::AdamOptions&>(optimiser->param_groups()[g].options()).lr(base_rates[g] * factor);
-  };
+  StepContext step{model, *optimiser, gen, options, clock, width.item<int64_t>()};
+  RunCheckpoints checkpoints{step, meta, clock.elapsed()};
   model->sync_dm();
-  result.stop_reason = "epochs";
-  // A stop request (den/util/interrupt.h): the run so far saved, then Interrupted says how to go on.
-  auto stop = [&](int64_t epoch) {
-    write_checkpoint();
-    std::ostringstream m;
-    m << "fit: stopped by " << stop_reason_name() << " in epoch " << epoch;
-    if (meta.cursor.active()) m << " after " << meta.cursor.next << " of " << meta.cursor.order.numel() << " points";
-    if (options.checkpoint().empty())
-      m << "; no checkpoint was asked for, so the run cannot be resumed";
-    else
-      m << "; " << options.checkpoint() << " holds the run, and resuming it (den fit --resume) continues exactly";
-    throw Interrupted(m.str(), stop_signal());
-  };
-  for (int64_t epoch = meta.epoch + 1; epoch <= options.epochs(); ++epoch) {
-    if (clock.stop()) stop(epoch);
-    if (out_of_time()) {
-      result.stop_reason = "seconds";
-      break;
-    }
-    EpochLog log;
-    log.epoch = epoch;
-    // The epoch's loss: the batches' losses as they were trained on (a full pass afterwards would cost another
-    // forward over all points; the final metrics are evaluated separately).
-    current_epoch = epoch;
-    EpochEnd end = EpochEnd::Completed;
-    log.loss = train_epoch(step, data, set_rates, meta.cursor, &end);
-    if (end == EpochEnd::StopRequest) stop(epoch);
-    const bool completed = end == EpochEnd::Completed;
-    TORCH_CHECK(std::isfinite(log.loss), "fit: the training loss became ", log.loss, " at epoch ", epoch,
-                "; the last checkpoint (if any) is left as it was");
-    log.psnr_db = psnr_from_mse(log.loss);
-    log.seconds = elapsed();
-    check_ranks_agree(model, comm, "after epoch " + std::to_string(epoch));
-    result.history.push_back(log);
-    meta.epoch = epoch;
-    meta.loss_history.push_back(log.loss);
-    meta.seconds_history.push_back(log.seconds);
-    if (on_epoch) on_epoch(log);
-    const bool by_count = options.checkpoint_epochs() > 0 && epoch % options.checkpoint_epochs() == 0;
-    const bool by_time = options.checkpoint_seconds() > 0 && log.seconds - last_checkpoint_time >= options.checkpoint_seconds();
-    if (by_count || by_time) write_checkpoint();
-    if (!completed) {  // the budget ended this epoch part-way: it counts, and the run stops here
-      result.stop_reason = "seconds";
-      break;
-    }
-    if (on_plateau(result, options)) {
-      result.stop_reason = "plateau";
-      break;
-    }
-  }
-  write_checkpoint();
+  result.stop_reason = run_epochs(step, data, meta, checkpoints, result, on_epoch);
+  checkpoints.write();
   result.epochs = meta.epoch;
   result.seconds = clock.local_elapsed();
   result.steps = step.steps;

@@ -1,7 +1,8 @@
 #pragma once
-// Training the DEN (paper Sec. 4, DESIGN.md 5): Adam over mini-batches of points, DM's copy of B* refreshed from
+// Training the DEN (paper Sec. 4, docs/design.md 5): Adam over mini-batches of points, DM's copy of B* refreshed from
 // RP after every batch, D >= 0 and k_d >= 0 projected after every step; stopping by epochs, a time budget or a
-// plateau; checkpoints with exact resume. Deterministic under a seed and a thread count.
+// plateau; checkpoints with exact resume. Deterministic under a seed and a thread count. One step of it, and
+// its optimiser, are in train/train_step.h.
 #include <den/data/observation_source.h>
 #include <den/modules/den.h>
 #include <den/train/checkpoint.h>
@@ -14,8 +15,7 @@ namespace den {
 
 struct TrainerOptions {
   TrainerOptions() = default;
-  // The defaults are den fit's (examples/cli reads them from here): a DiLiGenT object fits within 2 minutes on
-  // 2 cores, the budget stopping the larger ones first.
+  // The defaults are den fit's (examples/cli reads them from here); the budget stops the larger captures first.
   /// Total epochs of the run (a resumed run continues up to this count).
   TORCH_ARG(int64_t, epochs) = 200;
   /// Wall-clock budget of training in seconds, over all resumed parts (0: none); checked after each batch, so the
@@ -39,17 +39,17 @@ struct TrainerOptions {
   TORCH_ARG(double, smoothness) = 0.0;
   /// Light hold-out: in every batch each observation is hidden from DM with this probability, and the loss is
   /// taken over the hidden ones only, so z must predict lights it did not see (0: off, the paper's loss).
-  /// Against over-fitting where per-point weights can fit each training light's own errors (the balls of
-  /// DiLiGenT gain 1.2-2.7 dB held out; README, "Light hold-out").
+  /// Against over-fitting where per-point weights can fit each training light's own errors (measured:
+  /// docs/results.md).
   TORCH_ARG(double, light_holdout) = 0.5;
   /// Over the last lr_decay of the run (its progress by epochs or by the budget, whichever is further on), both
   /// rates fall along a half cosine to 2 % of their value, so that a fit ends on small steps instead of a noisy
-  /// sample of Adam at full rate (0: constant rates, the paper's). Measured: README, "Learning-rate decay".
+  /// sample of Adam at full rate (0: constant rates, the paper's; measured: docs/results.md).
   TORCH_ARG(double, lr_decay) = 0.5;
   /// Train from a copy of the observations in half precision (den::HalfObservations: I, P and what is made from
   /// them rounded to 11 significant bits, each batch converted back), half the bytes streamed per epoch; the
   /// closing loss of the fit is over that copy too (den fit's metrics read the observations as given). Off by
-  /// default: the README's trade table measures it.
+  /// default (its trade is measured in docs/performance.md).
   TORCH_ARG(bool, half_observations) = false;
   /// Checkpoint file ("" : none), written every checkpoint_epochs epochs (0: not by count), every
   /// checkpoint_seconds seconds (0: not by time), and at the end.
