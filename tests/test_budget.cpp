@@ -12,7 +12,7 @@ class Budgeted : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(Budgeted, ABudgetShorterThanOneStepEndsTheFitWithAValidResult) {
   at::set_num_threads(2);
-  const auto j = den::run_fit(den::RunOptions().method(GetParam()).progress(false).trainer(
+  const auto j = den::run_fit(den::RunOptions().method(den::parse_method(GetParam())).progress(false).trainer(
       den::TrainerOptions().epochs(1000000).seconds(0.02).seed(0)));
   EXPECT_EQ(j.at("stop_reason"), "seconds");
   EXPECT_TRUE(std::isfinite(j.at("psnr_db").get<double>()));

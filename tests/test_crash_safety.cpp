@@ -288,12 +288,12 @@ TEST_F(CrashSafety, FullDiskKeepsThePreviousFilesAndSaysSo) {
   // file is the previous one or a whole new one, no temporary is left, and the error says so.
   fs::remove(filler);
   const auto io_out = disk.dir / "io";
-  den::run_fit(options(io_out, 2).method("io"));
+  den::run_fit(options(io_out, 2).method(den::Method::Io));
   const auto io_before = files_of(io_out);
   disk.fill();
   fs::resize_file(disk.dir / "filler", fs::file_size(disk.dir / "filler") - 16384);
   try {
-    den::run_fit(options(io_out, 3).method("io").trainer(den::TrainerOptions().epochs(3).seed(6)));
+    den::run_fit(options(io_out, 3).method(den::Method::Io).trainer(den::TrainerOptions().epochs(3).seed(6)));
     FAIL() << "every output fitted on an almost full disk";
   } catch (const c10::Error& e) {
     const std::string msg = e.what_without_backtrace();

@@ -17,7 +17,7 @@ namespace fs = std::filesystem;
 /// A short fit of the built-in capture (IO's alternations are slow: 3 are enough for a tabulated model to export).
 nlohmann::json fit(const den::test::TempDir& dir, const std::string& method) {
   return den::run_fit(den::RunOptions()
-                          .method(method)
+                          .method(den::parse_method(method))
                           .out(dir.file(method))
                           .trainer(den::TrainerOptions().epochs(method == "io" ? 3 : 20).seconds(0))
                           .progress(false));

@@ -60,7 +60,7 @@ torch::Tensor spread_lights(int64_t m) {
 }
 
 den::RunOptions quick(const fs::path& out, const std::string& method = "den") {
-  return den::RunOptions().out(out.string()).method(method).n_c(2).progress(false).trainer(
+  return den::RunOptions().out(out.string()).method(den::parse_method(method)).n_c(2).progress(false).trainer(
       den::TrainerOptions().epochs(3).seed(1));
 }
 

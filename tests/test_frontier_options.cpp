@@ -23,15 +23,15 @@ TEST(FrontierOptions, DensMethodsRunWithDenFitsEpochCapAndTheBudget) {
 TEST(FrontierOptions, DensVariantsDropOnlyTheirOwnStep) {
   const den::RunOptions defaults;
   const auto den = den::frontier_run_options(den::FrontierFit("den", 10));
-  EXPECT_EQ(den.method(), "den");
+  EXPECT_EQ(den.method(), den::Method::Den);
   EXPECT_EQ(den.io_start(), defaults.io_start());
   EXPECT_EQ(den.refine_weights(), defaults.refine_weights());
   const auto kmeans = den::frontier_run_options(den::FrontierFit("den-kmeans", 10));
-  EXPECT_EQ(kmeans.method(), "den");
+  EXPECT_EQ(kmeans.method(), den::Method::Den);
   EXPECT_EQ(kmeans.io_start(), 0);
   EXPECT_TRUE(kmeans.refine_weights());
   const auto unrefined = den::frontier_run_options(den::FrontierFit("den-unrefined", 10));
-  EXPECT_EQ(unrefined.method(), "den");
+  EXPECT_EQ(unrefined.method(), den::Method::Den);
   EXPECT_EQ(unrefined.io_start(), defaults.io_start());
   EXPECT_FALSE(unrefined.refine_weights());
 }
@@ -39,7 +39,7 @@ TEST(FrontierOptions, DensVariantsDropOnlyTheirOwnStep) {
 TEST(FrontierOptions, BaselinesRunWithoutAnIterationCap) {
   for (const std::string m : {"io", "dsc", "acls"}) {
     const auto o = den::frontier_run_options(den::FrontierFit(m, 20));
-    EXPECT_EQ(o.method(), m);
+    EXPECT_EQ(o.method(), den::parse_method(m));
     EXPECT_EQ(o.trainer().epochs(), den::kFrontierBaselineIterations) << m;
     EXPECT_GT(o.trainer().epochs(), den::TrainerOptions().epochs()) << m;
     EXPECT_EQ(o.trainer().seconds(), 20.0) << m;

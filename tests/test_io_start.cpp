@@ -181,7 +181,7 @@ TEST(IoStart, DenFitRecordsWhatIoDidAndRefusesWhereItDoesNotApply) {
   EXPECT_FALSE(plain.contains("io_start"));
   EXPECT_NE(j["psnr_init_db"].get<double>(), plain["psnr_init_db"].get<double>());
   using den::test::expect_error_with;
-  expect_error_with([&] { den::run_fit(den::RunOptions().io_start(2).method("io").progress(false)); },
+  expect_error_with([&] { den::run_fit(den::RunOptions().io_start(2).method(den::Method::Io).progress(false)); },
                     {"--io-start", "does not apply to --method io"});
   expect_error_with(
       [&] { den::run_fit(den::RunOptions().io_start(2).init(den::InitMethod::Random).progress(false)); },
@@ -220,7 +220,7 @@ TEST(IoStart, DenFitRecordsTheValidatedStartsScoresWhereItApplies) {
   const auto one_epoch = den::TrainerOptions().epochs(1).seconds(30);
   EXPECT_FALSE(den::run_fit(den::RunOptions(auto_start).init(den::InitMethod::Random).trainer(one_epoch))
                    .contains("io_start"));
-  EXPECT_FALSE(den::run_fit(den::RunOptions(auto_start).method("io").trainer(one_epoch)).contains("io_start"));
+  EXPECT_FALSE(den::run_fit(den::RunOptions(auto_start).method(den::Method::Io).trainer(one_epoch)).contains("io_start"));
 }
 
 TEST(IoStart, AResumedFitTakesItsTablesFromTheCheckpointWithoutRunningIo) {

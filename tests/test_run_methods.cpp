@@ -24,7 +24,7 @@ TEST_P(RunMethod, WritesTheOutputsAndEvalReproducesTheMetrics) {
   at::set_num_threads(2);
   den::test::TempDir dir("den_method");
   const auto& p = GetParam();
-  auto fitted = den::run_fit(den::RunOptions().method(p.method).out(dir.path.string()).progress(false).trainer(
+  auto fitted = den::run_fit(den::RunOptions().method(den::parse_method(p.method)).out(dir.path.string()).progress(false).trainer(
       den::TrainerOptions().epochs(p.iterations).seconds(30).seed(0)));
   EXPECT_EQ(fitted.at("method"), p.method);
   EXPECT_GE(fitted.at("psnr_db").get<double>(), p.min_psnr_db);
@@ -45,13 +45,25 @@ INSTANTIATE_TEST_SUITE_P(Baselines, RunMethod,
                                            MethodCase{"acls", 3, 30.0}),
                          [](const ::testing::TestParamInfo<MethodCase>& info) { return info.param.method; });
 
-TEST(RunMethodErrors, UnknownMethodIsRefusedByName) {
+TEST(RunMethodErrors, UnknownMethodIsRefusedByNameListingTheMethods) {
   try {
-    den::run_fit(den::RunOptions().method("lmpca").progress(false));
+    den::parse_method("lmpca", "den fit");
     FAIL() << "expected an error";
   } catch (const c10::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("lmpca"), std::string::npos) << e.what();
+    const std::string what = e.what();
+    EXPECT_NE(what.find("'lmpca'"), std::string::npos) << what;
+    for (const auto& m : den::methods()) EXPECT_NE(what.find(m.name), std::string::npos) << what;
   }
+}
+
+TEST(RunMethodErrors, RdenIsDenFromARandomStart) {
+  EXPECT_EQ(den::resolve_start(den::Method::Rden, den::InitMethod::KMeans),
+            std::make_pair(den::Method::Rden, den::InitMethod::Random));
+  EXPECT_EQ(den::resolve_start(den::Method::Den, den::InitMethod::Random),
+            std::make_pair(den::Method::Rden, den::InitMethod::Random));
+  EXPECT_EQ(den::resolve_start(den::Method::Den, den::InitMethod::KMeans),
+            std::make_pair(den::Method::Den, den::InitMethod::KMeans));
+  for (const auto& m : den::methods()) EXPECT_EQ(den::parse_method(m.name), m.method) << m.name;
 }
 
 TEST(NcSweep, PicksTheSmallestNcWithinTheToleranceOfTheBestHeldOutError) {
@@ -76,4 +88,29 @@ TEST(NcSweep, PicksTheSmallestNcWithinTheToleranceOfTheBestHeldOutError) {
   EXPECT_TRUE(std::filesystem::exists(dir.path / "metrics.json"));
   EXPECT_EQ(r.chosen_metrics.at("n_c").get<int64_t>(), r.chosen);
 }
+
+TEST(RunOptionsJson, ReadsBackWhatItWrites) {
+  const auto o = den::RunOptions()
+                     .data("some/folder")
+                     .method(den::Method::Acls)
+                     .n_c(4)
+                     .init(den::InitMethod::Random)
+                     .io_start(3)
+                     .dtype(torch::kFloat64)
+                     .brdf(den::BrdfOptions().n_s(45).fresnel(false))
+                     .trainer(den::TrainerOptions().epochs(7).seed(9).lr(0.5));
+  const nlohmann::json j = o;
+  EXPECT_EQ(j.at("method"), "acls");
+  EXPECT_EQ(j.at("init"), "random");
+  EXPECT_EQ(j.at("dtype"), "float64");
+  EXPECT_EQ(nlohmann::json(den::RunOptions()).at("io_start"), "auto");
+  const auto back = j.get<den::RunOptions>();
+  EXPECT_EQ(nlohmann::json(back), j);
+  // Keys absent: the struct's defaults.
+  const auto defaults = nlohmann::json::object().get<den::RunOptions>();
+  EXPECT_EQ(nlohmann::json(defaults), nlohmann::json(den::RunOptions()));
+  EXPECT_THROW(nlohmann::json({{"method", "lmpca"}}).get<den::RunOptions>(), c10::Error);
+  EXPECT_THROW(nlohmann::json({{"dtype", "half"}}).get<den::RunOptions>(), c10::Error);
+}
+
 }  // namespace

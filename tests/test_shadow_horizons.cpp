@@ -209,7 +209,7 @@ TEST(ShadowRefineFit, DiligentCatSavesItsHorizonsAndEvalAndExportReadThemBack) {
   if (!fs::is_directory(folder)) GTEST_SKIP() << "DiLiGenT data not found at " << folder << " (../shared is absent)";
   den::test::TempDir dir;
   const auto out = dir.file("fit");
-  auto o = den::RunOptions().data(folder).out(out).method("io").n_c(3).progress(false);
+  auto o = den::RunOptions().data(folder).out(out).method(den::Method::Io).n_c(3).progress(false);
   o.trainer(den::TrainerOptions().epochs(1));
   const auto j = den::run_fit(o);
   ASSERT_TRUE(j.contains("shadow_horizons")) << j.dump();

@@ -14,6 +14,7 @@
 #include <den/io/plot.h>
 #include <den/train/app/run.h>
 
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -36,15 +37,15 @@ nlohmann::json time_to(const nlohmann::json& trace, double rmse) {
   return nullptr;
 }
 
-void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
-  apply_threads(global);
-  fs::create_directories(a.out);
+/// The curves' fits by method name: IO, DEN and RDEN as the paper's Fig. 4 runs them.
+std::map<std::string, nlohmann::json> convergence_fits(const ConvergenceArgs& a) {
   std::map<std::string, nlohmann::json> runs;
-  for (const std::string method : {"io", "den", "rden"}) {
+  for (const Method m : {Method::Io, Method::Den, Method::Rden}) {
+    const std::string method = method_name(m);
     std::cerr << "convergence: " << method << " for up to " << a.seconds << " s ...\n";
     auto j = run_fit(RunOptions()
                          .data(a.data)
-                         .method(method)
+                         .method(m)
                          .n_c(a.n_c)
                          .refine_weights(false)  // the curve is DEN's training; den_refined adds the closing step
                          .io_start(0)            // DEN's own optimisation from the k-means start (the paper's Fig. 4)
@@ -55,6 +56,20 @@ void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
               << j.at("trace").size() << " curve points, " << j.at("seconds").get<double>() << " s ("
               << j.at("stop_reason").get<std::string>() << ")\n";
   }
+  return runs;
+}
+
+/// A curve's title: the method's name in capitals (DEN, RDEN, IO).
+std::string curve_label(Method m) {
+  std::string label = method_name(m);
+  for (auto& ch : label) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+  return label;
+}
+
+void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
+  apply_threads(global);
+  fs::create_directories(a.out);
+  auto runs = convergence_fits(a);
   const auto csv_path = (fs::path(a.out) / "convergence.csv").string();
   {
     std::ofstream csv(csv_path);
@@ -65,8 +80,8 @@ void run_convergence(const ConvergenceArgs& a, const GlobalOptions& global) {
     TORCH_CHECK(csv.good(), "cannot write ", csv_path);
   }
   std::vector<PlotSeries> series;
-  for (const std::string method : {"den", "rden", "io"})
-    series.push_back({method == "den" ? "DEN" : method == "rden" ? "RDEN" : "IO", csv_path, 2, 3, 1, method});
+  for (const Method m : {Method::Den, Method::Rden, Method::Io})
+    series.push_back({curve_label(m), csv_path, 2, 3, 1, method_name(m)});
   const auto why = plot_png((fs::path(a.out) / "convergence.png").string(), series,
                             {"Training RMSE against time: " + runs["den"].at("data").get<std::string>(),
                              "seconds", "training RMSE", true, false});

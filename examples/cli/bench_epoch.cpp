@@ -1,7 +1,7 @@
 // `den bench epoch`: where a DEN epoch's time goes, and how far it is from this machine's bound.
 //
-// One epoch of den fit's training (same batches, light hold-out and optimiser) is run step by step with a clock
-// around each part: the batch gather, DM, the encoder, RP, the loss, the backward pass, Adam and the projection.
+// Epochs of den fit's training (its steps and optimiser: train/train_step.h) are run with a clock around each
+// part of a step: the batch gather, DM, the encoder, RP, the loss, the backward pass, Adam and the projection.
 // The machine is measured beside it: memory bandwidth (a triad over 3 x 256 MB), the peak FMA rate (independent
 // AVX2 FMAs), the division rate (independent AVX2 divisions), and the GEMM rate at the encoder's own shapes. The
 // bound of an epoch is the larger of: the training observations' bytes read once at that bandwidth; and the
@@ -14,10 +14,11 @@
 #include "commands.h"
 
 #include <den/modules/den.h>
-#include <den/train/adam_step.h>
-#include <den/util/blas.h>
+#include <den/train/app/fit_method.h>
 #include <den/train/app/run.h>
 #include <den/train/init.h>
+#include <den/train/train_step.h>
+#include <den/util/blas.h>
 
 #include <ATen/Parallel.h>
 #include <torch/torch.h>
@@ -224,29 +225,19 @@ struct EpochArgs {
   int64_t epochs = 3;
 };
 
-void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
-  apply_threads(global);
-  const RunOptions defaults = RunOptions().data(a.data);
-  const auto pc = load_prepared_capture(defaults);
-  const auto train = training_layout(pc.split.prep_train);  // what the trainer's batches gather
-  const auto& to = defaults.trainer();
-  const int64_t n_c = pc.capture.z_true.defined() ? pc.capture.z_true.size(1) : 9, C = train.channels();
-  torch::manual_seed(to.seed());
-  Den model(DenOptions(n_c, C).brdf(pc.capture.brdf).f0(pc.capture.f0));
-  model->set_basis(initialise_basis(pc.split.prep_train, n_c, pc.capture.f0, InitOptions().seed(to.seed())).B);
-  const double table_scale = std::max(1e-6, model->svbrdf().ndf().detach().mean().item<double>());
-  std::vector<torch::optim::OptimizerParamGroup> groups;
-  groups.emplace_back(model->encoder->parameters(), std::make_unique<torch::optim::AdamOptions>(to.lr()));
-  groups.emplace_back(std::vector<torch::Tensor>{model->rp->B},
-                      std::make_unique<torch::optim::AdamOptions>(to.lr_basis() * table_scale));
-  torch::optim::Adam adam(groups, torch::optim::AdamOptions(to.lr()));
-  auto gen = at::detail::createCPUGenerator(to.seed());
+/// Seconds of each epoch of fit()'s steps (train/train_step.h) on `train`, and the mean seconds per part of a step
+/// over the epochs after the first (which warms caches and the allocator).
+struct EpochTimes {
+  std::vector<double> epochs;
+  std::map<std::string, double> parts;
+};
 
-  // The trainer's batch step (train/trainer.cpp, train_batch), with a clock around each part.
-  std::map<std::string, double> part;
-  std::vector<double> epoch_seconds;
+EpochTimes time_epochs(Den& model, const PreparedObservations& train, const TrainerOptions& to, int64_t epochs) {
+  auto adam = make_optimiser(model, to, basis_learning_rate(model, to));
+  auto gen = at::detail::createCPUGenerator(to.seed());
+  EpochTimes times;
   const int64_t n_p = train.n_p(), bs = to.batch_size();
-  for (int64_t e = 0; e < a.epochs; ++e) {
+  for (int64_t e = 0; e < epochs; ++e) {
     std::map<std::string, double> this_epoch;
     const auto epoch_start = Clock::now();
     auto order = torch::randperm(n_p, gen, torch::kInt64);
@@ -258,57 +249,40 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
       };
       auto batch = train.select(order.narrow(0, s, std::min(bs, n_p - s)));
       lap("gather");
-      const auto h = hold_out_lights(batch, to.light_holdout(), gen);
-      lap("hold_out");
-      auto d = model->dm->forward(h.seen);
-      lap("dm_forward");
-      auto z = model->encoder->forward(d);
-      lap("encoder_forward");
-      // RP fused with the loss (ReProjectionImpl::squared_error): its Eq. 11 gradients are formed here too.
-      auto loss = model->rp->squared_error(z, batch, h.hidden).mse();
-      lap("rp_loss_forward");
-      adam.zero_grad();
-      loss.backward();
-      lap("backward");
-      den::adam_step(adam);  // the trainer's step (train/adam_step.h)
-      lap("adam");
-      model->project();
-      lap("project");
+      train_step(model, *adam, batch, to, gen, lap);
     }
-    epoch_seconds.push_back(since(epoch_start));
-    if (e > 0 || a.epochs == 1)  // the first epoch warms caches and the allocator
-      for (const auto& [k, v] : this_epoch) part[k] += v / std::max<int64_t>(1, a.epochs - 1);
+    times.epochs.push_back(since(epoch_start));
+    if (e > 0 || epochs == 1)
+      for (const auto& [k, v] : this_epoch) times.parts[k] += v / std::max<int64_t>(1, epochs - 1);
   }
-  std::vector<double> later(epoch_seconds.begin() + (a.epochs > 1 ? 1 : 0), epoch_seconds.end());
-  std::sort(later.begin(), later.end());
-  const double epoch = later[later.size() / 2];
+  return times;
+}
 
+/// The epoch's bound on this machine (see the top of this file): the machine's rates and what an epoch of
+/// `train` needs of them, with n_c bases and the light hold-out `p_hidden`.
+nlohmann::json epoch_bound(const PreparedObservations& train, int64_t n_c, int64_t batch_size, double p_hidden) {
   const bool avx2 = has_avx2_fma();
-  const double bandwidth = memory_bandwidth(), fma = fma_rate(), gemm = gemm_rate(bs, n_c, false);
-  const double gemm_halves = gemm_rate(bs, n_c, true), divisions_per_s = division_rate();
+  const double bandwidth = memory_bandwidth(), fma = fma_rate(), gemm = gemm_rate(batch_size, n_c, false);
+  const double gemm_halves = gemm_rate(batch_size, n_c, true), divisions_per_s = division_rate();
   const double bytes = static_cast<double>(observation_bytes(train));
   const double valid = train.mask.sum().item<double>();
-  const double entries = valid * static_cast<double>(n_c * C);  // (observation, basis, colour) triples
-  // The kernels' arithmetic per valid observation, basis and colour, as the stable form of DESIGN.md 3 needs it
-  // (modules/detail/basis_kernel.h), counting multiplies and FMAs only: additions and subtractions can issue
-  // beside them (two FADD pipes on this Zen core), and what is constant over a batch (k_s^2 / 4, 1 - F0,
-  // k_d / pi) is left out. Each observation is evaluated once: by DM if seen, or by RP fused with the loss if
-  // hidden.
+  const double entries = valid * static_cast<double>(n_c * train.channels());  // (observation, basis, colour)
+  // The kernels' arithmetic per valid observation, basis and colour, as the stable form of docs/design.md 3
+  // needs it (modules/detail/basis_kernel.h), counting multiplies and FMAs only: additions and subtractions can
+  // issue beside them on their own pipes, and what is constant over a batch (k_s^2 / 4, 1 - F0, k_d / pi) is
+  // left out. Each observation is evaluated once: by DM if seen, or by RP fused with the loss if hidden.
   //   basis value: Lambda(i) and Lambda(o) interpolated (2 FMAs), their product (1), the Schlick factor (1 FMA)
   //   and its product (1), the NDF interpolated and scaled onto k_d / pi (2 FMAs): 7, and one division (the
   //   shadowing ratio k_s^2 / (4 Lambda(i) Lambda(o)));
   //   DM, seen: + the squared difference (1 FMA): 8;
   //   RP + loss, hidden: + the z-weighted sum, z's gradient, e = g z, e W1 (4), the two NDF samples' and k_d's
   //   gradients (3 FMAs): 14.
-  // The bench before 2026-12-18's evening counted 3 and 7 multiply-adds and no division (kernel_macs_v1).
-  const double p_hidden = to.light_holdout();
-  const double kernel_macs_v1 = ((1.0 - p_hidden) * 3.0 + p_hidden * 7.0) * entries;
   const double kernel_ops = ((1.0 - p_hidden) * 8.0 + p_hidden * 14.0) * entries, kernel_divisions = entries;
   // The encoder: forward, and backward twice its cost (the gradients of the inputs and of the weights).
   static constexpr int64_t kWidths[] = {1, 2, 4, 8, 16, 8, 4, 2, 1};
   double per_point = 0;
   for (size_t k = 0; k + 1 < std::size(kWidths); ++k) per_point += static_cast<double>(kWidths[k] * kWidths[k + 1]);
-  const double encoder_macs = 3.0 * per_point * static_cast<double>(n_c * n_c * n_p);
+  const double encoder_macs = 3.0 * per_point * static_cast<double>(n_c * n_c * train.n_p());
   // The GEMMs at the better of one call and two side by side (the encoder runs its rows in blocks on the intra-op
   // threads: modules/encoder_function.h).
   const double t_bytes = bytes / bandwidth, t_gemm = encoder_macs / std::max(gemm, gemm_halves);
@@ -316,26 +290,38 @@ void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
   const double t_kernels = t_fma + t_div;
   // The bound: the kernels and the GEMMs both run on the two cores' vector units, one after the other within a
   // batch (DM, the encoder, RP, the encoder's backward), so their times add; the observations' bytes can stream
-  // while they compute, so they bound apart. (Before: the largest of the three, bound_parts_max_s, with the
-  // kernels at kernel_macs_v1.)
+  // while they compute, so they bound apart.
   const double bound = std::max(t_bytes, t_kernels + t_gemm);
-  const double bound_v1 = std::max({t_bytes, avx2 ? kernel_macs_v1 / fma : 0.0, t_gemm});
+  return {{"machine", {{"memory_bandwidth_gb_s", bandwidth / 1e9}, {"fma_gmacs", fma / 1e9}, {"fma_avx2", avx2},
+                       {"fma_avx512", has_avx512()}, {"division_g_s", divisions_per_s / 1e9},
+                       {"encoder_gemm_gmacs", gemm / 1e9}, {"encoder_gemm_two_halves_gmacs", gemm_halves / 1e9}}},
+          {"bound", {{"observation_bytes", bytes}, {"bytes_s", t_bytes}, {"kernel_entries", entries},
+                     {"kernel_fma_ops", kernel_ops}, {"kernel_fma_s", t_fma}, {"kernel_divisions", kernel_divisions},
+                     {"kernel_division_s", t_div}, {"kernel_s", t_kernels}, {"encoder_macs", encoder_macs},
+                     {"encoder_gemm_s", t_gemm}, {"bound_s", bound}}}};
+}
+
+void run_epoch_bench(const EpochArgs& a, const GlobalOptions& global) {
+  apply_threads(global);
+  const RunOptions defaults = RunOptions().data(a.data);
+  const auto pc = load_prepared_capture(defaults);
+  const auto train = training_layout(pc.split.prep_train);  // what the trainer's batches gather
+  const auto& to = defaults.trainer();
+  const int64_t n_c = pc.capture.z_true.defined() ? pc.capture.z_true.size(1) : 9;
+  auto model = make_model(n_c, pc.capture, to.seed(), /*exact_shadowing=*/false, torch::kFloat32);
+  model->set_basis(initialise_basis(pc.split.prep_train, n_c, pc.capture.f0, InitOptions().seed(to.seed())).B);
+  const auto times = time_epochs(model, train, to, a.epochs);
+  std::vector<double> later(times.epochs.begin() + (a.epochs > 1 ? 1 : 0), times.epochs.end());
+  std::sort(later.begin(), later.end());
+  const double epoch = later[later.size() / 2];
   nlohmann::json parts;
   double parts_sum = 0;
-  for (const auto& [k, v] : part) parts[k + "_s"] = v, parts_sum += v;
-  nlohmann::json out = {
-      {"data", pc.capture.name}, {"threads", at::get_num_threads()}, {"machine_loops_parallel", kOpenMp}, {"blas_core", blas_core()}, {"n_points", n_p}, {"n_images", train.m()},
-      {"n_c", n_c}, {"batch_size", bs}, {"epoch_s", epoch}, {"epochs_s", epoch_seconds}, {"parts", parts},
-      {"parts_sum_s", parts_sum},
-      {"machine", {{"memory_bandwidth_gb_s", bandwidth / 1e9}, {"fma_gmacs", fma / 1e9}, {"fma_avx2", avx2}, {"fma_avx512", has_avx512()},
-                   {"division_g_s", divisions_per_s / 1e9}, {"encoder_gemm_gmacs", gemm / 1e9},
-                   {"encoder_gemm_two_halves_gmacs", gemm_halves / 1e9}}},
-      {"bound", {{"observation_bytes", bytes}, {"bytes_s", t_bytes}, {"kernel_entries", entries},
-                 {"kernel_fma_ops", kernel_ops}, {"kernel_fma_s", t_fma}, {"kernel_divisions", kernel_divisions},
-                 {"kernel_division_s", t_div}, {"kernel_s", t_kernels}, {"encoder_macs", encoder_macs},
-                 {"encoder_gemm_s", t_gemm}, {"bound_s", bound}, {"kernel_macs_v1", kernel_macs_v1},
-                 {"bound_parts_max_s", bound_v1}}},
-      {"epoch_over_bound", epoch / bound}, {"epoch_over_bound_parts_max", epoch / bound_v1}};
+  for (const auto& [k, v] : times.parts) parts[k + "_s"] = v, parts_sum += v;
+  auto out = epoch_bound(train, n_c, to.batch_size(), to.light_holdout());
+  out.update({{"data", pc.capture.name}, {"threads", at::get_num_threads()}, {"machine_loops_parallel", kOpenMp},
+              {"blas_core", blas_core()}, {"n_points", train.n_p()}, {"n_images", train.m()}, {"n_c", n_c},
+              {"batch_size", to.batch_size()}, {"epoch_s", epoch}, {"epochs_s", times.epochs}, {"parts", parts},
+              {"parts_sum_s", parts_sum}, {"epoch_over_bound", epoch / out["bound"]["bound_s"].get<double>()}});
   std::cout << out.dump() << std::endl;
 }
 }  // namespace

@@ -3,7 +3,7 @@
 // fit the same prepared capture once per budget, from 5 s up to --seconds; per budget and method the training
 // RMSE, the held-out PSNR and the fit's own wall time (the k-means start included) go to frontier.csv,
 // frontier.json and frontier.png (held-out PSNR against wall time, one curve per method). The wall time against
-// the budget is also the check that every method keeps it (README, "Budgets").
+// the budget is also the check that every method keeps it.
 #include "commands.h"
 
 #include <den/train/app/outputs.h>
@@ -22,7 +22,8 @@ namespace fs = std::filesystem;
 struct FrontierArgs {
   std::string data, out = "frontier";
   double seconds = 100;
-  std::vector<std::string> methods{"den", "io", "acls", "dsc"};
+  std::vector<std::string> methods{method_name(Method::Den), method_name(Method::Io), method_name(Method::Acls),
+                                   method_name(Method::Dsc)};
   uint64_t seed = 0;
   int64_t den_epochs = 0;  // 0: den fit's cap
 };
@@ -79,7 +80,7 @@ void run_frontier(const FrontierArgs& a, const GlobalOptions& global) {
       const double t = r["psnr_test_db"], p = r["psnr_db"];
       if (t > best) best = t, best_method = r["method"];
       best_train = std::max(best_train, p);
-      if (r["method"] == "den") den_test = t, den_train = p;
+      if (r["method"] == method_name(Method::Den)) den_test = t, den_train = p;
     }
     summary.push_back({{"budget_s", budget}, {"best_test_method", best_method}, {"best_psnr_test_db", best},
                        {"den_below_best_test_db", best - den_test}, {"den_below_best_train_db", best_train - den_train}});
@@ -116,8 +117,7 @@ void add_frontier_bench(CLI::App& bench, const GlobalOptions& global) {
   cmd->add_option("--seed", a->seed, "seed");
   cmd->add_option("--den-epochs", a->den_epochs,
                   "cap on the epochs of den's methods (default 0: den fit's, " +
-                      std::to_string(TrainerOptions().epochs()) + "; 1000000 lifts it, as the frontier did before "
-                      "2026-12-24)")
+                      std::to_string(TrainerOptions().epochs()) + "; 1000000 lifts it)")
       ->check(CLI::NonNegativeNumber);
   cmd->callback([a, &global] {
     for (const auto& m : a->methods) frontier_run_options(FrontierFit(m, 1.0));  // refuse a bad name before any fit

@@ -21,7 +21,7 @@ namespace fs = std::filesystem;
 const RunOptions kRunDefaults;
 
 struct ShadowArgs {
-  std::string data, out = "shadows", method = kRunDefaults.method();
+  std::string data, out = "shadows", method = method_name(kRunDefaults.method());
   double seconds = kRunDefaults.trainer().seconds();
   int64_t epochs = kRunDefaults.trainer().epochs();
 };
@@ -39,7 +39,7 @@ void run_shadows(const ShadowArgs& a, const GlobalOptions& global) {
   std::map<bool, SavedModel> saved;
   for (bool visibility : {false, true}) {
     const auto dir = (fs::path(a.out) / (visibility ? "visibility" : "no_visibility")).string();
-    auto o = RunOptions(kRunDefaults).data(a.data).out(dir).method(a.method).visibility(visibility).progress(false);
+    auto o = RunOptions(kRunDefaults).data(a.data).out(dir).method(parse_method(a.method)).visibility(visibility).progress(false);
     o.trainer(TrainerOptions(kRunDefaults.trainer()).seconds(a.seconds).epochs(a.epochs));
     auto j = run_fit(o);
     j.erase("trace");

@@ -17,7 +17,7 @@ const TrainerOptions& kTrain = kRun.trainer();
 const BrdfOptions& kBrdf = kRun.brdf();
 
 struct FitArgs {
-  std::string data = kRun.data(), out = kRun.out(), method = kRun.method(), n_c = "default";
+  std::string data = kRun.data(), out = kRun.out(), method = method_name(kRun.method()), n_c = "default";
   std::string init = kRun.init() == InitMethod::Random ? "random" : "kmeans";
   std::string dtype = kRun.dtype() == torch::kFloat64 ? "float64" : "float32";
   int64_t n_s = kBrdf.n_s(), epochs = kTrain.epochs(), batch_size = kTrain.batch_size();
@@ -83,7 +83,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
   auto options = RunOptions(kRun)
                      .data(a->data)
                      .out(a->out)
-                     .method(a->method)
+                     .method(parse_method(a->method, "den fit"))
                      .n_c(n_c)
                      .init(a->init == "random" ? InitMethod::Random : InitMethod::KMeans)
                      .test_stride(a->test_stride)

@@ -15,21 +15,20 @@ namespace den {
 struct FrontierFit {
   FrontierFit() = default;
   FrontierFit(std::string method_, double budget_) : method_(std::move(method_)), budget_(budget_) {}
-  /// den fit's methods ("den", "rden", "io", "dsc", "acls"), or den's without one of its steps: "den-unrefined"
-  /// (no closing refinement of the weights), "den-kmeans" (no IO start).
+  /// den fit's methods by name (train/app/method.h), or den's without one of its steps: "den-unrefined" (no
+  /// closing refinement of the weights), "den-kmeans" (no IO start).
   TORCH_ARG(std::string, method) = "den";
   TORCH_ARG(double, budget) = 100.0;  ///< seconds of the whole fit (RunOptions::trainer().seconds())
   TORCH_ARG(std::string, data) = "";
   TORCH_ARG(uint64_t, seed) = 0;
-  /// den's methods' cap on epochs (0: den fit's default); a larger one lifts the cap (the frontier before
-  /// 2026-12-24 ran den with 1000000).
+  /// den's methods' cap on epochs (0: den fit's default); a larger one lifts the cap (1000000: none in practice).
   TORCH_ARG(int64_t, den_epochs) = 0;
 };
 
 /// The iteration cap of the baselines' frontier fits (none in practice: the budget ends them).
 constexpr int64_t kFrontierBaselineIterations = 1000000;
 
-/// The methods FrontierFit::method takes.
+/// The methods FrontierFit::method takes: den fit's, then den's variants.
 const std::vector<std::string>& frontier_methods();
 
 /// The run_fit options of one frontier fit; refuses a method frontier_methods() does not list, naming it.
