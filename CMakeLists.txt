@@ -159,10 +159,10 @@ if(DEN_BUILD_TESTS)
                                             $<TARGET_FILE:den_cli> ${PROJECT_SOURCE_DIR}/docs/cli.md
                                             ${PROJECT_BINARY_DIR}/cli.md)
     # bench epoch on the built-in capture: its loops ran on every thread (OpenMP) and the bound counts the
-    # kernels' divisions (a measured division rate, not zero).
+    # kernels' divisions (a measured division time above zero, as nlohmann prints it: 0.00032 or 3.3e-05).
     add_test(NAME CliBenchEpochCountsTheDivisions COMMAND den_cli --threads 2 bench epoch --epochs 2)
     set_tests_properties(CliBenchEpochCountsTheDivisions PROPERTIES PASS_REGULAR_EXPRESSION
-                         "\"kernel_division_s\":[1-9][^,]*,.*\"machine_loops_parallel\":true")
+                         "\"kernel_division_s\":(0\\.[0-9]*[1-9]|[1-9])[^,]*,.*\"machine_loops_parallel\":true")
     # den fit's default starts DEN from IO's validated tables where it has a budget; --io-start takes a count or auto.
     add_test(NAME CliFitValidatesTheIoStartByDefault COMMAND den_cli fit --epochs 2 --seconds 20 --no-progress)
     set_tests_properties(CliFitValidatesTheIoStartByDefault PROPERTIES PASS_REGULAR_EXPRESSION

@@ -1,5 +1,5 @@
 #pragma once
-// Which terms of the reflectance model a scene needs (DESIGN.md 6). A term that is off costs nothing: the
+// Which terms of the reflectance model a scene needs (docs/design.md 6). A term that is off costs nothing: the
 // observation terms it would need are not built and the kernels skip it.
 #include <torch/torch.h>
 
@@ -7,7 +7,7 @@ namespace den {
 
 struct BrdfOptions {
   BrdfOptions() = default;
-  /// NDF samples per basis and colour (DESIGN.md 2; 90 as in the paper).
+  /// NDF samples per basis and colour (docs/design.md 2; 90 as in the paper).
   TORCH_ARG(int64_t, n_s) = 90;
   /// Nodes of the shadowing grid, uniform in cos(theta_k).
   TORCH_ARG(int64_t, n_t) = 64;

@@ -1,5 +1,5 @@
 #pragma once
-// The reflectance model of DESIGN.md 3 as plain tensor functions: the reference that autograd differentiates
+// The reflectance model of docs/design.md 3 as plain tensor functions: the reference that autograd differentiates
 // and the custom layers' kernels are checked against (modules/ renders through the kernels).
 //
 //   rho_c(i, o) = k_d,c / pi + D_c(theta_h) S_c(i) S_c(o) F_c(i.h) / (4 (i.n)(o.n)),

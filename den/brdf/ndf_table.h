@@ -1,5 +1,5 @@
 #pragma once
-// The tabulated NDF of DESIGN.md 3: n_s samples at u_k = k / n_s with theta_h = (pi/2) u^2 (the sqrt mapping of
+// The tabulated NDF of docs/design.md 3: n_s samples at u_k = k / n_s with theta_h = (pi/2) u^2 (the sqrt mapping of
 // MERL), linear in u between samples and clamped past the last one, and k_s = q . D by quadrature of that
 // interpolant (Eq. 3).
 #include <torch/torch.h>

@@ -1,5 +1,5 @@
 #pragma once
-// Ashikhmin et al. 2000 shadowing from a tabulated NDF (DESIGN.md 3, paper Eq. 4-5):
+// Ashikhmin et al. 2000 shadowing from a tabulated NDF (docs/design.md 3, paper Eq. 4-5):
 //   S(k) = (k.n) k_s / Lambda(k),  Lambda(k) = integral of max(k.h, 0) D(h) dw_h,
 // with Lambda linear in the table: Lambda = A D at n_t directions, interpolated between them.
 #include <den/brdf/ndf_table.h>
@@ -29,7 +29,7 @@ torch::Tensor shadowing_matrix(int64_t n_s, int64_t n_t);
 /// Lookup of cos(theta_k) (any shape, clamped to [0, 1]) into the n_t-node shadowing grid.
 TableLookup shadow_lookup(const torch::Tensor& cos_theta, int64_t n_t);
 
-/// Per basis and colour, the two quantities the stable form needs (DESIGN.md 3):
+/// Per basis and colour, the two quantities the stable form needs (docs/design.md 3):
 ///   ks [n_c, C] and lambda [n_t, n_c, C], so that S(k) / (k.n) = ks / lambda(k).
 /// No regulariser is added: for a non-negative, non-zero column lambda is exactly A D (A > 0 entry by entry, so
 /// Lambda > 0), and S is the plain ratio at any scale of the table. Only a column whose A D vanishes at some

@@ -1,8 +1,8 @@
 #pragma once
-// From den's tabulated bases to glTF's metallic-roughness material (issue 10, glTF export).
+// From den's tabulated bases to glTF's metallic-roughness material (for den export's glTF files).
 //
 // glTF 2.0 has one microfacet model: an isotropic GGX (Trowbridge-Reitz) NDF with roughness r (alpha = r^2) and
-// F0 = mix(0.04, base colour, metallic). den's bases have a free tabulated NDF (DESIGN.md 3), so each basis is
+// F0 = mix(0.04, base colour, metallic). den's bases have a free tabulated NDF (docs/design.md 3), so each basis is
 // summarised by its least-squares GGX lobe (fit_ggx, with its error stated), a metallic value (derive_metallic)
 // and a base colour (derive_base_color); per point these are blended by the weights z (material_textures).
 // What glTF cannot hold (the tables themselves) den keeps in the file's DEN_svbrdf extension (gltf_writer.h).
@@ -78,7 +78,7 @@ struct BasisMaterial {
   torch::Tensor base_color;  ///< [3] float32: derive_base_color(kd, specular, metallic)
 };
 
-/// The glTF view of each basis of B* [n_s + 1, n_c, C] (DESIGN.md 2: NDF rows 0..n_s-1, k_d row n_s; C = 1 or 3;
+/// The glTF view of each basis of B* [n_s + 1, n_c, C] (docs/design.md 2: NDF rows 0..n_s-1, k_d row n_s; C = 1 or 3;
 /// float32 or float64) with Schlick F0 [n_c] (or one value; pass 1 for a model without Fresnel). Throws
 /// c10::Error naming B or f0 for wrong shapes, NaN or Inf.
 std::vector<BasisMaterial> basis_materials(const torch::Tensor& B, const torch::Tensor& f0,

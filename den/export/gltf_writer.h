@@ -1,5 +1,5 @@
 #pragma once
-// Binary glTF 2.0 (.glb) export of a fitted SVBRDF (issue 10): a mesh with the textures any viewer shows
+// Binary glTF 2.0 (.glb) export of a fitted SVBRDF: a mesh with the textures any viewer shows
 // (glTF's metallic-roughness material), and den's own data carried exactly, so that den reads the file back with
 // identical tables. Written through tinygltf (Debian's libtinygltf-dev).
 //

@@ -1,6 +1,6 @@
 #pragma once
 // A lat-long (equirectangular) environment map: radiance arriving from every direction, for relighting
-// (DESIGN.md 9). Pixel (row r, column c) of an H x W map (W = 2 H) covers
+// (docs/design.md 9). Pixel (row r, column c) of an H x W map (W = 2 H) covers
 //   theta in [pi r / H, pi (r + 1) / H] from +y (up, glTF's),  phi in [2 pi c / W, 2 pi (c + 1) / W],
 //   direction d(theta, phi) = (sin theta sin phi, cos theta, sin theta cos phi),
 // so the map's left edge looks along +z, its centre along -z, row 0 is the sky's zenith. The radiance is

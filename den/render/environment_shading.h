@@ -1,5 +1,5 @@
 #pragma once
-// Outgoing radiance under an environment map (DESIGN.md 9):
+// Outgoing radiance under an environment map (docs/design.md 9):
 //   L_o(x, o) = integral over the sphere of f(i, o) L_env(i) V(x, i) max(i.n, 0) d omega_i,
 // estimated per point by multiple importance sampling (Veach 1997, balance heuristic) of two strategies with
 // spp / 2 samples each: the map's own importance sampling (den/render/environment_map.h) and cosine-weighted

@@ -1,5 +1,5 @@
 #pragma once
-// Direct lighting on a triangle mesh seen through a pinhole camera (DESIGN.md 9), for any spatially varying BRDF
+// Direct lighting on a triangle mesh seen through a pinhole camera (docs/design.md 9), for any spatially varying BRDF
 // given as a function of the hit: den synth renders its ground-truth materials with it, den relight a fitted
 // model. Per primary ray (from the camera centre through a sub-pixel point), at the closest hit x:
 //   one light:            L_o = f(x; i, o) E max(i.n, 0) V,

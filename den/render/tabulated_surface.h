@@ -13,7 +13,7 @@ namespace den {
 
 /// The model as the renderers need it: general (not co-located), float64, its derived tables built (so that
 /// renders on several threads only read it). A co-located model knows only i = o: its F0 is folded into the NDF
-/// scale (DESIGN.md 3), so its general form is the same tables with Fresnel off, F = 1 (F(i.h = 1) = F0 already
+/// scale (docs/design.md 3), so its general form is the same tables with Fresnel off, F = 1 (F(i.h = 1) = F0 already
 /// in D). Off the axis that form lacks Schlick's rise towards grazing i.h and the capture never tested it:
 /// `*extrapolated`, if given, is set true for a co-located model, so a caller can say so.
 TabulatedSvbrdf relightable_model(const TabulatedSvbrdf& model, bool* extrapolated = nullptr);

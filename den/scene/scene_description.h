@@ -1,5 +1,5 @@
 #pragma once
-// A calibrated capture of a mesh as a JSON file (`scene.json`, schema in the README): the mesh, and per image the
+// A calibrated capture of a mesh as a JSON file (`scene.json`, schema in docs/formats.md): the mesh, and per image the
 // photograph, a pinhole camera and the light. den synth writes it; den fit --data scene.json reads it.
 #include <array>
 #include <cstdint>
