@@ -11,6 +11,10 @@
 #   --work DIR   where the runs' outputs go (default: out/make_results, or out/make_results_quick with --quick)
 #   --threads N  den's --threads for every command (default: 2)
 #   --data DIR   the shared data folder (default: ../shared/data from the repository's root)
+#   --only LIST  run only these tables, comma-separated, of diligent, baselines, roundtrip, epoch, frontier, gather,
+#                relight (default: all); the pages say which tables were left out
+#   --objects L  the DiLiGenT objects, comma-separated, of ball16, ball, cat, goblet, pot1, pot2 (default: all six)
+#   --meshes L   the round trips' meshes, comma-separated, of Suzanne, DamagedHelmet (default: both)
 #   --reuse      keep the runs of an earlier invocation with the same --work whose command is the same and ended
 #                with status 0 (to finish a run that stopped part way); every other run is made again
 # The full run is long (its 24 DiLiGenT fits alone have 100-s budgets: 40 minutes); run nothing else beside it,
@@ -33,6 +37,9 @@ WORK=""
 THREADS=2
 DATA=../shared/data
 REUSE=0
+ONLY=",diligent,baselines,roundtrip,epoch,frontier,gather,relight,"
+OBJECTS_ARG=""
+MESHES_ARG=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --quick) QUICK=1 ;;
@@ -41,6 +48,9 @@ while [ $# -gt 0 ]; do
     --threads) THREADS=${2:?--threads needs a number}; shift ;;
     --data) DATA=$(from_caller "${2:?--data needs a folder}"); shift ;;
     --reuse) REUSE=1 ;;
+    --only) ONLY=",${2:?--only needs a list of tables},"; shift ;;
+    --objects) OBJECTS_ARG=${2:?--objects needs a list}; shift ;;
+    --meshes) MESHES_ARG=${2:?--meshes needs a list}; shift ;;
     -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "make_results: unknown argument '$1' (--help lists the options)" >&2; exit 2 ;;
   esac
@@ -78,7 +88,7 @@ if [ "$QUICK" = 1 ]; then
   EPOCH_ARGS=(--epochs 2)
   FRONTIER_OBJECTS=(ball)
   FRONTIER_SECONDS=5
-  RELIGHT_ARGS=(--view 7 --size 128 --spp 16)
+  RELIGHT_ARGS=(--view 7 --size 128 --env-samples 16)
 else
   FIT_BUDGET=()
   OBJECTS=(ball16 ball cat goblet pot1 pot2)
@@ -91,6 +101,14 @@ else
   FRONTIER_SECONDS=10
   RELIGHT_ARGS=(--view 7)
 fi
+
+[ -z "$OBJECTS_ARG" ] || IFS=, read -r -a OBJECTS <<< "$OBJECTS_ARG"
+[ -z "$MESHES_ARG" ] || IFS=, read -r -a MESHES <<< "$MESHES_ARG"
+for t in ${ONLY//,/ }; do
+  case "$t" in diligent|baselines|roundtrip|epoch|frontier|gather|relight) ;;
+    *) echo "make_results: --only: unknown table '$t'" >&2; exit 2 ;; esac
+done
+wanted() { [[ "$ONLY" == *",$1,"* ]]; }  # whether --only keeps table $1
 
 folder() {  # a DiLiGenT object's folder
   case "$1" in
@@ -172,7 +190,7 @@ run() {
 
 START=$(date +%s)
 stage_number=0
-STAGES=7
+STAGES=$(echo ${ONLY//,/ } | wc -w)
 stage() {
   stage_number=$((stage_number + 1))
   echo "make_results: stage $stage_number/$STAGES: $* ($(( $(date +%s) - START )) s in)"
@@ -187,13 +205,16 @@ done
 echo "make_results: $([ "$QUICK" = 1 ] && echo "quick check" || echo "full run"); den $ROOT/$DEN at $COMMIT ($DIRTY);" \
      "outputs under $WORK; pages to $OUT"
 
+if wanted diligent; then
 stage "DiLiGenT, DEN at den fit's defaults (${OBJECTS[*]})"
 for o in "${OBJECTS[@]}"; do
   d=$(rundir diligent "$o" fit)
   run diligent "$o" fit -- "$DEN" --threads "$THREADS" fit --data "$(folder "$o")" "${FIT_BUDGET[@]}" \
       --out "$d/out" --json --no-progress
 done
+fi
 
+if wanted baselines; then
 stage "DiLiGenT, the baselines IO, DSC and ACLS at the same budget (${OBJECTS[*]})"
 for o in "${OBJECTS[@]}"; do
   for m in io dsc acls; do
@@ -202,7 +223,9 @@ for o in "${OBJECTS[@]}"; do
         "${FIT_BUDGET[@]}" --out "$d/out" --json --no-progress
   done
 done
+fi
 
+if wanted roundtrip; then
 stage "3D round trips: den synth, then den fit at its defaults (${MESHES[*]}; lights ${LIGHTS[*]})"
 for mesh in "${MESHES[@]}"; do
   for lights in "${LIGHTS[@]}"; do
@@ -215,24 +238,32 @@ for mesh in "${MESHES[@]}"; do
         "${TEXTURE[@]}" --out "$d/out" --json --no-progress
   done
 done
+fi
 
+if wanted epoch; then
 stage "den bench epoch on pot1"
 run epoch pot1 bench -- "$DEN" --threads "$THREADS" bench epoch --data "$(folder pot1)" "${EPOCH_ARGS[@]}"
+fi
 
+if wanted frontier; then
 stage "den bench frontier up to $FRONTIER_SECONDS s (${FRONTIER_OBJECTS[*]})"
 for o in "${FRONTIER_OBJECTS[@]}"; do
   d=$(rundir frontier "$o" bench)
   run frontier "$o" bench -- "$DEN" --threads "$THREADS" bench frontier --data "$(folder "$o")" \
       --seconds "$FRONTIER_SECONDS" --out "$d/out"
 done
+fi
 
+if wanted gather; then
 stage "den bench gather on the Suzanne captures"
 for lights in "${LIGHTS[@]}"; do
   s=$(rundir roundtrip "Suzanne-$lights" synth)
   run gather "Suzanne-$lights" bench -- "$DEN" --threads "$THREADS" bench gather --data "$s/out/scene.json" \
       "${TEXTURE[@]}"
 done
+fi
 
+if wanted relight; then
 stage "den bench relight on the Suzanne fits"
 for lights in "${LIGHTS[@]}"; do
   d=$(rundir roundtrip "Suzanne-$lights" fit)
@@ -240,6 +271,7 @@ for lights in "${LIGHTS[@]}"; do
       --envmap "$ENVMAP" "${RELIGHT_ARGS[@]}"
 done
 
+fi
 echo "make_results: writing $OUT/results.md and $OUT/performance.md"
 quick_flag=()
 [ "$QUICK" = 1 ] && quick_flag=(--quick)

@@ -161,6 +161,8 @@ def footer(runs):
 
 def section(text, table, runs):
     """A table preceded by the commands of its rows and followed by the machine and commit."""
+    if not runs:
+        return "%s\n\nNot run by this invocation of the script (its `--only` left this table out).\n" % text
     return "%s\n\n%s\n\n%s\n\n%s\n" % (text, commands_block(runs), table, footer(runs))
 
 
