@@ -6,6 +6,8 @@
 #include <den/util/interrupt.h>
 
 #include <algorithm>
+#include <cmath>
+#include <iomanip>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -53,6 +55,21 @@ int64_t parse_nc(const std::string& text) {
     TORCH_CHECK(false, "den fit: --nc must be a positive integer or auto, got '", text, "'");
   }
   return n_c;
+}
+
+/// The fit's figures in one line on stderr, after the JSON on stdout: what a person reads first.
+void print_summary(const nlohmann::json& j, const std::string& out) {
+  const auto number = [&](const char* key) {
+    return j.contains(key) && j[key].is_number() ? j[key].get<double>() : NAN;
+  };
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(2) << "den fit: " << j.value("method", "den") << ", PSNR " << number("psnr_db")
+    << " dB on " << j.value("n_train_images", 0) << " training images";
+  if (j.value("n_test_images", 0) > 0)
+    s << ", " << number("psnr_test_db") << " dB on " << j["n_test_images"] << " held out";
+  s << ", " << std::setprecision(1) << number("seconds") << " s";
+  if (!out.empty()) s << "; written to " << out;
+  std::cerr << s.str() << std::endl;
 }
 
 void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
@@ -119,6 +136,7 @@ void run_fit_command(const FitArgs& args, const GlobalOptions& global) {
   j.erase("trace");
   j.erase("per_image");  // in metrics.json: one entry per image is too long for a line
   std::cout << (a->json ? j.dump() : j.dump(2)) << std::endl;
+  if (!a->no_progress) print_summary(j, a->out);
 }
 
 /// How the capture is read and split: held-out images, faulty images, the model's terms chosen or given.
