@@ -47,4 +47,16 @@ TEST(CliFlags, EveryReportingCommandTakesJson) {
     EXPECT_NE(text.find("  --json"), std::string::npos) << command << " --help lists no --json:\n" << text;
   }
 }
+
+TEST(CliFlags, NoProgressLeavesOnlyTheResult) {
+  // --no-progress: the JSON line on stdout and nothing on stderr; without it, the epochs and the summary line.
+  const auto [status, text] = run_cli("fit --epochs 3 --seconds 0 --no-progress --json");
+  ASSERT_EQ(status, 0) << text;
+  EXPECT_EQ(text.front(), '{') << text;
+  EXPECT_EQ(text.find('\n'), text.size() - 1) << "more than the JSON line:\n" << text;
+  const auto [status_shown, shown] = run_cli("fit --epochs 3 --seconds 0 --json");
+  ASSERT_EQ(status_shown, 0) << shown;
+  EXPECT_NE(shown.find("epoch 3/3"), std::string::npos) << shown;
+  EXPECT_NE(shown.find("den fit: den, PSNR "), std::string::npos) << shown;
+}
 #endif

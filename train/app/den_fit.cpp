@@ -149,11 +149,12 @@ Fitted fit_den(const RunOptions& o, const PreparedCapture& pc, const fs::path& o
   trainer.parallel(shard.parallel);
   if (!out.empty())
     trainer.checkpoint(checkpoint.string()).resume(o.resume()).fingerprint(run_fingerprint(o, pc, trainer.fingerprint()));
-  Progress progress(trainer.epochs(), o.progress() ? -1 : 0);
+  Progress progress(trainer.epochs());
+  const bool log = o.progress() && comm.is_root();  // one log for the ranks of a data-parallel fit
   auto r = fit(model, train, trainer, [&](const EpochLog& l) {
-    if (comm.is_root()) progress.update(l);  // one log for the ranks of a data-parallel fit
+    if (log) progress.update(l);
   });
-  progress.finish();
+  if (log) progress.finish();
   clock.mark("train");
   report_training(o, r, f);
   if (!comm.is_root()) return f;  // rank 0 encodes every point, evaluates and writes
