@@ -48,13 +48,16 @@ double median(std::vector<double> v) {
 }
 }  // namespace
 
-LayerCaseResult check_reprojection(const LayerCase& c, const GradcheckOptions& options) {
+LayerCaseResult check_reprojection(const LayerCase& c, const GradcheckOptions& options,
+                                   const ReprojectionLayer& layer) {
   auto p = prepare_case(c);
   auto gen = at::detail::createCPUGenerator(options.seed());
   auto R = torch::randn(p.obs.target.sizes(), gen, torch::dtype(torch::kFloat64));
   const auto& terms = p.obs.terms;
   // The explicit backward; autograd through the reference with S held (the Eq. 11 forward); autograd through S.
-  auto manual = [&](const torch::Tensor& z, const torch::Tensor& B) { return reprojection(z, B, p.model, p.obs); };
+  auto manual = [&](const torch::Tensor& z, const torch::Tensor& B) {
+    return layer ? layer(z, B, p.model, p.obs) : reprojection(z, B, p.model, p.obs);
+  };
   auto held = [&](const torch::Tensor& z, const torch::Tensor& B) {
     return render(z, eval_bases(B, p.model, terms, ShadowMode::Held), p.obs.radiance);
   };

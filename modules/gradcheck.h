@@ -4,6 +4,7 @@
 // central finite differences, and the gap between the Eq. 11 gradient and the exact one (autograd through S).
 #include <den/modules/layer_cases.h>
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -53,8 +54,15 @@ struct GradcheckReport {
   bool passed = false;
 };
 
-/// Check one case (converted to float64).
-LayerCaseResult check_reprojection(const LayerCase& c, const GradcheckOptions& options);
+/// The layer check_reprojection judges: I^ [n_p, m, C] of z [n_p, n_c] and B [n_s + 1, n_c, C] under `model`'s
+/// S and the observations' terms, with its own backward.
+using ReprojectionLayer = std::function<torch::Tensor(const torch::Tensor& z, const torch::Tensor& B,
+                                                      const TabulatedSvbrdf& model, const PreparedObservations& obs)>;
+
+/// Check one case (converted to float64): `layer` (default: den::reprojection, ReProjectionFunction's explicit
+/// backward) against the references.
+LayerCaseResult check_reprojection(const LayerCase& c, const GradcheckOptions& options,
+                                   const ReprojectionLayer& layer = {});
 LayerCaseResult check_distance_measure(const LayerCase& c, const GradcheckOptions& options);
 
 /// The random batch and (with extremes) every extreme case, both layers.

@@ -10,10 +10,8 @@
 TEST(BlasThreads, LimitSetsOpenBlasPool) {
   using GetThreads = int (*)();
   auto get = reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
-  if (get == nullptr) {
-    EXPECT_FALSE(den::limit_blas_threads(1));
-    GTEST_SKIP() << "this process has no OpenBLAS: limit_blas_threads does nothing";
-  }
+  // den's BLAS is always OpenBLAS (libtorch-dev and libopenblas0-pthread): a process without it is a broken build.
+  ASSERT_NE(get, nullptr) << "this process has no OpenBLAS (openblas_get_num_threads not found)";
   const int before = get();
   ASSERT_TRUE(den::limit_blas_threads(1));
   EXPECT_EQ(get(), 1);

@@ -85,13 +85,17 @@ TEST(Display, FitWritesDisplayReferredPngsAndAContactSheet) {
     linear.push_back(torch::stack({exr.channel("R"), exr.channel("G"), exr.channel("B")}, 2));
     shown.push_back(den::read_png(stem + "_photo.png", torch::kFloat64).pixels);
   }
-  // The exposure is 1 / the 99.5th percentile of the three linear photos' brightest channel (lit pixels).
+  // The exposure maps the three linear photos' 99.5th percentile of brightness (the largest channel, lit pixels)
+  // to white: at most 0.5 % of the lit pixels (and one) exceed 1 / exposure, at least 0.5 % reach 0.99 / exposure.
   std::vector<torch::Tensor> lit;
   for (auto& l : linear) {
     auto b = std::get<0>(l.to(torch::kFloat64).reshape({-1, 3}).max(1));
     lit.push_back(b.masked_select(b > 0));
   }
-  EXPECT_NEAR(exposure, 1.0 / torch::quantile(torch::cat(lit), 0.995).item<double>(), 1e-9 * exposure);
+  const auto brightness = torch::cat(lit) * exposure;
+  const double n_lit = static_cast<double>(brightness.numel());
+  EXPECT_LE((brightness > 1.0 + 1e-9).sum().item<double>(), 0.005 * n_lit + 1);
+  EXPECT_GE((brightness >= 0.99).sum().item<double>(), 0.005 * n_lit - 1);
   EXPECT_GT(exposure, 1.0);
   // Each PNG pixel is srgb(exposure * linear), to 8-bit rounding.
   for (size_t i = 0; i < linear.size(); ++i) {

@@ -125,6 +125,13 @@ TEST(EncoderLayers, WithXAndTheFirstLayerFrozenTheOtherLayersGetAutogradsGradien
   const auto y_ref = reference_layers(x, q);
   std::vector<torch::Tensor> trained(q.begin() + 2, q.end());
   const auto g_ref = torch::autograd::grad({(y_ref * r).sum()}, trained);
+  // The Function's own backward, asked directly: no gradient for x, W_0 or b_0 (slots 0-2), one for each other
+  // layer's tensors.
+  auto node = std::dynamic_pointer_cast<torch::autograd::CppNode<den::EncoderLayersFunction>>(y.grad_fn());
+  ASSERT_TRUE(node) << "y comes from EncoderLayersFunction";
+  const auto slots = den::EncoderLayersFunction::backward(&node->ctx_, {r});
+  ASSERT_EQ(slots.size(), 1 + q.size());
+  for (size_t i = 0; i < slots.size(); ++i) EXPECT_EQ(slots[i].defined(), i >= 3) << "gradient slot " << i;
   (y * r).sum().backward();
   for (size_t k = 0; k < trained.size(); ++k) {
     ASSERT_TRUE(trained[k].grad().defined()) << k;

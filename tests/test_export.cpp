@@ -31,7 +31,9 @@ TEST(Export, EvalOfTheGlbReproducesTheFitsMetrics) {
   ASSERT_EQ(summary.at("bases").size(), 3u);
   for (const auto& b : summary.at("bases")) {
     EXPECT_GT(b.at("roughness").get<double>(), 0.0);
-    EXPECT_GE(b.at("ggx_relative_error").get<double>(), 0.0);
+    // The GGX lobe viewers get stands in for den's table: close for the built-in (GGX) materials, never exact.
+    EXPECT_GT(b.at("ggx_relative_error").get<double>(), 0.0);
+    EXPECT_LT(b.at("ggx_relative_error").get<double>(), 0.5);
   }
   const auto from_folder = den::run_eval(dir.file("den"), "");
   const auto from_glb = den::run_eval(dir.file("den.glb"), "");

@@ -84,7 +84,8 @@ TEST(FitSynthetic, LightHoldoutFitsFromLightsTheEncoderDidNotSee) {
               j.at("ground_truth").at("point_ndf_rel_err").get<double>());
   EXPECT_GE(j.at("psnr_test_db").get<double>(), 50.0);
   EXPECT_LE(j.at("ground_truth").at("point_kd_rel_err").get<double>(), 0.10);
-  // Deterministic: the hidden sets come from the trainer's seeded generator.
+  // Repeatable: the same options give the same fit (that the hidden sets follow the trainer's generator is
+  // HeldOutLights.TheStepHidesTheSetItsGeneratorDraws).
   EXPECT_EQ(run(2).at("psnr_db").get<double>(), run(2).at("psnr_db").get<double>());
   EXPECT_THROW(den::run_fit(den::RunOptions().n_c(3).progress(false).trainer(
                    den::TrainerOptions().epochs(1).light_holdout(1.0))),

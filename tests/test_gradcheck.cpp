@@ -3,6 +3,7 @@
 
 #include <den/util/finite_difference.h>
 #include <den/modules/gradcheck.h>
+#include <den/modules/reprojection_function.h>
 
 namespace {
 
@@ -48,9 +49,24 @@ TEST(Gradcheck, ShadowingMakesEq11DifferFromExact) {
 }
 
 TEST(Gradcheck, DetectsAWrongGradient) {
-  // The checker itself: a gradient off by 1e-6 relative must be reported above 1e-9.
+  // check_reprojection on a layer with den's forward and a backward off by 1e-3 in every entry of dB (the added
+  // term is zero in value): flagged against autograd and against finite differences, where den's layer passes.
+  const auto c = den::random_layer_case(8, 6, 3, 3, den::BrdfOptions().n_s(16).n_t(8), torch::kFloat64, 3);
+  const den::GradcheckOptions options;
+  const auto right = den::check_reprojection(c, options);
+  EXPECT_LE(right.rel_err_autograd, options.tol_autograd());
+  EXPECT_LE(right.rel_err_fd, options.tol_fd());
+  const auto wrong = den::check_reprojection(
+      c, options,
+      [](const torch::Tensor& z, const torch::Tensor& B, const den::TabulatedSvbrdf& model,
+         const den::PreparedObservations& obs) {
+        return den::reprojection(z, B, model, obs) + 1e-3 * (B.sum() - B.sum().detach());
+      });
+  EXPECT_GT(wrong.rel_err_autograd, options.tol_autograd());
+  EXPECT_GT(wrong.rel_err_fd, options.tol_fd());
+  // The measure itself: a gradient off by 1e-6 relative reads 1e-6, an equal one 0.
   auto a = torch::rand({50}, torch::kFloat64) + 1.0;
-  EXPECT_GT(den::max_relative_error(a * (1 + 1e-6), a), 5e-7);
+  EXPECT_NEAR(den::max_relative_error(a * (1 + 1e-6), a), 1e-6, 1e-9);
   EXPECT_EQ(den::max_relative_error(a, a), 0.0);
 }
 

@@ -3,9 +3,12 @@
 // those of rendering the batch and scoring the hidden observations.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <den/modules/den.h>
 #include <den/modules/layer_cases.h>
 #include <den/modules/loss.h>
+#include <den/train/train_step.h>
 #include <den/train/trainer.h>
 
 namespace {
@@ -68,4 +71,32 @@ TEST(HeldOutLights, SeenWeightsAreMaskedFillToTheBit) {
     EXPECT_TRUE(torch::equal(seen.view(int_type), expected.view(int_type))) << dtype;
     EXPECT_GT((hidden & (w != 0)).sum().item<int64_t>(), 0);  // some non-zero weight was hidden
   }
+}
+
+TEST(HeldOutLights, TheStepHidesTheSetItsGeneratorDraws) {
+  // train_step's loss is the fused error over the set hold_out_lights draws from the generator it is given: the
+  // same seed gives that loss exactly, another seed another set and another loss.
+  const auto c = den::random_layer_case(64, 12, 3, 3, den::BrdfOptions(), torch::kFloat64, 5);
+  const auto batch = den::prepare(c.obs, c.brdf, "held-out case");
+  auto make_model = [&] {
+    torch::manual_seed(0);
+    den::Den model(den::TabulatedSvbrdf::neutral(3, 3, c.brdf));
+    model->to(torch::kFloat64);
+    model->set_basis(c.B);
+    return model;
+  };
+  auto loss_over = [&](uint64_t seed) {  // the loss over the set a generator seeded `seed` draws first
+    auto model = make_model();
+    auto gen = at::detail::createCPUGenerator(seed);
+    const auto h = den::hold_out_lights(batch, 0.5, gen);
+    torch::NoGradGuard no_grad;
+    return model->squared_error(h.seen, batch, h.hidden).mse().item<double>();
+  };
+  auto model = make_model();
+  const auto options = den::TrainerOptions().light_holdout(0.5);
+  auto optimiser = den::make_optimiser(model, options, den::basis_learning_rate(model, options));
+  auto gen = at::detail::createCPUGenerator(9);
+  const double step_loss = den::train_step(model, *optimiser, batch, options, gen).sse.item<double>();
+  EXPECT_NEAR(step_loss, loss_over(9), 1e-12 * step_loss);
+  EXPECT_GT(std::abs(loss_over(10) - loss_over(9)), 1e-6 * step_loss) << "another seed hid the same set";
 }

@@ -30,8 +30,10 @@ void expect_same_rows(const den::PreparedObservations& a, const den::PreparedObs
       {a.target, b.target},   {a.radiance, b.radiance},       {a.rho_obs, b.rho_obs},
       {a.dm_weight, b.dm_weight}, {a.mask, b.mask},           {a.cosines, b.cosines},
       {a.terms.h.index, b.terms.h.index}, {a.terms.h.weight, b.terms.h.weight},
-      {a.terms.i.index, b.terms.i.index}, {a.terms.o.weight, b.terms.o.weight},
-      {a.terms.schlick, b.terms.schlick}, {a.terms.cos_h, b.terms.cos_h}};
+      {a.terms.i.index, b.terms.i.index}, {a.terms.i.weight, b.terms.i.weight},
+      {a.terms.o.index, b.terms.o.index}, {a.terms.o.weight, b.terms.o.weight},
+      {a.terms.schlick, b.terms.schlick}, {a.terms.inv_cos, b.terms.inv_cos},
+      {a.terms.cos_h, b.terms.cos_h}};
   for (size_t k = 0; k < pairs.size(); ++k) {
     ASSERT_EQ(pairs[k].first.defined(), pairs[k].second.defined()) << "field " << k;
     if (pairs[k].first.defined()) EXPECT_TRUE(torch::equal(pairs[k].first, pairs[k].second)) << "field " << k;

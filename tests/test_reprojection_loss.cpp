@@ -79,18 +79,43 @@ TEST(ReProjectionLoss, UnlitValidObservationsCountTheirPixelsWithoutGradient) {
   EXPECT_EQ(model.basis().grad().abs().max().item<double>(), 0.0);
 }
 
+namespace {
+/// What the fused pass formed for `e` in its forward: the gradients its autograd node keeps for z and B
+/// (undefined when the pass was told not to form them).
+std::pair<torch::Tensor, torch::Tensor> formed_gradients(const den::SquaredError& e) {
+  auto node = std::dynamic_pointer_cast<torch::autograd::CppNode<den::ReProjectionLossFunction>>(e.sse.grad_fn());
+  EXPECT_TRUE(node) << "the loss comes from ReProjectionLossFunction";
+  if (!node) return {};
+  auto saved = [&](const char* name) {
+    const auto& v = node->ctx_.saved_data[name];
+    return v.isTensor() ? v.toTensor() : torch::Tensor();
+  };
+  return {saved("dz"), saved("dB")};
+}
+}  // namespace
+
 TEST(ReProjectionLoss, OnlyTheGradientsAskedForAreFormed) {
   const auto c = den::random_layer_case(12, 7, 3, 3, den::BrdfOptions().n_s(16).n_t(8), torch::kFloat64, 8);
   const auto obs = den::prepare(c.obs, c.brdf, c.name);
-  auto z = c.z.clone().requires_grad_(true);
-  const den::TabulatedSvbrdf model(c.B.clone(), c.f0, c.brdf, c.name);  // B constant
-  const auto e = den::reprojection_squared_error(z, model, obs);
-  e.sse.backward();
-  ASSERT_TRUE(z.grad().defined());
-  EXPECT_GT(z.grad().abs().max().item<double>(), 0.0);
-  EXPECT_FALSE(model.basis().grad().defined());
+  for (const bool z_trained : {true, false}) {
+    // z and B each trained or constant (both constant needs no node): the pass forms only what is trained.
+    auto z = z_trained ? c.z.clone().requires_grad_(true) : c.z.clone();
+    auto B = z_trained ? c.B.clone() : c.B.clone().requires_grad_(true);
+    const den::TabulatedSvbrdf model(B, c.f0, c.brdf, c.name);
+    const auto e = den::reprojection_squared_error(z, model, obs);
+    const auto [dz, dB] = formed_gradients(e);
+    EXPECT_EQ(dz.defined(), z_trained) << "dz formed with z trained: " << z_trained;
+    EXPECT_EQ(dB.defined(), !z_trained) << "dB formed with B trained: " << !z_trained;
+    e.sse.backward();
+    const auto& trained = z_trained ? z : model.basis();
+    ASSERT_TRUE(trained.grad().defined());
+    EXPECT_GT(trained.grad().abs().max().item<double>(), 0.0);
+  }
+  const den::TabulatedSvbrdf model(c.B.clone(), c.f0, c.brdf, c.name);
+  const auto z = c.z.clone().requires_grad_(true);
+  const auto trained_sse = den::reprojection_squared_error(z, model, obs).sse;
   torch::NoGradGuard no_grad;  // an evaluation: the same sum, and nothing for autograd
-  const auto evaluated = den::reprojection_squared_error(c.z, model, obs).sse;
+  const auto evaluated = den::reprojection_squared_error(z, model, obs).sse;
   EXPECT_FALSE(evaluated.requires_grad());
-  EXPECT_NEAR(evaluated.item<double>(), e.sse.item<double>(), 1e-12);
+  EXPECT_NEAR(evaluated.item<double>(), trained_sse.item<double>(), 1e-12);
 }

@@ -68,10 +68,9 @@ void check_export(const den::test::TempDir& dir) {
   EXPECT_NEAR(exported.at("psnr_db").get<double>(), folder.at("psnr_db").get<double>(), 1e-6);
   EXPECT_NEAR(exported.at("psnr_test_db").get<double>(), folder.at("psnr_test_db").get<double>(), 1e-6);
   const auto missing = missing_tools(true);
-  if (!missing.empty()) {
-    std::cout << "export: the validator and viewer checks are skipped: " << missing << "\n";
-    return;
-  }
+  // The fit's own checks above have run; without the tools the validator and viewer checks cannot, and the test
+  // says so as a skip rather than passing without them.
+  if (!missing.empty()) GTEST_SKIP() << "the validator and viewer checks cannot run: " << missing;
   int status = -1;
   const auto report = validate_glb(glb, &status);
   EXPECT_EQ(status, 0);

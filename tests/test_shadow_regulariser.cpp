@@ -205,7 +205,8 @@ TEST(ShadowRegulariser, DifferentiableInTheTable) {
   auto cos = torch::tensor(all_mus, torch::kFloat64);
   auto zero = torch::zeros({kNs, 1, 1}, torch::kFloat64).requires_grad_(true);
   den::shadowing(cos, zero, tables).sum().backward();
-  EXPECT_TRUE(torch::isfinite(zero.grad()).all().item<bool>());
+  ASSERT_TRUE(torch::isfinite(zero.grad()).all().item<bool>());
+  EXPECT_EQ(zero.grad().abs().max().item<double>(), 0.0) << "the flat lobe's S moved with the all-zero table";
 }
 
 }  // namespace
