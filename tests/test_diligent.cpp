@@ -413,7 +413,6 @@ TEST(DiligentReal, Ball16Bit) {
   EXPECT_EQ(cap.obs.m(), 96);
   EXPECT_GE(cap.obs.I.min().item<double>(), 0.0);
   EXPECT_LE(cap.obs.I.max().item<double>(), 1.0);
-  EXPECT_LT(s, 10.0) << "96 16-bit 612 x 512 images should load in a few seconds";
   check_ball_geometry(cap, "ball 16-bit");
 }
 

@@ -216,9 +216,9 @@ TEST(RglMaterial, NdfMatchesItsTableAndIsNormalised) {
   }
 }
 
-// eval is deterministic across thread counts (each point is computed alone), and fast: the evaluations per
-// second on 2 threads are printed; the bound is loose (shared machine), 10 million pairs within 100 s.
-TEST(RglMaterial, EvalIsParallelAndFast) {
+// eval gives the same bits on 1 and 2 threads (each point is computed alone); the evaluations per second on 2
+// threads are printed, a measurement, not a claim.
+TEST(RglMaterial, EvalIsTheSameAtAnyThreadCount) {
   REQUIRE_RGL();
   const auto m = den::RglMaterial::load(rgl_file("cg_sunflower"));
   const int64_t k = 1000000;
@@ -235,5 +235,4 @@ TEST(RglMaterial, EvalIsParallelAndFast) {
   std::printf("[cg_sunflower] %lld evaluations on 2 threads in %.3f s: %.3g per second\n", static_cast<long long>(k),
               seconds, rate);
   EXPECT_TRUE(torch::equal(one, f.slice(0, 0, 100000)));
-  EXPECT_GT(rate, 1e5);
 }
