@@ -22,15 +22,21 @@ std::pair<double, std::vector<torch::Tensor>> loss_and_grads(den::Den& model, co
   model->zero_grad();
   return {loss.item<double>(), grads};
 }
+
+/// A float64 DEN over the case's bases (3 of them, RGB), its encoder seeded 0.
+den::Den seeded_model(const den::LayerCase& c) {
+  torch::manual_seed(0);
+  den::Den model(den::TabulatedSvbrdf::neutral(3, 3, c.brdf));
+  model->to(torch::kFloat64);
+  model->set_basis(c.B);
+  return model;
+}
 }  // namespace
 
 TEST(HeldOutLights, TheStepsFusedErrorIsTheScoredErrorOfTheRendering) {
   const auto c = den::random_layer_case(64, 12, 3, 3, den::BrdfOptions(), torch::kFloat64, 5);
   const auto batch = den::prepare(c.obs, c.brdf, "held-out case");
-  torch::manual_seed(0);
-  den::Den model(den::TabulatedSvbrdf::neutral(3, 3, c.brdf));
-  model->to(torch::kFloat64);
-  model->set_basis(c.B);
+  auto model = seeded_model(c);
   auto gen = at::detail::createCPUGenerator(9);
   const auto h = den::hold_out_lights(batch, 0.5, gen);
 
@@ -78,21 +84,14 @@ TEST(HeldOutLights, TheStepHidesTheSetItsGeneratorDraws) {
   // same seed gives that loss exactly, another seed another set and another loss.
   const auto c = den::random_layer_case(64, 12, 3, 3, den::BrdfOptions(), torch::kFloat64, 5);
   const auto batch = den::prepare(c.obs, c.brdf, "held-out case");
-  auto make_model = [&] {
-    torch::manual_seed(0);
-    den::Den model(den::TabulatedSvbrdf::neutral(3, 3, c.brdf));
-    model->to(torch::kFloat64);
-    model->set_basis(c.B);
-    return model;
-  };
   auto loss_over = [&](uint64_t seed) {  // the loss over the set a generator seeded `seed` draws first
-    auto model = make_model();
+    auto model = seeded_model(c);
     auto gen = at::detail::createCPUGenerator(seed);
     const auto h = den::hold_out_lights(batch, 0.5, gen);
     torch::NoGradGuard no_grad;
     return model->squared_error(h.seen, batch, h.hidden).mse().item<double>();
   };
-  auto model = make_model();
+  auto model = seeded_model(c);
   const auto options = den::TrainerOptions().light_holdout(0.5);
   auto optimiser = den::make_optimiser(model, options, den::basis_learning_rate(model, options));
   auto gen = at::detail::createCPUGenerator(9);
